@@ -1,0 +1,148 @@
+"""A closed-chain multibody model: a Pinocchio tree plus its loop-closure constraints.
+
+Generic: nothing here knows about the 3PUS-S(P). The loops and actuators are discovered from the
+URDF itself (``<loop_joint>``, ``<transmission>``, see :mod:`pus3sp.closedchain.loops`).
+
+Each spherical cut becomes one ``pin.RigidConstraintModel(CONTACT_3D, ..., LOCAL_WORLD_ALIGNED)``
+between the cut point on ``link1`` (constraint side 1) and on ``link2`` (side 2). With
+LOCAL_WORLD_ALIGNED the constraint rows are along the axes of {world}: J = d(p1 - p2)/dq exactly,
+and the multiplier lambda [N] is the force that body 2 exerts on body 1 at the cut, in {world}
+axes (body 1 receives +lambda, body 2 receives -lambda).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from pus3sp.closedchain.loops import LoopJoint, URDFError, read_actuated_joints, read_loop_joints
+
+CLOSURE_TOLERANCE_M = 1e-9
+
+
+@dataclass(frozen=True)
+class ClosedChain:
+    """A Pinocchio model with its loop closures. Treat the Pinocchio objects as read-only.
+
+    Attributes:
+        model: the spanning-tree model (fixed base).
+        visual_model: visual geometry of the URDF (may be empty).
+        loops: the declared cut joints, in URDF order.
+        constraints: one CONTACT_3D RigidConstraintModel per loop, same order.
+        actuated: names of the actuated joints (from ``<transmission>``), in URDF order.
+        urdf_text: the URDF this was built from.
+    """
+
+    model: pin.Model
+    visual_model: pin.GeometryModel
+    loops: tuple[LoopJoint, ...]
+    constraints: tuple[pin.RigidConstraintModel, ...]
+    actuated: tuple[str, ...]
+    urdf_text: str
+
+    @property
+    def nc(self) -> int:
+        """Number of constraint rows (3 per spherical cut)."""
+        return sum(int(c.residualSize()) for c in self.constraints)
+
+    def joint_id(self, name: str) -> int:
+        """Pinocchio joint id of a joint, with a clear error for an unknown name."""
+        if not self.model.existJointName(name):
+            names = [str(n) for n in self.model.names[1:]]
+            raise KeyError(f"no joint named {name!r}; joints are {names}")
+        return int(self.model.getJointId(name))
+
+    def v_index(self, name: str) -> int:
+        """Index in v of a one-dof joint."""
+        jid = self.joint_id(name)
+        if self.model.nvs[jid] != 1:
+            raise ValueError(f"joint {name!r} has {self.model.nvs[jid]} dofs, expected 1")
+        return int(self.model.idx_vs[jid])
+
+    def v_indices(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        """Indices in v of several one-dof joints, shape (len(names),)."""
+        return np.array([self.v_index(n) for n in names], dtype=int)
+
+    def constraint_list(self) -> list[pin.RigidConstraintModel]:
+        """The constraints as the list Pinocchio's algorithms accept."""
+        return list(self.constraints)
+
+    def create_constraint_datas(self) -> list[pin.RigidConstraintData]:
+        return [c.createData() for c in self.constraints]
+
+
+def _cut_placement(model: pin.Model, side, loop_name: str) -> tuple[int, pin.SE3]:
+    if not model.existFrame(side.link, pin.BODY):
+        raise URDFError(f"<loop_joint name={loop_name!r}>: link {side.link!r} has no frame in the model")
+    frame = model.frames[model.getFrameId(side.link, pin.BODY)]
+    offset = pin.SE3(pin.rpy.rpyToMatrix(*side.rpy), np.array(side.xyz))
+    return int(frame.parentJoint), frame.placement * offset
+
+
+def load_closed_chain(urdf: str | Path, *, reference_q: np.ndarray | None = None,
+                      tolerance: float = CLOSURE_TOLERANCE_M) -> ClosedChain:
+    """Load a URDF (a path, or the URDF text itself) with its loop closures.
+
+    Args:
+        urdf: path to a ``.urdf`` file, or URDF XML text.
+        reference_q: configuration at which the cut frames must coincide, shape (nq,);
+            default ``pin.neutral(model)`` (the URDF's zero: an assembled pose by convention).
+        tolerance: largest accepted gap between the two sides of a cut at ``reference_q`` [m].
+
+    Raises:
+        URDFError: malformed URDF, a closure naming a missing link, an unsupported loop type,
+            cut frames that do not coincide at the reference configuration, or no closure.
+    """
+    text = _read_text(urdf)
+    loops = read_loop_joints(text)
+    actuated = read_actuated_joints(text)
+    try:
+        model = pin.buildModelFromXML(text)
+    except (ValueError, RuntimeError) as exc:
+        raise URDFError(f"Pinocchio cannot build a model from this URDF: {exc}") from None
+    data = model.createData()
+    if not model.check(data):
+        raise URDFError("Pinocchio's model.check failed (joint order is not depth-first)")
+    try:
+        visual = pin.buildGeomFromUrdfString(model, text, pin.VISUAL)
+    except (ValueError, RuntimeError) as exc:
+        raise URDFError(f"cannot read the visual geometry: {exc}") from None
+    if not loops:
+        raise URDFError("the URDF declares no <loop_joint>: it is a plain tree, not a closed chain")
+
+    constraints = []
+    for lj in loops:
+        j1, m1 = _cut_placement(model, lj.side1, lj.name)
+        j2, m2 = _cut_placement(model, lj.side2, lj.name)
+        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, j1, m1, j2, m2,
+                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        cm.name = lj.name
+        constraints.append(cm)
+
+    q_ref = pin.neutral(model) if reference_q is None else np.asarray(reference_q, dtype=float)
+    if q_ref.shape != (model.nq,):
+        raise ValueError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
+    pin.forwardKinematics(model, data, q_ref)
+    for lj, cm in zip(loops, constraints):
+        gap = (data.oMi[cm.joint1_id] * cm.joint1_placement).translation - (
+            data.oMi[cm.joint2_id] * cm.joint2_placement).translation
+        if np.linalg.norm(gap) > tolerance:
+            raise URDFError(
+                f"<loop_joint name={lj.name!r}>: the cut frames on {lj.side1.link!r} and {lj.side2.link!r} "
+                f"are {np.linalg.norm(gap):.3e} m apart at the reference configuration "
+                f"(gap {gap.tolist()} m in world axes, tolerance {tolerance:.1e} m)"
+            )
+    return ClosedChain(model, visual, loops, tuple(constraints), actuated, text)
+
+
+def _read_text(urdf: str | Path) -> str:
+    if isinstance(urdf, Path) or (isinstance(urdf, str) and "<" not in urdf):
+        path = Path(urdf)
+        try:
+            return path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise URDFError(f"cannot read URDF file {str(path)!r}: {exc.strerror}") from None
+    return urdf

@@ -1,0 +1,272 @@
+"""Inverse dynamics of the 3PUS-S(P) in both configurations, along a trajectory.
+
+Unknown generalized forces: the three actuators P1..P3 and the slide. The slide's generalized force
+u_s is the force along w on the platform that its joint must carry:
+
+* configuration 1 (slide locked, v_s = a_s = 0): u_s = Fw, the locking (constraint) force;
+* configuration 2 (slide free): the spring F_spring = F_pre + K (d0 - d) is a known generalized
+  force, and u_s is the external force F_ext along w at Q. An external force along w at Q has a
+  generalized force on the slide only (its moment about S vanishes, Q - S being parallel to w),
+  so the solve determines it exactly; it is then applied as an external wrench on the platform
+  to recover the middle leg's force F4 = Fu u + Fv v + Fw w with Fw = F_spring.
+
+Signs (DESIGN.md section 2): Fd_i is the force of actuator i on slider i along +z_O; the rod force
+f_i > 0 is compression (rod i pushes the platform with f_i e_i at A_i); F4 is the force of the
+middle leg on the platform, in {Q}; M4 its moment about Q, in {Q}; F_ext < 0 presses the
+platform towards S.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pus3sp.closedchain.dynamics import (
+    DEFAULT_RCOND,
+    ExternalWrench,
+    inverse_dynamics,
+    joint_wrenches,
+    selection_matrix,
+)
+from pus3sp.closedchain.kinematics import Workspace, constraint_jacobian
+from pus3sp.closedchain.singular import (
+    CONSISTENCY_TOL,
+    PARALLEL,
+    REMOVABLE,
+    inconsistency,
+    refine_sign_change,
+    removable_limit,
+)
+from pus3sp.mechanism.kinematics import tree_configurations, tree_state, tree_states
+from pus3sp.mechanism.model import PLATFORM_FRAME, Mechanism
+from pus3sp.mechanism.motion import PlatformMotion
+
+COND_SINGULAR = 1e10  # above: the sample is treated as exactly singular (limit or no finite force)
+COND_BAND = 1e4  # above, next to a parallel singularity: the sample is flagged "parallel"
+FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity
+
+MotionFunction = Callable[[np.ndarray], PlatformMotion]
+
+
+class SingularityError(RuntimeError):
+    """A singular sample cannot be resolved (no motion function to take its limit)."""
+
+
+@dataclass(frozen=True)
+class SingularInstant:
+    """A rank loss of the force system: time [s], kind, configuration, inconsistency |M^T b|/|b|."""
+
+    t_s: float
+    kind: str
+    config: int
+    inconsistency: float
+
+
+@dataclass(frozen=True)
+class ForceTrajectory:
+    """Inverse-dynamics results at N samples (see the module docstring for frames and signs).
+
+    Arrays: t (N,) [s]; config (N,); p (N, 3) slider heights [m]; Fd (N, 3) [N]; rod_force (N, 3)
+    [N, compression > 0]; rod_lateral (N, 3) [N] (the force component normal to the rod, zero
+    for massless rods); F4_Q (N, 3) = (Fu, Fv, Fw) [N] in {Q}; M4_Q (N, 3) [N m] about Q in {Q};
+    F_spring (N,) [N] (in configuration 1 the preload held inside the locked slide); F_ext (N,) [N];
+    cond (N,) condition number of [S^T J^T]; dynamics_residual (N,) [N]; loop_residual (N, 3):
+    max |phi| [m], |J v| [m/s], |J a + gamma| [m/s^2]; singular (N,) "", "removable" or "parallel".
+    singularities: the instants found, refined in time.
+    """
+
+    t: np.ndarray
+    config: np.ndarray
+    p: np.ndarray
+    Fd: np.ndarray
+    rod_force: np.ndarray
+    rod_lateral: np.ndarray
+    F4_Q: np.ndarray
+    M4_Q: np.ndarray
+    F_spring: np.ndarray
+    F_ext: np.ndarray
+    cond: np.ndarray
+    dynamics_residual: np.ndarray
+    loop_residual: np.ndarray
+    singular: np.ndarray
+    singularities: tuple[SingularInstant, ...]
+
+
+def _tau_known(mech: Mechanism, config: int, d: float) -> np.ndarray:
+    tau = np.zeros(mech.chain.model.nv)
+    if config == 2:
+        tau[mech.i_slide] = mech.params.spring_force(d)
+    return tau
+
+
+def force_system(mech: Mechanism, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, config: int,
+                 d: float) -> tuple[np.ndarray, np.ndarray]:
+    """A = [S^T J^T] (13 x 13) and b = RNEA(q, v, a) - tau_spring of one sample."""
+    model = mech.chain.model
+    J = constraint_jacobian(mech.chain, ws, q)
+    b = pin.rnea(model, ws.data, q, v, a) - _tau_known(mech, config, d)
+    return np.hstack([selection_matrix(model.nv, mech.i_unknown).T, J.T]), b
+
+
+def _system_at(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: np.ndarray
+               ) -> list[tuple[np.ndarray, np.ndarray]]:
+    mo = motion_fn(np.asarray(t, dtype=float))
+    q, _, pk = tree_configurations(mech, mo)
+    out = []
+    for n in range(len(mo)):
+        v, a = tree_state(mech, ws, q[n], pk.omega[n], pk.alpha[n], pk.dQ[n], pk.ddQ[n])
+        out.append(force_system(mech, ws, q[n], v, a, int(mo.config[n]), float(mo.d[n])))
+    return out
+
+
+def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: float, config: int,
+                     t_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """d(A, b)/dt at t by finite differences that stay in one configuration and inside t_range."""
+    h = FD_STEP_S
+    probe = motion_fn(np.array([t - 2 * h, t + 2 * h])).config
+    both = t - 2 * h >= t_range[0] and t + 2 * h <= t_range[1] and np.all(probe == config)
+    if both:  # fourth-order central difference
+        s = _system_at(mech, ws, motion_fn, t + h * np.array([-2.0, -1.0, 1.0, 2.0]))
+        w = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * h)
+    else:  # second-order one-sided difference, towards the side in the same configuration
+        side = 1.0 if (t + 2 * h <= t_range[1] and motion_fn(np.array([t + 2 * h])).config[0] == config) else -1.0
+        s = _system_at(mech, ws, motion_fn, t + side * h * np.array([0.0, 1.0, 2.0]))
+        w = side * np.array([-3.0, 4.0, -1.0]) / (2.0 * h)
+    dA = sum(wk * sk[0] for wk, sk in zip(w, s))
+    db = sum(wk * sk[1] for wk, sk in zip(w, s))
+    return dA, db
+
+
+def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
+                                motion_fn: MotionFunction | None = None, *,
+                                rcond: float = DEFAULT_RCOND, progress: Callable[[int, int], None] | None = None
+                                ) -> ForceTrajectory:
+    """Driving, rod, middle-leg, spring and external forces along a prescribed motion.
+
+    Args:
+        motion: the samples.
+        motion_fn: the motion as a function of time, used to take the limit at removable
+            singular samples and to refine singular instants; without it a singular sample raises
+            :class:`SingularityError` and instants are located to the sample spacing only.
+        progress: called as progress(done, total) every few hundred samples.
+
+    Raises:
+        UnreachablePoseError, MotionError, SingularityError.
+    """
+    ws = Workspace.for_chain(mech.chain)
+    N = len(motion)
+    q, v, a = tree_states(mech, motion, ws)
+    _, legs, pk = tree_configurations(mech, motion)
+    t_range = (float(motion.t[0]), float(motion.t[-1]))
+    out = {k: np.zeros((N, 3)) for k in ("Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "loop_residual")}
+    F_spring, F_ext, cond, resid = (np.zeros(N) for _ in range(4))
+    det_sign = np.zeros(N)
+    singular = np.full(N, "", dtype=object)
+    instants: list[SingularInstant] = []
+    for n in range(N):
+        cfg, d = int(motion.config[n]), float(motion.d[n])
+        tk = _tau_known(mech, cfg, d)
+        sol = inverse_dynamics(mech.chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tk, rcond=rcond)
+        A, b = force_system(mech, ws, q[n], v[n], a[n], cfg, d)
+        det_sign[n] = np.linalg.slogdet(A)[0]
+        cond[n] = sol.cond
+        x = np.concatenate([sol.u, sol.lam])
+        if cond[n] > COND_SINGULAR:
+            incons = inconsistency(A, b, rcond)
+            kind = REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL
+            instants.append(SingularInstant(float(motion.t[n]), kind, cfg, incons))
+            singular[n] = kind
+            if kind == PARALLEL:
+                x = np.full_like(x, np.nan)  # no finite force exists; flagged, never silent
+            elif motion_fn is None:
+                raise SingularityError(
+                    f"sample {n} (t = {motion.t[n]!r} s) is singular (cond = {cond[n]:.3e}); "
+                    "pass motion_fn to take the continuous limit")
+            else:
+                dA, db = _time_derivative(mech, ws, motion_fn, float(motion.t[n]), cfg, t_range)
+                x = removable_limit(A, b, dA, db, rcond)
+        resid[n] = float(np.max(np.abs(A @ x - b))) if np.all(np.isfinite(x)) else np.inf
+        u, lam = x[:4], x[4:].reshape(3, 3)
+        out["Fd"][n] = u[:3]
+        F_spring[n] = mech.params.spring_force(d)
+        F_ext[n] = u[3] if cfg == 2 else 0.0
+        e = legs.e[n]
+        f = -np.einsum("ki,ki->k", e, lam)  # rod pushes the platform with f e = -lam
+        out["rod_force"][n] = f
+        out["rod_lateral"][n] = np.linalg.norm(-lam - f[:, None] * e, axis=1)
+        out["loop_residual"][n] = (sol.loop_position, sol.loop_velocity, sol.loop_acceleration)
+        if np.all(np.isfinite(x)):
+            w = pk.R[n][:, 2]
+            wrench = {PLATFORM_FRAME: ExternalWrench(tuple(F_ext[n] * w))} if cfg == 2 else None
+            W = joint_wrenches(mech.chain, ws, q[n], v[n], a[n], x[4:], wrenches=wrench)[mech.i_slide + 1]
+            out["F4_Q"][n], out["M4_Q"][n] = W[:3], W[3:]
+        else:
+            out["F4_Q"][n] = out["M4_Q"][n] = np.nan
+        if progress is not None and (n % 250 == 0 or n == N - 1):
+            progress(n + 1, N)
+
+    instants += _sign_change_instants(mech, ws, motion, motion_fn, det_sign, singular, rcond)
+    instants = _dedupe(instants, motion)
+    _flag_parallel_bands(instants, motion, cond, singular)
+    return ForceTrajectory(t=motion.t.copy(), config=motion.config.copy(), p=legs.p, F_spring=F_spring,
+                           F_ext=F_ext, cond=cond, dynamics_residual=resid, singular=singular.astype(str),
+                           singularities=tuple(sorted(instants, key=lambda s: s.t_s)), **out)
+
+
+def _sign_change_instants(mech: Mechanism, ws: Workspace, motion: PlatformMotion, motion_fn: MotionFunction | None,
+                          det_sign: np.ndarray, singular: np.ndarray, rcond: float) -> list[SingularInstant]:
+    """Instants where det A changes sign between two regular samples (a rank loss in between)."""
+    found = []
+    for k in np.nonzero(det_sign[:-1] * det_sign[1:] < 0)[0]:
+        if singular[k] or singular[k + 1] or motion.config[k] != motion.config[k + 1]:
+            continue
+        t_lo, t_hi = float(motion.t[k]), float(motion.t[k + 1])
+        cfg = int(motion.config[k])
+        if motion_fn is None:
+            t_s = 0.5 * (t_lo + t_hi)
+            A1, b1 = _system_at_samples(mech, ws, motion, k)
+            incons = inconsistency(A1, b1, rcond)
+        else:
+            def sign_at(t: float) -> float:
+                (A, _b), = _system_at(mech, ws, motion_fn, np.array([t]))
+                return float(np.linalg.slogdet(A)[0])
+
+            t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=1e-10)
+            (A1, b1), = _system_at(mech, ws, motion_fn, np.array([t_s]))
+            incons = inconsistency(A1, b1, rcond)
+        found.append(SingularInstant(t_s, REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL, cfg, incons))
+    return found
+
+
+def _system_at_samples(mech: Mechanism, ws: Workspace, motion: PlatformMotion, k: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    q, v, a = tree_states(mech, motion.at(k), ws)
+    return force_system(mech, ws, q[0], v[0], a[0], int(motion.config[k]), float(motion.d[k]))
+
+
+def _dedupe(instants: list[SingularInstant], motion: PlatformMotion) -> list[SingularInstant]:
+    dt = float(np.min(np.diff(motion.t))) if len(motion) > 1 else 1.0
+    kept: list[SingularInstant] = []
+    for s in sorted(instants, key=lambda s: (s.t_s, s.kind)):
+        if kept and abs(s.t_s - kept[-1].t_s) < 0.5 * dt and s.kind == kept[-1].kind:
+            continue
+        kept.append(s)
+    return kept
+
+
+def _flag_parallel_bands(instants: list[SingularInstant], motion: PlatformMotion, cond: np.ndarray,
+                         singular: np.ndarray) -> None:
+    """Flag the contiguous samples with cond > COND_BAND around each parallel instant."""
+    for s in instants:
+        if s.kind != PARALLEL:
+            continue
+        k = int(np.argmin(np.abs(motion.t - s.t_s)))
+        for step in (-1, 1):
+            j = k if step == 1 else k - 1
+            while 0 <= j < len(cond) and cond[j] > COND_BAND:
+                if not singular[j]:
+                    singular[j] = PARALLEL
+                j += step

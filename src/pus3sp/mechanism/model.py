@@ -1,0 +1,68 @@
+"""The 3PUS-S(P) as a :class:`~pus3sp.closedchain.model.ClosedChain`, with its joint indices."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.mechanism.geometry import LEGS
+from pus3sp.mechanism.urdf import mechanism_urdf
+from pus3sp.params import MechanismParams
+
+MIDDLE_JOINTS = ("S_rx", "S_ry", "S_rz")
+SLIDE_JOINT = "slide"
+PRISMATIC_JOINTS = tuple(f"P{i}" for i in LEGS)
+U_JOINTS = tuple(name for i in LEGS for name in (f"U{i}_a", f"U{i}_b"))
+PLATFORM_FRAME = "platform"
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """Parameters, the closed-chain model built from them, and where each coordinate sits in v.
+
+    Index arrays (into v; equal to indices into q, every joint being 1-dof):
+        i_mid (3,): S_rx, S_ry, S_rz;  i_slide: the slide;  i_p (3,): P1..P3;
+        i_u (3, 2): U{i}_a, U{i}_b;  i_unknown (4,): P1..P3 then the slide, the coordinates whose
+        generalized force the inverse dynamics solves for.
+    """
+
+    params: MechanismParams
+    chain: ClosedChain
+    i_mid: np.ndarray
+    i_slide: int
+    i_p: np.ndarray
+    i_u: np.ndarray
+    platform_frame: int
+
+    @property
+    def i_unknown(self) -> np.ndarray:
+        return np.concatenate([self.i_p, [self.i_slide]])
+
+    @property
+    def i_platform_pose(self) -> np.ndarray:
+        """The four coordinates of the middle leg (S_rx, S_ry, S_rz, slide): they fix the platform."""
+        return np.concatenate([self.i_mid, [self.i_slide]])
+
+
+def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | None = None) -> Mechanism:
+    """Build the model from parameters (the URDF is generated in memory) or from a URDF file.
+
+    When ``urdf`` is given it must describe the same mechanism as ``params`` (e.g. the committed
+    ``urdf/pus3sp.urdf`` with the default parameters).
+    """
+    params = params or MechanismParams()
+    chain = load_closed_chain(mechanism_urdf(params) if urdf is None else urdf)
+    if chain.actuated != PRISMATIC_JOINTS:
+        raise ValueError(f"the URDF actuates {chain.actuated}, expected {PRISMATIC_JOINTS}")
+    return Mechanism(
+        params=params,
+        chain=chain,
+        i_mid=chain.v_indices(MIDDLE_JOINTS),
+        i_slide=chain.v_index(SLIDE_JOINT),
+        i_p=chain.v_indices(PRISMATIC_JOINTS),
+        i_u=chain.v_indices(U_JOINTS).reshape(3, 2),
+        platform_frame=int(chain.model.getFrameId(PLATFORM_FRAME)),
+    )
