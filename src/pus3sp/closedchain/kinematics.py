@@ -142,7 +142,14 @@ def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: 
             return q
         dq = np.zeros(model.nv)
         dq[free], *_ = np.linalg.lstsq(J[:, free], -phi, rcond=None)
-        q = pin.integrate(model, q, dq)
+        # Backtracking on |phi|: a full step from far away (or near a singularity) may overshoot.
+        step = 1.0
+        while step > 1e-4:
+            q_try = pin.integrate(model, q, step * dq)
+            if np.max(np.abs(loop_residual(chain, ws, q_try))) < res:
+                break
+            step *= 0.5
+        q = q_try
     raise ClosureError(
         f"loop closure did not converge in {max_iter} Newton iterations: max |p1 - p2| = {res:.3e} m"
     )

@@ -160,7 +160,7 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
     N = len(motion)
     q, v, a = tree_states(mech, motion, ws)
     _, legs, pk = tree_configurations(mech, motion)
-    t_range = (float(motion.t[0]), float(motion.t[-1]))
+    t_range = (float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf)
     out = {k: np.zeros((N, 3)) for k in ("Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "loop_residual")}
     F_spring, F_ext, cond, resid = (np.zeros(N) for _ in range(4))
     det_sign = np.zeros(N)

@@ -55,11 +55,11 @@ class PlatformMotion:
                 k = int(np.argwhere(bad)[0][0])
                 raise MotionError(
                     f"{name} has a non-finite value {arr.reshape(n, -1)[k].tolist()} at sample {k} "
-                    f"(t = {self.t[k]!r} s)"
+                    f"(t = {float(self.t[k])!r} s)"
                 )
         if np.any(self.d <= 0.0):
             k = int(np.argmax(self.d <= 0.0))
-            raise MotionError(f"slide length d = {self.d[k]!r} m at t = {self.t[k]!r} s must be > 0")
+            raise MotionError(f"slide length d = {float(self.d[k])!r} m at t = {float(self.t[k])!r} s must be > 0")
         if not np.all(np.isin(self.config, (1, 2))):
             raise MotionError(f"config must be 1 or 2, got values {sorted(set(np.unique(self.config)))}")
 
@@ -73,11 +73,13 @@ class PlatformMotion:
                               self.dd[sl], self.ddd[sl], self.config[sl])
 
 
-def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None) -> PlatformMotion:
+def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None,
+                      force_config: int | None = None) -> PlatformMotion:
     """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).
 
     Configuration 2 holds for t >= t_switch, with d = d0 - depth sin^2(pi (t - t_switch));
-    d'' jumps from 0 to -2 pi^2 depth at the switch (DESIGN.md erratum 8).
+    d'' jumps from 0 to -2 pi^2 depth at the switch (DESIGN.md erratum 8). ``force_config``
+    applies one configuration's law at every t (e.g. 1 to take the left limit at the switch).
     """
     if t is None:
         n = round(cs.t_end / cs.dt)
@@ -90,7 +92,7 @@ def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None
     phi = amp * np.sin(ph)
     dphi = amp * freq * np.cos(ph)
     ddphi = -amp * freq**2 * np.sin(ph)
-    config = np.where(t >= cs.t_switch, 2, 1)
+    config = np.where(t >= cs.t_switch, 2, 1) if force_config is None else np.full(t.shape, int(force_config))
     x = pi * (t - cs.t_switch)
     on = config == 2
     # d = d0 - depth sin^2 x = d0 - depth (1 - cos 2x)/2

@@ -1,0 +1,114 @@
+"""Command line: ``pus3sp case-study | urdf | view | simulate``.
+
+Exit codes: 0 success, 2 bad input (config, URDF, motion, unreachable pose), 3 output not writable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+from pus3sp.closedchain.kinematics import ClosureError
+from pus3sp.closedchain.loops import URDFError
+from pus3sp.mechanism.forces import SingularityError
+from pus3sp.mechanism.kinematics import UnreachablePoseError
+from pus3sp.mechanism.motion import MotionError
+from pus3sp.output.atomic import OutputError
+from pus3sp.params import Config, ParameterError, load_config
+
+INPUT_ERRORS = (ParameterError, URDFError, UnreachablePoseError, MotionError, ClosureError, SingularityError)
+OPTIONAL_COMMANDS = ("pus3sp.viewer.command", "pus3sp.simulation.command")
+
+
+def _progress_bar(done: int, total: int) -> None:
+    if not sys.stderr.isatty():
+        return
+    width = 40
+    k = int(width * done / total)
+    sys.stderr.write(f"\r  inverse dynamics [{'#' * k}{'.' * (width - k)}] {done}/{total}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def _config(path: str | None) -> Config:
+    return load_config(path) if path else Config()
+
+
+def run_case_study_command(args: argparse.Namespace) -> int:
+    from pus3sp.mechanism.case_study import run_case_study
+    from pus3sp.output.atomic import prepare_output_dir
+    from pus3sp.output.report import print_report
+    from pus3sp.output.summary import build_summary, write_summary
+    from pus3sp.output.tables import write_case_study_table
+    from pus3sp.plots import write_figures
+
+    config = _config(args.config)
+    out = prepare_output_dir(args.out)
+    t0 = time.perf_counter()
+    result = run_case_study(config, dt=args.dt, progress=_progress_bar)
+    summary = build_summary(result)
+    elapsed = time.perf_counter() - t0
+    files = [*write_case_study_table(result, out), write_summary(summary, out), *write_figures(result, out)]
+    print_report(result, summary, files, elapsed)
+    return 0
+
+
+def run_urdf_command(args: argparse.Namespace) -> int:
+    from pus3sp.mechanism.urdf import mechanism_urdf
+    from pus3sp.output.atomic import write_text_atomic
+
+    text = mechanism_urdf(_config(args.config).mechanism)
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        print(f"wrote {write_text_atomic(Path(args.output), text)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pus3sp", description="Closed-chain inverse dynamics of the 3PUS-S(P) metamorphic parallel mechanism.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    cs = sub.add_parser("case-study", help="the paper's case study: forces in both configurations",
+                        description="Inverse dynamics along the paper's case-study motion (configuration 1 "
+                                    "before t_switch = 2 s, configuration 2 after). Writes case_study.csv, "
+                                    "case_study_columns.json, summary.json and the Figs. 3-7 PNGs.")
+    cs.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
+    cs.add_argument("--out", metavar="DIR", default="out/case_study", help="output folder (default: %(default)s)")
+    cs.add_argument("--dt", type=float, default=None, help="sample spacing [s] (default 1e-3, or the config's)")
+    cs.set_defaults(func=run_case_study_command)
+    ur = sub.add_parser("urdf", help="write the URDF of a parameter set")
+    ur.add_argument("--config", metavar="FILE")
+    ur.add_argument("-o", "--output", default="-", help="file, or - for standard output")
+    ur.set_defaults(func=run_urdf_command)
+    for module in OPTIONAL_COMMANDS:
+        try:
+            importlib.import_module(module).register(sub)
+        except ModuleNotFoundError as exc:
+            if exc.name is None or not module.startswith(exc.name):
+                raise
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except INPUT_ERRORS as exc:
+        print(f"pus3sp: error: {exc}", file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(f"pus3sp: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("pus3sp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,39 @@
+"""The short printed summary of a case-study run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pus3sp.mechanism.case_study import CaseStudyResult
+
+
+def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:
+    f = result.forces
+    print(f"pus3sp case study: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
+          f"switch at {result.config.case_study.t_switch:g} s, {elapsed_s:.1f} s")
+    print()
+    print(f"{'quantity [N]':<12} {'config 1 min':>13} {'config 1 max':>13} {'config 2 min':>13} {'config 2 max':>13}")
+    ranges = summary["ranges_regular_samples"]
+    for name in ("Fd1_N", "Fd2_N", "Fd3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q", "F_spring_N", "F_ext_N"):
+        row = f"{name:<12}"
+        for cfg in ("config1", "config2"):
+            lo, hi = ranges.get(cfg, {}).get(name, (float("nan"), float("nan")))
+            row += f" {lo:13.4f} {hi:13.4f}"
+        print(row)
+    print("(ranges over regular samples; the parallel-singularity bands are excluded)")
+    print()
+    print("singular instants:")
+    for s in summary["singularities"]:
+        band = f", flagged band {s['band_s'][0]:.3f}-{s['band_s'][1]:.3f} s" if "band_s" in s else ""
+        print(f"  t = {s['t_s']:.9f} s  {s['kind']:<9} config {s['config']}{band}")
+    print()
+    print("paper's claims (section 3):")
+    for c in summary["paper_claims"]:
+        print(f"  [{'true ' if c['holds'] else 'false'}] {c['claim']}")
+    print()
+    print(f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "
+          f"{summary['max_loop_residual']['position_m']:.2e} m")
+    print("files:")
+    for p in files:
+        print(f"  {p}")

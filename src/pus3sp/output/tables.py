@@ -1,0 +1,119 @@
+"""The case-study table: columns with units, frames and signs, written as CSV plus a column dictionary."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.output.atomic import write_text_atomic
+
+# name -> (unit, frame, meaning). Signs as in docs/model.md.
+COLUMNS: dict[str, tuple[str, str, str]] = {
+    "t_s": ("s", "-", "time"),
+    "config": ("-", "-", "1: slide locked (d = d0); 2: slide free, spring-loaded"),
+    "phi1_rad": ("rad", "Z-Y-Z", "first Euler angle of the platform, about z_O"),
+    "phi2_rad": ("rad", "Z-Y-Z", "second Euler angle, about the once-rotated y axis"),
+    "phi3_rad": ("rad", "Z-Y-Z", "third Euler angle, about w"),
+    "d_m": ("m", "-", "slide length |SQ|"),
+    "p1_m": ("m", "O", "height of slider 1 (U_1) above the base plane, along z_O"),
+    "p2_m": ("m", "O", "height of slider 2"),
+    "p3_m": ("m", "O", "height of slider 3"),
+    "Fd1_N": ("N", "O", "driving force of actuator 1 on slider 1, along +z_O"),
+    "Fd2_N": ("N", "O", "driving force of actuator 2 on slider 2, along +z_O"),
+    "Fd3_N": ("N", "O", "driving force of actuator 3 on slider 3, along +z_O"),
+    "f1_N": ("N", "rod", "axial force of rod 1, > 0 in compression: rod 1 pushes the platform with f1 e1 at A1"),
+    "f2_N": ("N", "rod", "axial force of rod 2 (compression > 0)"),
+    "f3_N": ("N", "rod", "axial force of rod 3 (compression > 0)"),
+    "Fu_N_Q": ("N", "Q", "force of the middle leg on the platform, component along u"),
+    "Fv_N_Q": ("N", "Q", "force of the middle leg on the platform, component along v"),
+    "Fw_N_Q": ("N", "Q", "force of the middle leg on the platform along w (> 0 pushes away from S); "
+                         "configuration 1: locking force, configuration 2: spring force"),
+    "Mu_Nm_Q": ("N m", "Q", "moment of the middle leg's force about Q, along u (= ((S - Q) x F4)_u)"),
+    "Mv_Nm_Q": ("N m", "Q", "moment about Q, along v"),
+    "Mw_Nm_Q": ("N m", "Q", "moment about Q, along w (zero: the force passes through S on the w axis)"),
+    "F_spring_N": ("N", "Q", "spring force F_pre + K (d0 - d) along +w on the platform; in configuration 1 "
+                             "the preload held inside the locked slide"),
+    "F_ext_N": ("N", "Q", "external force along w at Q that makes the prescribed d(t) happen "
+                          "(< 0 presses the platform towards S); 0 in configuration 1"),
+    "cond": ("-", "-", "2-norm condition number of the force system [S^T J^T]"),
+    "singular": ("-", "-", "'' regular; 'removable': rank loss with a finite limit (value = the limit); "
+                           "'parallel': within the band around a parallel singularity (forces unbounded "
+                           "at the instant; empty force fields = no finite force exists)"),
+    "dynamics_residual_N": ("N", "-", "max |[S^T J^T] x - (RNEA - tau_spring)|"),
+    "loop_residual_m": ("m", "O", "max |p_rod_tip - p_platform| over the three cut joints"),
+}
+
+
+def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
+    """The table as named columns, each shape (N,)."""
+    f, mo = result.forces, result.motion
+    cols: dict[str, np.ndarray] = {"t_s": f.t, "config": f.config}
+    for k in range(3):
+        cols[f"phi{k + 1}_rad"] = mo.phi[:, k]
+    cols["d_m"] = mo.d
+    for k in range(3):
+        cols[f"p{k + 1}_m"] = f.p[:, k]
+    for k in range(3):
+        cols[f"Fd{k + 1}_N"] = f.Fd[:, k]
+    for k in range(3):
+        cols[f"f{k + 1}_N"] = f.rod_force[:, k]
+    for k, axis in enumerate("uvw"):
+        cols[f"F{axis}_N_Q"] = f.F4_Q[:, k]
+    for k, axis in enumerate("uvw"):
+        cols[f"M{axis}_Nm_Q"] = f.M4_Q[:, k]
+    cols["F_spring_N"] = f.F_spring
+    cols["F_ext_N"] = f.F_ext
+    cols["cond"] = f.cond
+    cols["singular"] = f.singular
+    cols["dynamics_residual_N"] = f.dynamics_residual
+    cols["loop_residual_m"] = f.loop_residual[:, 0]
+    assert list(cols) == list(COLUMNS)
+    return cols
+
+
+def _check_finite(cols: dict[str, np.ndarray]) -> None:
+    flagged = cols["singular"] == "parallel"
+    for name, values in cols.items():
+        if values.dtype.kind != "f":
+            continue
+        bad = ~np.isfinite(values) & ~flagged
+        if name in ("cond", "dynamics_residual_N"):
+            bad &= ~flagged
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ValueError(f"column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
+                             "on a sample that is not flagged singular: refusing to write it")
+
+
+def format_csv(cols: dict[str, np.ndarray]) -> str:
+    """CSV text; floats with 17 significant digits, non-finite values (flagged samples only) left empty."""
+    _check_finite(cols)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(cols))
+    n = len(cols["t_s"])
+    arrays = list(cols.values())
+    for i in range(n):
+        row = []
+        for arr in arrays:
+            x = arr[i]
+            if isinstance(x, (float, np.floating)):
+                row.append(repr(float(x)) if np.isfinite(x) else "")
+            else:
+                row.append(str(x))
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def write_case_study_table(result: CaseStudyResult, out_dir: Path) -> tuple[Path, Path]:
+    """Write ``case_study.csv`` and its column dictionary ``case_study_columns.json``."""
+    cols = case_study_rows(result)
+    csv_path = write_text_atomic(out_dir / "case_study.csv", format_csv(cols))
+    meta = {name: {"unit": u, "frame": fr, "description": desc} for name, (u, fr, desc) in COLUMNS.items()}
+    meta_path = write_text_atomic(out_dir / "case_study_columns.json", json.dumps(meta, indent=2) + "\n")
+    return csv_path, meta_path

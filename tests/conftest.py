@@ -1,0 +1,37 @@
+"""Shared fixtures: the prototype model and the paper's case study, computed once per session."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pus3sp.closedchain.kinematics import Workspace
+from pus3sp.mechanism.case_study import CaseStudyResult, run_case_study
+from pus3sp.mechanism.model import Mechanism, build_mechanism
+from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.params import CaseStudy, MechanismParams
+
+
+@pytest.fixture(scope="session")
+def mech() -> Mechanism:
+    return build_mechanism(MechanismParams())
+
+
+@pytest.fixture()
+def ws(mech: Mechanism) -> Workspace:
+    return Workspace.for_chain(mech.chain)
+
+
+@pytest.fixture(scope="session")
+def motion(mech: Mechanism) -> PlatformMotion:
+    return case_study_motion(CaseStudy(), mech.params)
+
+
+@pytest.fixture(scope="session")
+def case_study() -> CaseStudyResult:
+    return run_case_study()
+
+
+@pytest.fixture()
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20141111)
