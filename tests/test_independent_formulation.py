@@ -100,7 +100,7 @@ def test_removable_singular_instant_gives_the_regular_side_limit(case, singular_
     polynomially extrapolated to h -> 0. The extrapolation's own error estimate (difference from
     the 7-point value) is ~1e-12 N, rounding ~1e-16 * cond(1/h ~ 1e3) * |F|; the package takes the
     limit with 1e-5 s finite differences (~1e-10 N), so 1e-8 N is a safe bound. The minimum-norm
-    least-squares point of the same singular system is ~1 N away: the test tells them apart.
+    least-squares point of the same singular system is 2-9 N away: the test tells them apart.
     """
     params, cs, _ = case
     ft = singular_instants
@@ -150,8 +150,6 @@ def test_printed_eq17_breaks_the_power_balance(case):
     assert np.max(np.abs(res_printed)) > 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="package bug: MechanismParams.g is never applied to the Pinocchio "
-                   "model (model.gravity stays at Pinocchio's default 9.81 m/s^2); see the report")
 def test_gravity_parameter_is_honoured():
     """With g = 3.71 m/s^2 (a non-default value) the package must still agree with Newton-Euler to 1e-8 N.
 

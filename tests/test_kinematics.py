@@ -231,7 +231,7 @@ def test_non_finite_motion_is_rejected_with_its_time(mech):
 
 def test_negative_slide_length_is_rejected(mech):
     mo = case_study_motion(CaseStudy(), mech.params, np.array([0.0]))
-    with pytest.raises(MotionError, match="slide length d = -0.1 m"):
+    with pytest.raises(MotionError, match=r"slide length d = -0\.1 m"):
         PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, np.array([-0.1]), mo.dd, mo.ddd, mo.config)
 
 

@@ -47,7 +47,7 @@ def test_cut_points_coincide_at_the_zero_configuration(mech):
 
 def test_closure_naming_a_missing_link_is_an_error():
     bad = TEXT.replace('<link2 link="platform_A2"', '<link2 link="platform_A9"')
-    with pytest.raises(URDFError, match="'S_A2'.*names link 'platform_A9', which is not in the URDF"):
+    with pytest.raises(URDFError, match=r"'S_A2'.*names link 'platform_A9', which is not in the URDF"):
         load_closed_chain(bad)
 
 

@@ -57,7 +57,7 @@ def test_inertia_violating_the_triangle_inequality_is_rejected():
 
 
 def test_rods_too_short_to_reach_the_home_pose_are_rejected():
-    with pytest.raises(ParameterError, match="short by 0.01 m"):
+    with pytest.raises(ParameterError, match=r"short by 0\.01 m"):
         MechanismParams(a=0.2, b=0.25, l1=0.04)
 
 

@@ -12,11 +12,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult  # noqa: E402
-from pus3sp.output.atomic import write_atomic  # noqa: E402
+from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.output.atomic import write_atomic
 
 FIGURES = {
     "fig3_driving_forces_config1.png": ("Fig. 3  Driving forces, configuration 1", 1, "Fd"),

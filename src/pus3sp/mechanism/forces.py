@@ -131,10 +131,12 @@ def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, 
     if both:  # fourth-order central difference
         s = _system_at(mech, ws, motion_fn, t + h * np.array([-2.0, -1.0, 1.0, 2.0]))
         w = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * h)
-    else:  # second-order one-sided difference, towards the side in the same configuration
-        side = 1.0 if (t + 2 * h <= t_range[1] and motion_fn(np.array([t + 2 * h])).config[0] == config) else -1.0
-        s = _system_at(mech, ws, motion_fn, t + side * h * np.array([0.0, 1.0, 2.0]))
-        w = side * np.array([-3.0, 4.0, -1.0]) / (2.0 * h)
+    else:  # fourth-order one-sided difference, towards the side in the same configuration
+        h = 10.0 * FD_STEP_S  # the one-sided stencil amplifies round-off more: a larger step balances it
+        ahead = t + 4 * h <= t_range[1] and motion_fn(np.array([t + 4 * h])).config[0] == config
+        side = 1.0 if ahead else -1.0
+        s = _system_at(mech, ws, motion_fn, t + side * h * np.arange(5.0))
+        w = side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
     dA = sum(wk * sk[0] for wk, sk in zip(w, s))
     db = sum(wk * sk[1] for wk, sk in zip(w, s))
     return dA, db
@@ -183,7 +185,7 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
                 x = np.full_like(x, np.nan)  # no finite force exists; flagged, never silent
             elif motion_fn is None:
                 raise SingularityError(
-                    f"sample {n} (t = {motion.t[n]!r} s) is singular (cond = {cond[n]:.3e}); "
+                    f"sample {n} (t = {float(motion.t[n])!r} s) is singular (cond = {cond[n]:.3e}); "
                     "pass motion_fn to take the continuous limit")
             else:
                 dA, db = _time_derivative(mech, ws, motion_fn, float(motion.t[n]), cfg, t_range)

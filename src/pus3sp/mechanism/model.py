@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from pus3sp.closedchain.model import ClosedChain, load_closed_chain
 from pus3sp.mechanism.geometry import LEGS
@@ -55,6 +56,8 @@ def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | No
     """
     params = params or MechanismParams()
     chain = load_closed_chain(mechanism_urdf(params) if urdf is None else urdf)
+    # URDF carries no gravity: Pinocchio's default is (0, 0, -9.81); use the parameter.
+    chain.model.gravity = pin.Motion(np.array([0.0, 0.0, -params.g]), np.zeros(3))
     if chain.actuated != PRISMATIC_JOINTS:
         raise ValueError(f"the URDF actuates {chain.actuated}, expected {PRISMATIC_JOINTS}")
     return Mechanism(

@@ -25,8 +25,9 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from pus3sp.mechanism.forces import MotionFunction, inverse_dynamics_trajectory
 from pus3sp.mechanism.kinematics import tree_configurations
-from pus3sp.mechanism.model import SLIDE_JOINT, Mechanism
-from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.mechanism.model import SLIDE_JOINT, Mechanism, build_mechanism
+from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.params import Config
 
 ROOT = "mechanism"  # Pinocchio's root node, under /meshcat
 VISUALS = f"{ROOT}/visuals"
@@ -46,7 +47,9 @@ HEAD_LENGTH_M = 0.03
 HEAD_RADIUS_M = 0.012
 SHAFT_RADIUS_M = 0.005
 MIN_ARROW_M = 1e-4  # shorter arrows are hidden
-CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
+CAMERA_FOV_DEG = 75.0
+LEGEND_FONT_PX = 17  # of the viewer's 256 px text canvas (it shrinks the font of longer lines)
+STATUS_FONT_PX = 22  # meshcat's default perspective camera
 
 
 @dataclass(frozen=True)
@@ -107,6 +110,7 @@ class ArrowScale:
 
     kind: str
     label: str
+    short: str
     colour: tuple[float, float, float]
     metres_per_newton: float
     clip_newton: float
@@ -155,9 +159,28 @@ def trajectory_from_motion(mech: Mechanism, motion: PlatformMotion, motion_fn: M
     return ViewTrajectory(motion.t.copy(), q, motion.config.copy(), singular, series)
 
 
+def case_study_trajectory(config: Config, dt: float = 0.01, forces: bool = True
+                          ) -> tuple[Mechanism, ViewTrajectory]:
+    """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0 to t_end."""
+    if not (np.isfinite(dt) and 0 < dt <= config.case_study.t_end):
+        raise ValueError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
+    mech = build_mechanism(config.mechanism)
+    cs = config.case_study
+    n = int(round(cs.t_end / dt))
+    t = np.minimum(np.arange(n + 1) * dt, cs.t_end)
+    if t[-1] < cs.t_end - 1e-12:
+        t = np.append(t, cs.t_end)
+
+    def motion_fn(tt: np.ndarray) -> PlatformMotion:
+        return case_study_motion(cs, mech.params, tt)
+
+    return mech, trajectory_from_motion(mech, motion_fn(t), motion_fn, forces=forces)
+
+
 def arrow_scales(traj: ViewTrajectory, options: SceneOptions) -> dict[str, ArrowScale]:
     """One scale per kind of force, from the magnitudes at regular (non-singular) samples."""
-    labels = {DRIVING: "driving forces Fd1-Fd3 on the sliders", MIDDLE: "middle-leg force F4 on the platform"}
+    labels = {DRIVING: ("driving forces Fd1-Fd3 on the sliders, along z_O", "Fd1-3 (sliders)"),
+              MIDDLE: ("force F4 of the middle leg on the platform, at Q", "F4 (middle leg)")}
     out = {}
     regular = traj.singular == ""
     for kind in (DRIVING, MIDDLE):
@@ -169,7 +192,7 @@ def arrow_scales(traj: ViewTrajectory, options: SceneOptions) -> dict[str, Arrow
         ref = float(np.percentile(m, options.reference_percentile)) if m.size else 0.0
         mpn = options.arrow_length_m / ref if ref > 0 else 0.0
         clip_n = options.arrow_clip_m / mpn if mpn > 0 else float("inf")
-        out[kind] = ArrowScale(kind, labels[kind], KIND_COLOURS[kind], mpn, clip_n, options.arrow_clip_m)
+        out[kind] = ArrowScale(kind, *labels[kind], KIND_COLOURS[kind], mpn, clip_n, options.arrow_clip_m)
     return out
 
 
@@ -268,16 +291,19 @@ def _cut_points(mech: Mechanism, data: pin.Data) -> np.ndarray:
     return np.array([(data.oMi[c.joint1_id] * c.joint1_placement).translation for c in mech.chain.constraints])
 
 
-def _legend_lines(scales: dict[str, ArrowScale], clipped: dict[str, bool]) -> list[tuple[str, tuple | None]]:
-    lines: list[tuple[str, tuple | None]] = [("3PUS-S(P): scrub the time in Animations (top right)", None)]
+def legend_lines(scales: dict[str, ArrowScale], clipped: dict[str, bool]) -> list[tuple[str, tuple | None]]:
+    """Legend text lines (short: the viewer draws each on a 256 px canvas) and their swatch colours."""
+    lines: list[tuple[str, tuple | None]] = [("time: Open Controls > Animations", None)]
     for s in scales.values():
-        text = f"{s.label}: 10 cm = {0.1 / s.metres_per_newton:.3g} N" if s.metres_per_newton > 0 else s.label
-        lines.append((text, s.colour))
+        if s.metres_per_newton > 0:
+            lines.append((f"{s.short}: 10 cm = {0.1 / s.metres_per_newton:.3g} N", s.colour))
         if clipped[s.kind]:
-            lines.append((f"  clipped at {s.clip_m:.2g} m = {s.clip_newton:.3g} N (near singularities)", s.colour))
-    lines.append(("slide: red = locked (config 1), cyan = free (config 2)", FREE_COLOUR))
+            lines.append((f"  clipped at {s.clip_newton:.3g} N ({s.clip_m:.2g} m)", s.colour))
+    if any(clipped.values()):
+        lines.append(("  (large near singularities)", None))
+    lines.append(("slide: red locked, cyan free", FREE_COLOUR))
     lines.append(("yellow collar: slide locked", LOCK_COLOUR))
-    lines.append(("magenta spheres: cut spherical joints A1-A3", MARKER_COLOUR))
+    lines.append(("magenta: cut joints A1-A3", MARKER_COLOUR))
     return lines
 
 
@@ -291,7 +317,7 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
     options = options or SceneOptions()
     model, gm = mech.chain.model, mech.chain.visual_model
     n = len(traj.t)
-    viz = MeshcatVisualizer(model, visual_model=gm, copy_models=True)
+    viz = MeshcatVisualizer(model, visual_model=gm)
     viz.initViewer(viewer=vis)
     viz.loadViewerModel(rootNodeName=ROOT)
     data, gdata = viz.data, viz.visual_data
@@ -347,23 +373,23 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
     right /= np.linalg.norm(right)
     up = np.cross(right, -view_dir)
     width = 1.1 * radius
-    top_left = centre - 0.95 * radius * right + 0.85 * radius * up
+    top_left = centre - 1.3 * radius * right + 0.85 * radius * up
     step = 0.075 * radius
     legend_nodes = []
-    lines = _legend_lines(scales, clipped)
+    lines = legend_lines(scales, clipped)
     for j, (text, colour) in enumerate(lines):
         p = f"{LEGEND}/line{j}"
         pos = top_left - j * step * up
-        vis[p].set_object(_TextSprite(text, width))
+        vis[p].set_object(_TextSprite(text, width, font_size=LEGEND_FONT_PX))
         vis[p].set_transform(_homogeneous(pos=pos))
         legend_nodes.append(p)
         if colour is not None:
             vis[f"{p}_swatch"].set_object(mg.Box([0.02, 0.02, 0.02]), mg.MeshBasicMaterial(color=_hex(colour)))
             vis[f"{p}_swatch"].set_transform(_homogeneous(pos=pos - 0.52 * width * right))
     status = top_left - (len(lines) + 0.7) * step * up
-    for cfg, text in ((1, "configuration 1: slide locked (d = d0)"), (2, "configuration 2: slide free, spring")):
+    for cfg, text in ((1, "config 1: slide locked"), (2, "config 2: slide free")):
         p = f"{LEGEND}/config{cfg}"
-        vis[p].set_object(_TextSprite(text, width, font_size=64))
+        vis[p].set_object(_TextSprite(text, width, font_size=STATUS_FONT_PX))
         vis[p].set_transform(_homogeneous(pos=status))
         vis[p].set_property("visible", bool(traj.config[0] == cfg))
         legend_nodes.append(p)

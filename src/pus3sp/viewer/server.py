@@ -73,7 +73,7 @@ class MeshcatServer:
         """Start the child and wait (at most ``start_timeout_s``) for its two URLs."""
         if self._proc is not None:
             raise ServerError("the server is already running")
-        self._log = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop()
+        self._log = tempfile.TemporaryFile()
         cmd = [sys.executable, "-u", "-m", "pus3sp.viewer.server", "--host", self.host,
                "--parent-pid", str(os.getpid())]
         self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

@@ -1,0 +1,127 @@
+#!/usr/bin/env python3
+"""Animate your own platform motion of the 3PUS-S(P) with the pus3sp meshcat viewer.
+
+A starting point: edit ``my_motion`` (a motion as a function of time) or ``my_samples`` (a motion
+given as sampled arrays), then run
+
+    python scripts/animate_trajectory.py                      # live viewer on 127.0.0.1, Ctrl-C to stop
+    python scripts/animate_trajectory.py --html motion.html   # offline page
+    python scripts/animate_trajectory.py --source samples --no-forces
+
+Conventions (see ``pus3sp.mechanism.motion``): Z-Y-Z Euler angles phi (N, 3) [rad] with
+R = Rz(phi1) Ry(phi2) Rz(phi3) from {Q} to {O}; slide length d (N,) [m] from S to Q;
+config 1 (slide locked, d must stay d0) or 2 (slide free). Inverse dynamics needs the first and
+second time derivatives too: give them analytically, or let ``motion_from_samples`` estimate them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pus3sp.mechanism.model import build_mechanism
+from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.params import MechanismParams, load_config
+from pus3sp.viewer import (
+    MeshcatServer,
+    SceneOptions,
+    build_scene,
+    recording_visualizer,
+    trajectory_from_motion,
+    write_html,
+)
+
+
+def my_motion(t: np.ndarray, mech: MechanismParams) -> PlatformMotion:
+    """Example: a slow cone motion in configuration 1 for 2 s, then a slide stroke in configuration 2.
+
+    Vectorised over t (N,) [s]; returns angles and slide length with exact derivatives.
+    """
+    t = np.asarray(t, dtype=float)
+    w, amp = np.pi / 2, np.radians(15.0)
+    one = np.ones_like(t)
+    phi = np.stack([w * t, amp * one, -w * t], axis=1)  # precession: the platform normal circles
+    dphi = np.stack([w * one, 0 * one, -w * one], axis=1)
+    ddphi = np.zeros_like(phi)
+    config = np.where(t >= 2.0, 2, 1)
+    x = np.pi * (t - 2.0)
+    depth = 0.05
+    free = config == 2
+    d = np.where(free, mech.d0 - depth * np.sin(x) ** 2, mech.d0)
+    dd = np.where(free, -depth * np.pi * np.sin(2 * x), 0.0)
+    ddd = np.where(free, -2 * depth * np.pi**2 * np.cos(2 * x), 0.0)
+    return PlatformMotion(t, phi, dphi, ddphi, d, dd, ddd, config)
+
+
+def motion_from_samples(t: np.ndarray, phi: np.ndarray, d: np.ndarray, config: np.ndarray) -> PlatformMotion:
+    """A motion from sampled arrays; derivatives by second-order finite differences (np.gradient).
+
+    Differentiate each configuration's run separately so that the switch is not smeared.
+    """
+    t, phi, d, config = (np.asarray(a, dtype=float) for a in (t, phi, d, config))
+    dphi, ddphi = np.zeros_like(phi), np.zeros_like(phi)
+    dd, ddd = np.zeros_like(d), np.zeros_like(d)
+    edges = np.flatnonzero(np.diff(config)) + 1
+    for run in np.split(np.arange(len(t)), edges):
+        if len(run) < 3:
+            continue  # too short to differentiate: left at rest
+        tr = t[run]
+        dphi[run] = np.gradient(phi[run], tr, axis=0, edge_order=2)
+        ddphi[run] = np.gradient(dphi[run], tr, axis=0, edge_order=2)
+        dd[run] = np.gradient(d[run], tr, edge_order=2)
+        ddd[run] = np.gradient(dd[run], tr, edge_order=2)
+    return PlatformMotion(t, phi, dphi, ddphi, d, dd, ddd, config.astype(int))
+
+
+def my_samples(mech: MechanismParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Example sampled data (replace by your measurements): t, phi (N, 3), d (N,), config (N,)."""
+    t = np.linspace(0.0, 3.0, 301)
+    phi = np.stack([0.3 * np.sin(np.pi * t), 0.35 + 0.1 * np.sin(2 * np.pi * t), -0.3 * np.sin(np.pi * t)], axis=1)
+    config = np.where(t >= 1.5, 2, 1)
+    d = np.where(config == 2, mech.d0 - 0.04 * np.sin(np.pi * (t - 1.5) / 1.5) ** 2, mech.d0)
+    return t, phi, d, config
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--source", choices=("function", "samples"), default="function",
+                    help="animate my_motion (a function of time) or my_samples (sampled arrays)")
+    ap.add_argument("--config", type=Path, help="TOML configuration for the mechanism parameters")
+    ap.add_argument("--html", type=Path, help="write an offline HTML page instead of serving")
+    ap.add_argument("--forces", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--dt", type=float, default=0.01, help="sample step of my_motion [s]")
+    args = ap.parse_args(argv)
+
+    params = load_config(args.config).mechanism if args.config else MechanismParams()
+    mech = build_mechanism(params)
+    if args.source == "function":
+        def motion_fn(t: np.ndarray) -> PlatformMotion:
+            return my_motion(t, params)
+        motion = motion_fn(np.arange(0.0, 4.0 + 0.5 * args.dt, args.dt))
+    else:
+        motion, motion_fn = motion_from_samples(*my_samples(params)), None  # no continuous limit for samples
+    traj = trajectory_from_motion(mech, motion, motion_fn, forces=args.forces)
+    options = SceneOptions(forces=args.forces, speed=args.speed)
+
+    if args.html:
+        vis, window = recording_visualizer()
+        build_scene(vis, mech, traj, options)
+        write_html(args.html, window, title="pus3sp: my trajectory")
+        print(f"wrote {args.html}")
+        return 0
+    with MeshcatServer() as server:
+        build_scene(server.visualizer(), mech, traj, options)
+        print(f"open {server.web_url}  (Ctrl-C to stop)", flush=True)
+        try:
+            server.wait()
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
