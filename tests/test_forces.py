@@ -141,7 +141,7 @@ def test_samples_next_to_a_parallel_singularity_are_flagged(case_study):
     for s in (s for s in ft.singularities if s.kind == "parallel"):
         k = int(np.argmin(np.abs(ft.t - s.t_s)))
         assert ft.singular[k] == "parallel"
-        assert ft.cond[k] > 1e4
+        assert ft.cond[k] > 3e3
 
 
 def test_removable_singular_value_is_the_continuous_limit_not_the_minimum_norm_point(case_study, mech, ws):

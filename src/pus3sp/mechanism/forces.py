@@ -43,9 +43,10 @@ from pus3sp.closedchain.singular import (
 from pus3sp.mechanism.kinematics import tree_configurations, tree_state, tree_states
 from pus3sp.mechanism.model import PLATFORM_FRAME, Mechanism
 from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.mechanism.wrench import wrench_condition, wrench_matrix
 
-COND_SINGULAR = 1e10  # above: the sample is treated as exactly singular (limit or no finite force)
-COND_BAND = 1e4  # above, next to a parallel singularity: the sample is flagged "parallel"
+COND_SINGULAR = 1e10  # cond of [S^T J^T] above which a sample is exactly singular (limit or no finite force)
+COND_BAND = 3e3  # wrench-matrix 1-norm cond above which a sample next to a parallel singularity is flagged "parallel"
 FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity
 
 MotionFunction = Callable[[np.ndarray], PlatformMotion]
@@ -73,7 +74,8 @@ class ForceTrajectory:
     [N, compression > 0]; rod_lateral (N, 3) [N] (the force component normal to the rod, zero
     for massless rods); F4_Q (N, 3) = (Fu, Fv, Fw) [N] in {Q}; M4_Q (N, 3) [N m] about Q in {Q};
     F_spring (N,) [N] (in configuration 1 the preload held inside the locked slide); F_ext (N,) [N];
-    cond (N,) condition number of [S^T J^T]; dynamics_residual (N,) [N]; loop_residual (N, 3):
+    cond (N,) condition number of the platform's wrench matrix (:mod:`pus3sp.mechanism.wrench`);
+    dynamics_residual (N,) [N]; loop_residual (N, 3):
     max |phi| [m], |J v| [m/s], |J a + gamma| [m/s^2]; singular (N,) "", "removable" or "parallel".
     singularities: the instants found, refined in time.
     """
@@ -144,8 +146,8 @@ def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, 
 
 def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
                                 motion_fn: MotionFunction | None = None, *,
-                                rcond: float = DEFAULT_RCOND, progress: Callable[[int, int], None] | None = None
-                                ) -> ForceTrajectory:
+                                rcond: float = DEFAULT_RCOND, progress: Callable[[int, int], None] | None = None,
+                                t_range: tuple[float, float] | None = None) -> ForceTrajectory:
     """Driving, rod, middle-leg, spring and external forces along a prescribed motion.
 
     Args:
@@ -154,6 +156,8 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
             singular samples and to refine singular instants; without it a singular sample raises
             :class:`SingularityError` and instants are located to the sample spacing only.
         progress: called as progress(done, total) every few hundred samples.
+        t_range: the time span of the whole run (default: the samples' span, or unbounded for a
+            single sample); derivatives at removable singular samples stay inside it.
 
     Raises:
         UnreachablePoseError, MotionError, SingularityError.
@@ -162,9 +166,11 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
     N = len(motion)
     q, v, a = tree_states(mech, motion, ws)
     _, legs, pk = tree_configurations(mech, motion)
-    t_range = (float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf)
+    if t_range is None:
+        t_range = (float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf)
     out = {k: np.zeros((N, 3)) for k in ("Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "loop_residual")}
-    F_spring, F_ext, cond, resid = (np.zeros(N) for _ in range(4))
+    F_spring, F_ext, resid = (np.zeros(N) for _ in range(3))
+    cond = wrench_condition(wrench_matrix(mech.params, pk, legs))
     det_sign = np.zeros(N)
     singular = np.full(N, "", dtype=object)
     instants: list[SingularInstant] = []
@@ -174,9 +180,8 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
         sol = inverse_dynamics(mech.chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tk, rcond=rcond)
         A, b = force_system(mech, ws, q[n], v[n], a[n], cfg, d)
         det_sign[n] = np.linalg.slogdet(A)[0]
-        cond[n] = sol.cond
         x = np.concatenate([sol.u, sol.lam])
-        if cond[n] > COND_SINGULAR:
+        if sol.cond > COND_SINGULAR:
             incons = inconsistency(A, b, rcond)
             kind = REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL
             instants.append(SingularInstant(float(motion.t[n]), kind, cfg, incons))
@@ -185,7 +190,7 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
                 x = np.full_like(x, np.nan)  # no finite force exists; flagged, never silent
             elif motion_fn is None:
                 raise SingularityError(
-                    f"sample {n} (t = {float(motion.t[n])!r} s) is singular (cond = {cond[n]:.3e}); "
+                    f"sample {n} (t = {float(motion.t[n])!r} s) is singular (cond = {sol.cond:.3e}); "
                     "pass motion_fn to take the continuous limit")
             else:
                 dA, db = _time_derivative(mech, ws, motion_fn, float(motion.t[n]), cfg, t_range)

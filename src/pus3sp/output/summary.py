@@ -29,7 +29,7 @@ def _columns(f: ForceTrajectory) -> dict[str, np.ndarray]:
     return cols
 
 
-WELL_CONDITIONED = 1e3
+WELL_CONDITIONED = 300.0  # 1-norm cond of the wrench matrix
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -86,7 +86,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "holds": bool(np.max(fw1) < p.F_pre),
         "numbers": {"Fw_max_N": _round(np.max(fw1)), "Fw_min_N": _round(np.min(fw1)), "F_pre_N": p.F_pre,
                     "intervals_with_Fw_above_F_pre_s": _intervals(f.t, c1 & (f.F4_Q[:, 2] >= p.F_pre)),
-                    "Fw_max_where_cond_below_1e3_N": _round(np.max(f.F4_Q[c1 & calm, 2])),
+                    "Fw_max_where_cond_below_300_N": _round(np.max(f.F4_Q[c1 & calm, 2])),
                     "note": "Fw exceeds F_pre only next to the parallel singularities (the paper missed them): "
                             "there the force-triggered slide would unlock"},
     })
@@ -139,7 +139,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
                  "(the middle leg resists the load)",
         "holds": bool(corr > 0.8),
         "numbers": {"correlation(-F_ext, F_spring)": _round(corr), "threshold": 0.8,
-                    "correlation_where_cond_below_1e3": _round(corr_calm),
+                    "correlation_where_cond_below_300": _round(corr_calm),
                     "note": "the pressing force -F_ext tracks F_spring except next to the parallel singularities"},
     })
     return {

@@ -387,7 +387,7 @@ def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: 
             f"max|J v| = {res_v:.3e} m/s (tolerance {MANIFOLD_TOL_M:.0e})")
     law = fm.law
     p = mech.params
-    d_start = p.d0 + q[fm.s]
+    d_start = float(p.d0 + q[fm.s])
     if d_start > p.d0 + 1e-9 or d_start < law.d_end_stop - 1e-9:
         raise StartStateError(f"start slide length d = {d_start!r} m is outside the slide's travel "
                               f"[{law.d_end_stop!r}, {p.d0!r}] m")
@@ -396,12 +396,12 @@ def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: 
         regime0 = _infer_regime(fm, t0, q, v, events)
     regime = regime0
     if regime.blocked and abs(v[fm.s]) > 1e-9:
-        raise StartStateError(f"regime {regime.value!r} needs slide velocity 0, got d' = {v[fm.s]!r} m/s")
+        raise StartStateError(f"regime {regime.value!r} needs slide velocity 0, got d' = {float(v[fm.s])!r} m/s")
 
     rec = _Recorder(fm, q, v)
     x = np.concatenate([q, v, np.zeros(N_ACC)])
     rec.add(t0, x, regime, 0.0, 0.0)
-    bps = sorted(b for b in drive.breakpoints if t0 < b < t1) + [t1]
+    bps = [*sorted(b for b in drive.breakpoints if t0 < b < t1), t1]
     ctl = StepControl(integrator, dt, rtol, atol)
     h = dt
     t = t0

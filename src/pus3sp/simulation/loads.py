@@ -48,16 +48,17 @@ class LoadProfile:
             bad = np.nonzero(~np.isfinite(arr[:, 0]))[0]
             if bad.size:
                 k = int(bad[0])
-                raise LoadError(f"load profile: {name} = {arr[k, 0]!r} is not finite at sample {k} "
-                                f"(t = {t[k]!r} s); {bad.size} non-finite value(s) in that column")
+                raise LoadError(f"load profile: {name} = {float(arr[k, 0])!r} is not finite at sample {k} "
+                                f"(t = {float(t[k])!r} s); {bad.size} non-finite value(s) in that column")
         dt = np.diff(t)
         if np.any(dt < 0):
             k = int(np.argmax(dt < 0))
-            raise LoadError(f"load profile: times decrease at sample {k + 1} ({t[k]!r} s -> {t[k + 1]!r} s)")
+            raise LoadError(f"load profile: times decrease at sample {k + 1} "
+                            f"({float(t[k])!r} s -> {float(t[k + 1])!r} s)")
         rep = np.nonzero(dt == 0)[0]
         if np.any(np.diff(rep) == 1):
             k = int(rep[np.argmax(np.diff(rep) == 1)])
-            raise LoadError(f"load profile: time {t[k]!r} s appears more than twice")
+            raise LoadError(f"load profile: time {float(t[k])!r} s appears more than twice")
         starts = np.concatenate([[0], rep + 1])
         ends = np.concatenate([rep + 1, [t.size]])
         if np.any(ends - starts < 2):

@@ -173,7 +173,7 @@ class ShockSpec:
     duration: float = 0.03
     Kp: float = 2.0e5
     Kd: float = 2.0e3
-    t_end: float = 0.25
+    t_end: float = 0.6
 
     def force(self, t: float) -> float:
         s = (t - self.t_start) / self.duration
@@ -192,11 +192,14 @@ def _static_pose(mech: Mechanism, config: Config, t: float) -> tuple[np.ndarray,
 
 @dataclass(frozen=True)
 class ShockRun:
-    """One shock simulation and its peaks: Fd [N] per actuator, loop force magnitude [N] per loop,
-    |Fw| [N], spring energy [J], slide travel [m], impact losses [J]."""
+    """One shock simulation and its peaks: Fd [N] per actuator (during the pulse and over the run),
+    loop force magnitude [N] per loop, |Fw| [N], spring energy [J], slide travel [m], impact
+    losses [J]. The run's peaks include the relock impact at d0 (rigid, plastic stop)."""
 
     label: str
     sim: SimulationResult
+    peak_Fd_pulse_N: np.ndarray
+    peak_Fw_pulse_N: float
     peak_Fd_N: np.ndarray
     peak_loop_force_N: np.ndarray
     peak_Fw_N: float
@@ -217,14 +220,21 @@ class ShockComparison:
     def table(self) -> list[dict]:
         """Rows of the comparison table (one per quantity)."""
         rows = []
-        for name, key in (("peak |Fd1| [N]", 0), ("peak |Fd2| [N]", 1), ("peak |Fd3| [N]", 2)):
+        for k in range(3):
+            rows.append({"quantity": f"peak |Fd{k + 1}| during the pulse [N]",
+                         "switchable": float(self.switchable.peak_Fd_pulse_N[k]),
+                         "locked": float(self.locked.peak_Fd_pulse_N[k])})
+        rows.append({"quantity": "peak |Fw| during the pulse [N]", "switchable": self.switchable.peak_Fw_pulse_N,
+                     "locked": self.locked.peak_Fw_pulse_N})
+        for name, key in (("peak |Fd1| over the run [N]", 0), ("peak |Fd2| over the run [N]", 1),
+                          ("peak |Fd3| over the run [N]", 2)):
             rows.append({"quantity": name, "switchable": float(self.switchable.peak_Fd_N[key]),
                          "locked": float(self.locked.peak_Fd_N[key])})
         for k in range(3):
             rows.append({"quantity": f"peak |lambda_{k + 1}| (loop {k + 1}) [N]",
                          "switchable": float(self.switchable.peak_loop_force_N[k]),
                          "locked": float(self.locked.peak_loop_force_N[k])})
-        for name, attr in (("peak |Fw| middle leg [N]", "peak_Fw_N"),
+        for name, attr in (("peak |Fw| middle leg, run [N]", "peak_Fw_N"),
                            ("peak spring energy [J]", "peak_spring_energy_J"),
                            ("max slide travel d0 - d [m]", "max_travel_m"),
                            ("impact loss [J]", "impact_loss_J"),
@@ -252,10 +262,30 @@ def _shock_run(label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_
     sim = simulate(mech, drive, q0, np.zeros_like(q0), 0.0, spec.t_end, integrator=integrator, dt=dt)
     lam = sim.lam.reshape(-1, 3, 3)
     law = SlideLaw.from_params(mech.params)
-    return ShockRun(label, sim, np.max(np.abs(sim.Fd), axis=0), np.max(np.linalg.norm(lam, axis=2), axis=0),
+    pulse = (sim.t >= spec.t_start) & (sim.t <= spec.t_start + spec.duration)
+    return ShockRun(label, sim, np.max(np.abs(sim.Fd[pulse]), axis=0), float(np.max(np.abs(sim.Fw[pulse]))),
+                    np.max(np.abs(sim.Fd), axis=0), np.max(np.linalg.norm(lam, axis=2), axis=0),
                     float(np.max(np.abs(sim.Fw))), float(np.max(sim.E_spring)),
                     float(np.max(law.d0 - sim.d)), float(sim.E_impact[-1]),
                     float(np.max(np.abs(sim.q[:, i_p] - p_ref))))
+
+
+SLIDE_MODES = ("switchable", "locked")
+
+
+def shock_run(config: Config | None = None, spec: ShockSpec | None = None, *, slide: str = "switchable",
+              integrator: str = "adaptive", dt: float = 1e-3) -> ShockRun:
+    """One shock simulation; ``slide="locked"`` keeps the slide locked whatever the load
+    (F_pre and F_max raised to 1e12 N, so the lock always holds)."""
+    if slide not in SLIDE_MODES:
+        raise ValueError(f"slide = {slide!r}; choose one of {SLIDE_MODES}")
+    config = config or Config()
+    spec = spec or ShockSpec()
+    mech = regularised_mechanism(build_mechanism(config.mechanism))
+    q0, Fd_static, _ = _static_pose(mech, config, spec.pose_time)
+    if slide == "locked":
+        mech = dataclasses.replace(mech, params=dataclasses.replace(mech.params, F_pre=1e12, F_max=2e12))
+    return _shock_run(slide, mech, spec, q0, Fd_static, integrator, dt)
 
 
 def run_shock(config: Config | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive",
@@ -264,9 +294,6 @@ def run_shock(config: Config | None = None, spec: ShockSpec | None = None, *, in
     config = config or Config()
     spec = spec or ShockSpec()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
-    q0, Fd_static, Fw_static = _static_pose(mech, config, spec.pose_time)
-    switchable = _shock_run("switchable", mech, spec, q0, Fd_static, integrator, dt)
-    locked_params = dataclasses.replace(mech.params, F_pre=1e12, F_max=2e12)
-    locked_mech = dataclasses.replace(mech, params=locked_params)
-    locked = _shock_run("locked", locked_mech, spec, q0, Fd_static, integrator, dt)
-    return ShockComparison(switchable, locked, spec, Fd_static, Fw_static)
+    _, Fd_static, Fw_static = _static_pose(mech, config, spec.pose_time)
+    runs = [shock_run(config, spec, slide=m, integrator=integrator, dt=dt) for m in SLIDE_MODES]
+    return ShockComparison(runs[0], runs[1], spec, Fd_static, Fw_static)

@@ -109,13 +109,12 @@ def _serve(mech, traj: ViewTrajectory, options: SceneOptions) -> int:
             build_scene(server.visualizer(), mech, traj, options)
             print(f"meshcat viewer (this machine only): {server.web_url}", flush=True)
             print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
-            try:
-                code = server.wait()
-            except KeyboardInterrupt:
-                print("stopped", file=sys.stderr)
-                return EXIT_OK
-            print(f"pus3sp view: error: the meshcat server exited unexpectedly (code {code})", file=sys.stderr)
-            return EXIT_ERROR
+            code = server.wait()
+        print(f"pus3sp view: error: the meshcat server exited unexpectedly (code {code})", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:  # the server has been stopped by the context manager
+        print("stopped", file=sys.stderr)
+        return EXIT_OK
     except ServerError as exc:
         print(f"pus3sp view: error: {exc}", file=sys.stderr)
         return EXIT_ERROR

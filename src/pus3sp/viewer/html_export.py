@@ -43,7 +43,8 @@ class RecordingWindow:
 
     def send(self, command) -> None:
         data = command.lower()
-        self.commands.append(Command(str(data["type"]), str(data.get("path", "")), umsgpack.packb(data, force_float_precision="single")))
+        packed = umsgpack.packb(data, force_float_precision="single")  # float32: halves the page size
+        self.commands.append(Command(str(data["type"]), str(data.get("path", "")), packed))
 
     def ordered(self) -> list[Command]:
         """Commands in recording order, animations moved last (they bind to existing objects)."""

@@ -166,7 +166,7 @@ def case_study_trajectory(config: Config, dt: float = 0.01, forces: bool = True
         raise ValueError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
     mech = build_mechanism(config.mechanism)
     cs = config.case_study
-    n = int(round(cs.t_end / dt))
+    n = round(cs.t_end / dt)
     t = np.minimum(np.arange(n + 1) * dt, cs.t_end)
     if t[-1] < cs.t_end - 1e-12:
         t = np.append(t, cs.t_end)
@@ -196,13 +196,16 @@ def arrow_scales(traj: ViewTrajectory, options: SceneOptions) -> dict[str, Arrow
     return out
 
 
-def arrow_geometry(length_m: float) -> tuple[float, float, bool]:
-    """(shaft length [m], head scale, visible) of an arrow drawn ``length_m`` long."""
+def arrow_geometry(length_m: float) -> tuple[float, float, float, bool]:
+    """(shaft scale [m], head base position along the arrow [m], head scale, visible) of an arrow
+    drawn ``length_m`` long; its tip is at head position + HEAD_LENGTH_M * head scale. Arrows shorter
+    than the head are a shrunk head alone."""
+    tiny = 1e-6  # instead of a zero scale (a singular matrix)
     if not np.isfinite(length_m) or length_m < MIN_ARROW_M:
-        return 1e-6, 1e-6, False
+        return tiny, 0.0, tiny, False
     if length_m >= HEAD_LENGTH_M:
-        return length_m - HEAD_LENGTH_M, 1.0, True
-    return 1e-6, length_m / HEAD_LENGTH_M, True
+        return length_m - HEAD_LENGTH_M, length_m - HEAD_LENGTH_M, 1.0, True
+    return tiny, 0.0, length_m / HEAD_LENGTH_M, True
 
 
 def _rotation_z_to(u: np.ndarray) -> np.ndarray:
@@ -220,7 +223,7 @@ def _homogeneous(rot: np.ndarray | None = None, pos: np.ndarray | None = None) -
 
 
 def _hex(rgb: tuple[float, ...]) -> int:
-    r, g, b = (int(round(255 * c)) for c in rgb[:3])
+    r, g, b = (round(255 * c) for c in rgb[:3])
     return (r << 16) | (g << 8) | b
 
 
@@ -373,7 +376,7 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
     right /= np.linalg.norm(right)
     up = np.cross(right, -view_dir)
     width = 1.1 * radius
-    top_left = centre - 1.3 * radius * right + 0.85 * radius * up
+    top_left = centre - 1.1 * radius * right + 0.85 * radius * up
     step = 0.075 * radius
     legend_nodes = []
     lines = legend_lines(scales, clipped)
@@ -418,13 +421,13 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
             f = s.vector[k]
             mag = float(np.linalg.norm(f))
             length = float(scales[s.kind].length_m(mag))
-            shaft, head, visible = arrow_geometry(length)
+            shaft, head_z, head, visible = arrow_geometry(length)
             node = frame[arrow_nodes[s.key]]
             rot = _rotation_z_to(f / mag) if visible else np.eye(3)
             node.set_transform(_homogeneous(rot, s.origin[k] if visible else np.zeros(3)))
             node.set_property("visible", "boolean", visible)
             node["shaft"].set_property("scale", "vector3", [1.0, 1.0, shaft])
-            node["head"].set_property("position", "vector3", [0.0, 0.0, shaft])
+            node["head"].set_property("position", "vector3", [0.0, 0.0, head_z])
             node["head"].set_property("scale", "vector3", [head, head, head])
     vis.set_animation(anim, play=True, repetitions=1)
 

@@ -1,0 +1,221 @@
+"""Batched inverse dynamics of the 3PUS-S(P): every sample at once with numpy, for long runs and sweeps.
+
+Why not Pinocchio here: each Pinocchio call costs about a microsecond of Python overhead, so a
+per-sample pipeline (kinematics, Jacobians, drift, RNEA, solve) costs ~200 RNEA calls per sample.
+With massless rods and middle-leg links (the paper's model) the force problem reduces exactly to the
+platform's Newton-Euler equations (a 6 x 6 system per sample, :mod:`pus3sp.mechanism.wrench`) and
+the sliders' equations, which numpy batches over samples. The tests check that the results equal the
+reference path (:func:`pus3sp.mechanism.forces.inverse_dynamics_trajectory`, Pinocchio RNEA + loop
+closures) to the round-off the conditioning allows, and that both find the same singular instants.
+
+Platform (world axes, moments about Q):
+    sum_i f_i e_i + F4 + F_ext w = m (Q'' + g z),
+    sum_i (A_i - Q) x f_i e_i + (S - Q) x F4 = I_O alpha + omega x I_O omega,  I_O = R I_Q R^T.
+Sliders: Fd_i = m_d (p_i'' + g) + f_i e_iz.
+
+Singular samples use the generic tools of :mod:`pus3sp.closedchain.singular` on the 6 x 6 system:
+the removable limit with d(W, b)/dt from batched finite differences, the parallel instants by the
+Illinois variant of regula falsi on det W(t).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from pus3sp.closedchain.singular import CONSISTENCY_TOL, PARALLEL, REMOVABLE, inconsistency, removable_limit
+from pus3sp.mechanism.forces import (
+    FD_STEP_S,
+    ForceTrajectory,
+    MotionFunction,
+    SingularInstant,
+    SingularityError,
+    _dedupe,
+    _flag_parallel_bands,
+)
+from pus3sp.mechanism.kinematics import LegKinematics, leg_kinematics
+from pus3sp.mechanism.model import Mechanism
+from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, platform_kinematics
+from pus3sp.mechanism.wrench import wrench_condition, wrench_inverse, wrench_matrix
+
+SINGULAR_WRENCH_COND = 1e9  # above: the sample is exactly singular (limit, or no finite force)
+RCOND = 1e-9
+
+
+@dataclass(frozen=True)
+class _System:
+    W: np.ndarray  # (N, 6, 6)
+    b: np.ndarray  # (N, 6)
+    pk: PlatformKinematics
+    legs: LegKinematics
+    F_spring: np.ndarray  # (N,)
+
+
+def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
+    p = mech.params
+    pk = platform_kinematics(motion, p)
+    legs = leg_kinematics(mech, pk, motion.t)
+    W = wrench_matrix(p, pk, legs)
+    I_O = pk.R @ p.inertia_matrix @ np.transpose(pk.R, (0, 2, 1))
+    Iw = np.einsum("nij,nj->ni", I_O, pk.omega)
+    b = np.empty((len(motion), 6))
+    b[:, :3] = p.m * pk.ddQ
+    b[:, 2] += p.m * p.g
+    b[:, 3:] = (np.einsum("nij,nj->ni", I_O, pk.alpha) + np.cross(pk.omega, Iw)) / p.a
+    cfg2 = motion.config == 2
+    F_spring = p.spring_force(motion.d)
+    b[cfg2, :3] -= F_spring[cfg2, None] * pk.R[cfg2, :, 2]
+    return _System(W, b, pk, legs, F_spring)
+
+
+def _stencils(motion_fn: MotionFunction, t: np.ndarray, config: np.ndarray, t_range: tuple[float, float]
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Finite-difference times (n, 5) and weights (n, 5) for d/dt at each t, as in the reference path."""
+    h = FD_STEP_S
+    times = np.empty((t.size, 5))
+    weights = np.empty((t.size, 5))
+    for k, (tk, ck) in enumerate(zip(t, config)):
+        probe = motion_fn(np.array([tk - 2 * h, tk + 2 * h])).config
+        if tk - 2 * h >= t_range[0] and tk + 2 * h <= t_range[1] and np.all(probe == ck):
+            times[k] = tk + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+            weights[k] = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
+        else:
+            h1 = 10.0 * h
+            ahead = tk + 4 * h1 <= t_range[1] and motion_fn(np.array([tk + 4 * h1])).config[0] == ck
+            side = 1.0 if ahead else -1.0
+            times[k] = tk + side * h1 * np.arange(5.0)
+            weights[k] = side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h1)
+    return times, weights
+
+
+def _with_config(motion: PlatformMotion, config: np.ndarray) -> PlatformMotion:
+    return PlatformMotion(motion.t, motion.phi, motion.dphi, motion.ddphi, motion.d, motion.dd, motion.ddd, config)
+
+
+def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, idx: np.ndarray,
+                      motion_fn: MotionFunction, t_range: tuple[float, float]
+                      ) -> tuple[np.ndarray, list[SingularInstant]]:
+    """Solutions at exactly singular samples: the limit where removable, NaN where parallel."""
+    x = np.full((idx.size, 6), np.nan)
+    instants = []
+    times, weights = _stencils(motion_fn, motion.t[idx], motion.config[idx], t_range)
+    st = motion_fn(times.reshape(-1))
+    st = _with_config(st, np.repeat(motion.config[idx], 5))  # each stencil stays in its sample's configuration
+    s = _system(mech, st)
+    dW = np.einsum("nk,nkij->nij", weights, s.W.reshape(idx.size, 5, 6, 6))
+    db = np.einsum("nk,nki->ni", weights, s.b.reshape(idx.size, 5, 6))
+    for j, n in enumerate(idx):
+        W, b = sys_.W[n], sys_.b[n]
+        incons = inconsistency(W, b, RCOND)
+        kind = REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL
+        instants.append(SingularInstant(float(motion.t[n]), kind, int(motion.config[n]), incons))
+        if kind == REMOVABLE:
+            x[j] = removable_limit(W, b, dW[j], db[j], RCOND)
+    return x, instants
+
+
+def _det_at(mech: Mechanism, motion_fn: MotionFunction, t: float, config: int) -> tuple[float, _System]:
+    mo = motion_fn(np.array([t]))
+    s = _system(mech, _with_config(mo, np.array([config])))
+    return float(np.linalg.det(s.W[0])), s
+
+
+def _refine(mech: Mechanism, motion_fn: MotionFunction, t_lo: float, t_hi: float, config: int,
+            tol: float = 1e-12, max_iter: int = 60) -> float:
+    """Illinois regula falsi on det W(t) over a bracket with a sign change."""
+    f_lo, _ = _det_at(mech, motion_fn, t_lo, config)
+    f_hi, _ = _det_at(mech, motion_fn, t_hi, config)
+    side = 0
+    t = t_lo
+    for _ in range(max_iter):
+        t = (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo)
+        if t_hi - t_lo <= tol:
+            break
+        f, _ = _det_at(mech, motion_fn, t, config)
+        if f == 0.0:
+            return t
+        if np.sign(f) == np.sign(f_hi):
+            t_hi, f_hi = t, f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        else:
+            t_lo, f_lo = t, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        if abs(t_hi - t_lo) <= tol:
+            break
+    return float(t)
+
+
+def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: MotionFunction | None = None, *,
+                          t_range: tuple[float, float] | None = None,
+                          progress: Callable[[int, int], None] | None = None) -> ForceTrajectory:
+    """The result of :func:`inverse_dynamics_trajectory`, batched over samples (massless rods only).
+
+    Args:
+        motion_fn: the motion as a function of time (needed at singular samples and to refine instants).
+        t_range: the time span of the whole run (default: the samples' span).
+
+    Raises:
+        ValueError: rods with mass (use the reference path); SingularityError without motion_fn.
+    """
+    p = mech.params
+    if p.m_rod != 0.0:
+        raise ValueError(f"the batched engine assumes massless rods (m_rod = {p.m_rod}); use the reference engine")
+    N = len(motion)
+    span = t_range or (float(motion.t[0]), float(motion.t[-1]))
+    sys_ = _system(mech, motion)
+    W, b, legs = sys_.W, sys_.b, sys_.legs
+    W_inv = wrench_inverse(W)
+    cond = wrench_condition(W, W_inv)
+    exact = cond > SINGULAR_WRENCH_COND
+    x = np.einsum("nij,nj->ni", np.nan_to_num(W_inv), b)
+    singular = np.full(N, "", dtype=object)
+    instants: list[SingularInstant] = []
+    if exact.any():
+        idx = np.flatnonzero(exact)
+        if motion_fn is None:
+            raise SingularityError(f"sample {idx[0]} (t = {float(motion.t[idx[0]])!r} s) is singular "
+                                   f"(cond = {cond[idx[0]]:.3e}); pass motion_fn to take the continuous limit")
+        x[idx], found = _singular_samples(mech, motion, sys_, idx, motion_fn, span)
+        singular[idx] = [s.kind for s in found]
+        instants += found
+    det_sign = np.sign(np.linalg.det(W))
+    for k in np.flatnonzero(det_sign[:-1] * det_sign[1:] < 0):
+        if singular[k] or singular[k + 1] or motion.config[k] != motion.config[k + 1]:
+            continue
+        cfg = int(motion.config[k])
+        if motion_fn is None:
+            t_s = 0.5 * float(motion.t[k] + motion.t[k + 1])
+            Ws, bs = W[k], b[k]
+        else:
+            t_s = _refine(mech, motion_fn, float(motion.t[k]), float(motion.t[k + 1]), cfg)
+            _, s = _det_at(mech, motion_fn, t_s, cfg)
+            Ws, bs = s.W[0], s.b[0]
+        incons = inconsistency(Ws, bs, RCOND)
+        instants.append(SingularInstant(t_s, REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL, cfg, incons))
+    instants = _dedupe(instants, motion)
+    _flag_parallel_bands(instants, motion, cond, singular)
+
+    cfg2 = motion.config == 2
+    f = x[:, :3]
+    F4 = np.stack([x[:, 3], x[:, 4], np.where(cfg2, sys_.F_spring, x[:, 5])], axis=1)
+    d = motion.d
+    finite = np.all(np.isfinite(x), axis=1)
+    resid = np.where(finite, np.max(np.abs(np.einsum("nij,nj->ni", W, np.nan_to_num(x)) - b), axis=1), np.inf)
+    AU = legs.A - legs.U
+    loop = np.zeros((N, 3))
+    loop[:, 0] = np.max(np.abs(np.linalg.norm(AU, axis=2) - p.l1), axis=1)
+    if progress is not None:
+        progress(N, N)
+    return ForceTrajectory(
+        t=motion.t.copy(), config=motion.config.copy(), p=legs.p,
+        Fd=p.m_d * (legs.ddp + p.g) + f * legs.e[..., 2], rod_force=f, rod_lateral=np.zeros((N, 3)),
+        F4_Q=F4, M4_Q=np.stack([d * F4[:, 1], -d * F4[:, 0], np.zeros(N)], axis=1),  # (0, 0, -d) x F4 in {Q}
+        F_spring=sys_.F_spring, F_ext=np.where(cfg2, x[:, 5], 0.0), cond=cond, dynamics_residual=resid,
+        loop_residual=loop, singular=singular.astype(str),
+        singularities=tuple(sorted(instants, key=lambda s: s.t_s)))

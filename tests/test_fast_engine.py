@@ -1,0 +1,64 @@
+"""The batched engine: the same forces, singular instants and flags as the Pinocchio reference path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pus3sp.mechanism.fast import fast_force_trajectory
+from pus3sp.mechanism.forces import SingularityError
+from pus3sp.mechanism.model import build_mechanism
+from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.params import CaseStudy, MechanismParams
+
+CS = CaseStudy()
+FIELDS = ("Fd", "rod_force", "F4_Q", "M4_Q", "F_ext", "F_spring", "p")
+
+
+@pytest.fixture(scope="module")
+def fast(case_study):
+    mech = case_study.mechanism
+    return fast_force_trajectory(mech, case_study.motion, lambda t: case_study_motion(CS, mech.params, t))
+
+
+def _rows(a):
+    return a if a.ndim == 2 else a[:, None]
+
+
+def test_regular_samples_agree_with_the_reference_to_round_off(case_study, fast):
+    """|x_fast - x_ref| <= 1e-13 cond max(1, |x|): two exact formulations differ by rounding, which the
+    conditioning of the force system amplifies (measured: <= 4e-12 relative, 1e-14 relative / cond)."""
+    ref = case_study.forces
+    ok = ref.singular == ""
+    for name in FIELDS:
+        a, b = _rows(getattr(ref, name)), _rows(getattr(fast, name))
+        scale = np.maximum(1.0, np.max(np.abs(a), axis=1))
+        err = np.max(np.abs(a - b), axis=1)
+        assert np.all(err[ok] <= 1e-13 * ref.cond[ok] * scale[ok]), name
+
+
+def test_removable_limits_agree_with_the_reference(case_study, fast):
+    ref = case_study.forces
+    sing = ref.singular == "removable"
+    assert sing.sum() == 5
+    for name in FIELDS:
+        np.testing.assert_allclose(_rows(getattr(fast, name))[sing], _rows(getattr(ref, name))[sing], atol=1e-9)
+
+
+def test_same_singular_instants_and_flags_as_the_reference(case_study, fast):
+    ref = case_study.forces
+    assert [s.kind for s in fast.singularities] == [s.kind for s in ref.singularities]
+    np.testing.assert_allclose([s.t_s for s in fast.singularities], [s.t_s for s in ref.singularities], atol=1e-9)
+    assert np.array_equal(fast.singular, ref.singular)
+    np.testing.assert_array_equal(fast.cond, ref.cond)
+
+
+def test_rods_with_mass_are_refused():
+    mech = build_mechanism(MechanismParams(m_rod=0.1))
+    with pytest.raises(ValueError, match="massless rods"):
+        fast_force_trajectory(mech, case_study_motion(CS, mech.params, np.array([0.3])))
+
+
+def test_singular_sample_without_motion_function_is_an_error(mech):
+    with pytest.raises(SingularityError, match="is singular"):
+        fast_force_trajectory(mech, case_study_motion(CS, mech.params, np.array([1.0])))
