@@ -9,6 +9,7 @@ import argparse
 import importlib
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from pus3sp.closedchain.kinematics import ClosureError
@@ -47,13 +48,45 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     from pus3sp.plots import write_figures
 
     config = _config(args.config)
+    if args.dt is not None:
+        config = replace(config, case_study=replace(config.case_study, dt=float(args.dt)))
+    if args.jobs < 1:
+        raise ParameterError(f"--jobs {args.jobs}: must be >= 1")
+    if args.engine == "reference" and (args.jobs > 1 or args.stream):
+        raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
     out = prepare_output_dir(args.out)
     t0 = time.perf_counter()
-    result = run_case_study(config, dt=args.dt, progress=_progress_bar)
+    if args.stream:
+        return _stream(config, out, args.jobs, t0)
+    if args.engine == "fast":
+        from pus3sp.mechanism.long_run import concatenate, iter_case_study
+
+        result = concatenate(list(iter_case_study(config, jobs=args.jobs)))
+    else:
+        result = run_case_study(config, progress=_progress_bar)
     summary = build_summary(result)
     elapsed = time.perf_counter() - t0
     files = [*write_case_study_table(result, out), write_summary(summary, out), *write_figures(result, out)]
     print_report(result, summary, files, elapsed)
+    return 0
+
+
+def _stream(config: Config, out: Path, jobs: int, t0: float) -> int:
+    import json
+
+    from pus3sp.mechanism.long_run import iter_case_study, n_samples
+    from pus3sp.output.atomic import write_text_atomic
+    from pus3sp.output.tables import stream_case_study_table
+
+    csv_path, meta_path, instants = stream_case_study_table(iter_case_study(config, jobs=jobs), out)
+    summary = {"samples": n_samples(config), "engine": "fast", "jobs": jobs,
+               "singularities": [{"t_s": s.t_s, "kind": s.kind, "config": s.config,
+                                  "inconsistency": s.inconsistency} for s in instants]}
+    sum_path = write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    print(f"pus3sp case study (streamed): {summary['samples']} samples in {time.perf_counter() - t0:.1f} s, "
+          f"{len(instants)} singular instants")
+    for p in (csv_path, meta_path, sum_path):
+        print(f"  {p}")
     return 0
 
 
@@ -80,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
     cs.add_argument("--out", metavar="DIR", default="out/case_study", help="output folder (default: %(default)s)")
     cs.add_argument("--dt", type=float, default=None, help="sample spacing [s] (default 1e-3, or the config's)")
+    cs.add_argument("--engine", choices=("reference", "fast"), default="reference",
+                    help="reference: Pinocchio RNEA + loop closures (any rod mass); fast: batched numpy "
+                         "Newton-Euler of the platform, massless rods, same results (default: %(default)s)")
+    cs.add_argument("--jobs", type=int, default=1, help="worker processes for --engine fast (default: 1)")
+    cs.add_argument("--stream", action="store_true",
+                    help="long runs: stream the CSV chunk by chunk with bounded memory (no figures; "
+                         "summary.json lists the singular instants only)")
     cs.set_defaults(func=run_case_study_command)
     ur = sub.add_parser("urdf", help="write the URDF of a parameter set")
     ur.add_argument("--config", metavar="FILE")

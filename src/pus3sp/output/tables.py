@@ -5,12 +5,13 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult
-from pus3sp.output.atomic import write_text_atomic
+from pus3sp.output.atomic import write_atomic, write_text_atomic
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -90,12 +91,13 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
                              "on a sample that is not flagged singular: refusing to write it")
 
 
-def format_csv(cols: dict[str, np.ndarray]) -> str:
+def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
     """CSV text; floats with 17 significant digits, non-finite values (flagged samples only) left empty."""
     _check_finite(cols)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(list(cols))
+    if header:
+        w.writerow(list(cols))
     n = len(cols["t_s"])
     arrays = list(cols.values())
     for i in range(n):
@@ -110,10 +112,27 @@ def format_csv(cols: dict[str, np.ndarray]) -> str:
     return buf.getvalue()
 
 
+def _write_columns(out_dir: Path) -> Path:
+    meta = {name: {"unit": u, "frame": fr, "description": desc} for name, (u, fr, desc) in COLUMNS.items()}
+    return write_text_atomic(out_dir / "case_study_columns.json", json.dumps(meta, indent=2) + "\n")
+
+
 def write_case_study_table(result: CaseStudyResult, out_dir: Path) -> tuple[Path, Path]:
     """Write ``case_study.csv`` and its column dictionary ``case_study_columns.json``."""
-    cols = case_study_rows(result)
-    csv_path = write_text_atomic(out_dir / "case_study.csv", format_csv(cols))
-    meta = {name: {"unit": u, "frame": fr, "description": desc} for name, (u, fr, desc) in COLUMNS.items()}
-    meta_path = write_text_atomic(out_dir / "case_study_columns.json", json.dumps(meta, indent=2) + "\n")
-    return csv_path, meta_path
+    csv_path = write_text_atomic(out_dir / "case_study.csv", format_csv(case_study_rows(result)))
+    return csv_path, _write_columns(out_dir)
+
+
+def stream_case_study_table(chunks: Iterable[CaseStudyResult], out_dir: Path) -> tuple[Path, Path, list]:
+    """Write ``case_study.csv`` chunk by chunk (bounded memory), atomically; returns the paths and the
+    singular instants of all chunks."""
+    instants: list = []
+
+    def writer(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            for k, chunk in enumerate(chunks):
+                fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
+                instants.extend(chunk.forces.singularities)
+
+    csv_path = write_atomic(out_dir / "case_study.csv", writer)
+    return csv_path, _write_columns(out_dir), instants

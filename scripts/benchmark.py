@@ -1,0 +1,136 @@
+"""Benchmark: one closed-loop inverse-dynamics sample against one ``pin.rnea`` call, in the same run.
+
+    python scripts/benchmark.py                 # full: case study, 1e5 and 1e6 samples, --jobs scaling
+    python scripts/benchmark.py --quick         # case study and 1e5 samples only
+
+"Per sample" is the whole pipeline of the batched engine over the case-study trajectory (4001 samples):
+motion law -> closed-loop state (platform and leg kinematics) -> forces (platform Newton-Euler, sliders)
+-> diagnostics (conditioning, residuals, singular samples and instants), divided by the number of
+samples; medians over repetitions. The last line is exactly
+``per_sample_us=<x> rnea_us=<y> ratio=<x/y>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import statistics
+import sys
+import tempfile
+import time
+import tracemalloc
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from pus3sp.mechanism.fast import fast_force_trajectory
+from pus3sp.mechanism.forces import inverse_dynamics_trajectory
+from pus3sp.mechanism.kinematics import tree_states
+from pus3sp.mechanism.long_run import iter_case_study
+from pus3sp.mechanism.model import build_mechanism
+from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.output.tables import stream_case_study_table
+from pus3sp.params import Config
+
+
+def _median_time(fn, repeat: int, number: int = 1) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number)
+    return statistics.median(times)
+
+
+def _config_with_samples(n: int) -> Config:
+    cfg = Config()
+    return replace(cfg, case_study=replace(cfg.case_study, dt=cfg.case_study.t_end / (n - 1)))
+
+
+def _throughput(n: int, jobs: int) -> tuple[float, float]:
+    """(samples per second, peak traced memory of this process [MB]) for a run of n samples, no output."""
+    cfg = _config_with_samples(n)
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    count = sum(len(chunk.motion) for chunk in iter_case_study(cfg, jobs=jobs))
+    elapsed = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] / 1e6
+    tracemalloc.stop()
+    assert count == n
+    return n / elapsed, peak
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="skip the 1e6-sample runs")
+    parser.add_argument("--repeat", type=int, default=7, help="repetitions for the medians (default 7)")
+    parser.add_argument("--jobs", type=int, nargs="*", default=None,
+                        help="worker counts for the scaling table (default: 1 .. cores)")
+    args = parser.parse_args()
+    cores = os.cpu_count() or 1
+    jobs_list = args.jobs or list(range(1, cores + 1))
+
+    cfg = Config()
+    cs = cfg.case_study
+    mech = build_mechanism(cfg.mechanism)
+
+    def motion_fn(t):
+        return case_study_motion(cs, mech.params, t)
+
+    motion = motion_fn(np.arange(round(cs.t_end / cs.dt) + 1) * cs.dt)
+    n = len(motion)
+
+    def pipeline():
+        mo = motion_fn(np.arange(n) * cs.dt)
+        return fast_force_trajectory(mech, mo, motion_fn)
+
+    pipeline()
+    per_sample_us = _median_time(pipeline, args.repeat) / n * 1e6
+
+    model = mech.chain.model
+    data = model.createData()
+    q, v, a = tree_states(mech, motion.at(np.arange(300, 301)))
+    q, v, a = q[0], v[0], a[0]
+    rnea_us = _median_time(lambda: pin.rnea(model, data, q, v, a), args.repeat, number=20000) * 1e6
+
+    t0 = time.perf_counter()
+    inverse_dynamics_trajectory(mech, motion, motion_fn)
+    reference_us = (time.perf_counter() - t0) / n * 1e6
+
+    print(f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
+          f"  numpy {np.__version__}  {platform.machine()}  {cores} cores")
+    print(f"{'quantity':<58} {'value':>14}")
+    print(f"{'pin.rnea, one call (median) [us]':<58} {rnea_us:14.3f}")
+    print(f"{'batched engine, per case-study sample (median) [us]':<58} {per_sample_us:14.3f}")
+    print(f"{'  ratio to one RNEA call':<58} {per_sample_us / rnea_us:14.2f}")
+    print(f"{'reference path (Pinocchio per sample), per sample [us]':<58} {reference_us:14.1f}")
+    print(f"{'  ratio to one RNEA call':<58} {reference_us / rnea_us:14.1f}")
+
+    sizes = [100_000] if args.quick else [100_000, 1_000_000]
+    for size in sizes:
+        for jobs in jobs_list:
+            rate, peak = _throughput(size, jobs)
+            label = f"throughput, {size:.0e} samples, --jobs {jobs} [samples/s]"
+            print(f"{label:<58} {rate:14.0f}")
+            if jobs == 1:
+                print(f"{'  peak traced memory of the process [MB]':<58} {peak:14.1f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        size = sizes[0]
+        t0 = time.perf_counter()
+        stream_case_study_table(iter_case_study(_config_with_samples(size), jobs=1), Path(tmp))
+        rate = size / (time.perf_counter() - t0)
+        print(f"{f'streamed to CSV, {size:.0e} samples, --jobs 1 [samples/s]':<58} {rate:14.0f}")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"{'peak RSS, this process / largest worker [MB]':<58} {rss:8.0f} / {child:.0f}")
+    print(f"per_sample_us={per_sample_us:.3f} rnea_us={rnea_us:.3f} ratio={per_sample_us / rnea_us:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""Long case-study runs: chunks of samples computed by the batched engine, serially or in processes.
+
+A run of N samples is cut into chunks of ``chunk`` samples. Each chunk is computed with ``margin``
+extra samples on either side, so that singular instants at its edges and the flagged bands around
+them are seen exactly as in one piece; only the chunk's own samples are kept. Chunks are yielded in
+order, and at most ``2 * jobs`` are in flight, so memory stays bounded whatever N is. The result
+does not depend on ``jobs``: each chunk is computed by the same deterministic function.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.mechanism.fast import fast_force_trajectory
+from pus3sp.mechanism.forces import ForceTrajectory
+from pus3sp.mechanism.model import Mechanism, build_mechanism
+from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.params import Config
+
+DEFAULT_CHUNK = 50_000
+
+
+@dataclass(frozen=True)
+class ChunkSpec:
+    """Samples [start, stop) of a run of ``n`` samples, computed with ``margin`` samples around them."""
+
+    start: int
+    stop: int
+    n: int
+    margin: int
+
+
+def chunk_specs(n: int, chunk: int = DEFAULT_CHUNK, margin: int | None = None) -> list[ChunkSpec]:
+    if chunk < 1:
+        raise ValueError(f"chunk = {chunk} must be >= 1")
+    margin = max(16, chunk // 10) if margin is None else margin
+    return [ChunkSpec(k, min(k + chunk, n), n, margin) for k in range(0, n, chunk)]
+
+
+def _sample_times(config: Config, k0: int, k1: int) -> np.ndarray:
+    return np.arange(k0, k1) * config.case_study.dt
+
+
+def n_samples(config: Config) -> int:
+    cs = config.case_study
+    return round(cs.t_end / cs.dt) + 1
+
+
+def compute_chunk(config: Config, spec: ChunkSpec, mech: Mechanism | None = None) -> CaseStudyResult:
+    """The case study's samples [spec.start, spec.stop) by the batched engine."""
+    mech = mech or build_mechanism(config.mechanism)
+    cs = config.case_study
+    lo, hi = max(0, spec.start - spec.margin), min(spec.n, spec.stop + spec.margin)
+    motion = case_study_motion(cs, mech.params, _sample_times(config, lo, hi))
+    ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t),
+                               t_range=(0.0, (spec.n - 1) * cs.dt))
+    keep = slice(spec.start - lo, spec.stop - lo)
+    t0 = spec.start * cs.dt
+    t1 = spec.stop * cs.dt if spec.stop < spec.n else np.inf
+    mine = tuple(s for s in ft.singularities if t0 - 0.5 * cs.dt <= s.t_s < t1 - 0.5 * cs.dt)
+    return CaseStudyResult(config, mech, motion.at(keep), _slice(ft, keep, mine))
+
+
+def _slice(ft: ForceTrajectory, keep: slice, singularities: tuple) -> ForceTrajectory:
+    fields = {name: getattr(ft, name)[keep] for name in ft.__dataclass_fields__ if name != "singularities"}
+    return ForceTrajectory(**fields, singularities=singularities)
+
+
+_WORKER: dict[str, object] = {}
+
+
+def _init_worker(config: Config) -> None:
+    _WORKER["config"] = config
+    _WORKER["mech"] = build_mechanism(config.mechanism)
+
+
+def _run_in_worker(spec: ChunkSpec) -> CaseStudyResult:
+    result = compute_chunk(_WORKER["config"], spec, _WORKER["mech"])  # type: ignore[arg-type]
+    return replace(result, mechanism=None)  # the parent has its own model; do not pickle Pinocchio objects
+
+
+def iter_case_study(config: Config, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1,
+                    margin: int | None = None) -> Iterator[CaseStudyResult]:
+    """Yield the case study chunk by chunk, in order (``jobs`` worker processes when > 1)."""
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs} must be >= 1")
+    specs = chunk_specs(n_samples(config), chunk, margin)
+    mech = build_mechanism(config.mechanism)
+    if jobs == 1:
+        for spec in specs:
+            yield compute_chunk(config, spec, mech)
+        return
+    ctx = mp.get_context("fork")
+    with ctx.Pool(jobs, initializer=_init_worker, initargs=(config,)) as pool:
+        pending: deque = deque()
+        todo = iter(specs)
+        for spec in todo:
+            pending.append(pool.apply_async(_run_in_worker, (spec,)))
+            if len(pending) >= 2 * jobs:
+                break
+        while pending:
+            result = pending.popleft().get()
+            nxt = next(todo, None)
+            if nxt is not None:
+                pending.append(pool.apply_async(_run_in_worker, (nxt,)))
+            yield replace(result, mechanism=mech)
+
+
+def concatenate(chunks: list[CaseStudyResult]) -> CaseStudyResult:
+    """One result from consecutive chunks (for runs that fit in memory)."""
+    first = chunks[0]
+    fts = [c.forces for c in chunks]
+    fields = {name: np.concatenate([getattr(f, name) for f in fts])
+              for name in first.forces.__dataclass_fields__ if name != "singularities"}
+    forces = ForceTrajectory(**fields, singularities=tuple(s for f in fts for s in f.singularities))
+    mos = [c.motion for c in chunks]
+    motion = PlatformMotion(*(np.concatenate([getattr(m, name) for m in mos])
+                              for name in ("t", "phi", "dphi", "ddphi", "d", "dd", "ddd", "config")))
+    return CaseStudyResult(first.config, first.mechanism, motion, forces)

@@ -1,0 +1,67 @@
+"""Long runs: chunked and parallel evaluation give the same numbers as one serial piece."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pus3sp import cli
+from pus3sp.mechanism.fast import fast_force_trajectory
+from pus3sp.mechanism.long_run import chunk_specs, concatenate, iter_case_study
+from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.params import Config
+
+CFG = replace(Config(), case_study=replace(Config().case_study, dt=2e-3))
+FIELDS = ("Fd", "rod_force", "F4_Q", "M4_Q", "F_ext", "cond", "singular")
+
+
+@pytest.fixture(scope="module")
+def whole(mech):
+    cs = CFG.case_study
+    mo = case_study_motion(cs, mech.params)
+    return fast_force_trajectory(mech, mo, lambda t: case_study_motion(cs, mech.params, t))
+
+
+def _same(a, b):
+    for name in FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+    assert [(s.t_s, s.kind) for s in a.singularities] == [(s.t_s, s.kind) for s in b.singularities]
+
+
+def test_chunks_cover_every_sample_once():
+    specs = chunk_specs(10_001, chunk=3000)
+    assert [(s.start, s.stop) for s in specs] == [(0, 3000), (3000, 6000), (6000, 9000), (9000, 10_001)]
+
+
+def test_small_chunks_give_the_same_result_as_one_piece(whole):
+    _same(concatenate(list(iter_case_study(CFG, chunk=333))).forces, whole)
+
+
+def test_two_processes_give_the_same_result_as_one(whole):
+    _same(concatenate(list(iter_case_study(CFG, chunk=500, jobs=2))).forces, whole)
+
+
+def test_fast_engine_from_the_command_line_matches_the_reference(tmp_path):
+    out_f, out_r = tmp_path / "f", tmp_path / "r"
+    assert cli.main(["case-study", "--dt", "0.02", "--engine", "fast", "--jobs", "2", "--out", str(out_f)]) == 0
+    assert cli.main(["case-study", "--dt", "0.02", "--out", str(out_r)]) == 0
+    rows = [list(csv.DictReader(open(p / "case_study.csv"))) for p in (out_f, out_r)]
+    for rf, rr in zip(*rows):
+        assert rf["singular"] == rr["singular"]
+        assert float(rf["Fd1_N"]) == pytest.approx(float(rr["Fd1_N"]), rel=1e-9, abs=1e-9)
+
+
+def test_streamed_csv_equals_the_in_memory_csv(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli.main(["case-study", "--dt", "0.02", "--engine", "fast", "--stream", "--out", str(a)]) == 0
+    assert cli.main(["case-study", "--dt", "0.02", "--engine", "fast", "--out", str(b)]) == 0
+    assert (a / "case_study.csv").read_text() == (b / "case_study.csv").read_text()
+
+
+def test_jobs_with_the_reference_engine_is_an_input_error(tmp_path, capsys):
+    assert cli.main(["case-study", "--jobs", "2", "--out", str(tmp_path)]) == 2
+    assert "--engine fast" in capsys.readouterr().err
