@@ -8,7 +8,6 @@ its animation, place a body where Pinocchio does at a seeked time, and switch th
 from __future__ import annotations
 
 import io
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,7 @@ from pus3sp.params import Config
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import FREE_COLOUR, LOCKED_COLOUR, VISUALS, build_scene, case_study_trajectory
 from pus3sp.viewer.server import MeshcatServer
+from viewer_support import alarm_fixture
 
 CHROMIUM = Path("/usr/bin/chromium")
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (PyPI) is not installed")
@@ -41,15 +41,7 @@ BODIES = ("platform_0", "platform_2", "rod1_0", "slider2_0")  # platform centre 
 ALLOWED = ("file:", "data:", "blob:", "http://127.0.0.1:", "ws://127.0.0.1:")
 
 
-@pytest.fixture(autouse=True)
-def _timeout():
-    def expire(signum, frame):
-        raise TimeoutError(f"test exceeded {TEST_TIMEOUT_S} s")
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(TEST_TIMEOUT_S)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+_timeout = alarm_fixture(TEST_TIMEOUT_S)
 
 
 @pytest.fixture(scope="module")

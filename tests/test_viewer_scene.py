@@ -32,21 +32,13 @@ from pus3sp.viewer.scene import (
     case_study_trajectory,
 )
 from pus3sp.viewer.server import MeshcatServer
+from viewer_support import alarm_fixture
 
 DT = 0.01  # the default: samples fall inside the parallel-singularity bands
 TEST_TIMEOUT_S = 60
 
 
-@pytest.fixture(autouse=True)
-def _timeout():
-    """Fail (instead of hanging) after TEST_TIMEOUT_S: meshcat calls block forever on a dead server."""
-    def expire(signum, frame):
-        raise TimeoutError(f"test exceeded {TEST_TIMEOUT_S} s")
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(TEST_TIMEOUT_S)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+_timeout = alarm_fixture(TEST_TIMEOUT_S)
 
 
 @pytest.fixture(scope="module")

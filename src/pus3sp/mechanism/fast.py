@@ -27,13 +27,13 @@ import numpy as np
 
 from pus3sp.closedchain.singular import CONSISTENCY_TOL, PARALLEL, REMOVABLE, inconsistency, removable_limit
 from pus3sp.mechanism.forces import (
-    FD_STEP_S,
     ForceTrajectory,
     MotionFunction,
     SingularInstant,
     SingularityError,
     _dedupe,
     _flag_parallel_bands,
+    derivative_stencil,
 )
 from pus3sp.mechanism.kinematics import LegKinematics, leg_kinematics
 from pus3sp.mechanism.model import Mechanism
@@ -72,22 +72,9 @@ def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
 
 def _stencils(motion_fn: MotionFunction, t: np.ndarray, config: np.ndarray, t_range: tuple[float, float]
               ) -> tuple[np.ndarray, np.ndarray]:
-    """Finite-difference times (n, 5) and weights (n, 5) for d/dt at each t, as in the reference path."""
-    h = FD_STEP_S
-    times = np.empty((t.size, 5))
-    weights = np.empty((t.size, 5))
-    for k, (tk, ck) in enumerate(zip(t, config)):
-        probe = motion_fn(np.array([tk - 2 * h, tk + 2 * h])).config
-        if tk - 2 * h >= t_range[0] and tk + 2 * h <= t_range[1] and np.all(probe == ck):
-            times[k] = tk + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
-            weights[k] = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
-        else:
-            h1 = 10.0 * h
-            ahead = tk + 4 * h1 <= t_range[1] and motion_fn(np.array([tk + 4 * h1])).config[0] == ck
-            side = 1.0 if ahead else -1.0
-            times[k] = tk + side * h1 * np.arange(5.0)
-            weights[k] = side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h1)
-    return times, weights
+    """Finite-difference times and weights, shapes (n, 5), the same stencils as the reference path."""
+    pairs = [derivative_stencil(motion_fn, float(tk), int(ck), t_range) for tk, ck in zip(t, config)]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
 def _with_config(motion: PlatformMotion, config: np.ndarray) -> PlatformMotion:

@@ -124,21 +124,30 @@ def _system_at(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: np.
     return out
 
 
-def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: float, config: int,
-                     t_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """d(A, b)/dt at t by finite differences that stay in one configuration and inside t_range."""
+def derivative_stencil(motion_fn: MotionFunction, t: float, config: int, t_range: tuple[float, float]
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Times and weights of a finite-difference d/dt at t that stays in one configuration and in t_range.
+
+    Fourth-order central differences (step FD_STEP_S) where both sides qualify, else the fourth-order
+    one-sided stencil towards the side in the same configuration (step 10 FD_STEP_S: it amplifies
+    round-off more, a larger step balances it). Returns (times (5,), weights (5,)).
+    """
     h = FD_STEP_S
     probe = motion_fn(np.array([t - 2 * h, t + 2 * h])).config
-    both = t - 2 * h >= t_range[0] and t + 2 * h <= t_range[1] and np.all(probe == config)
-    if both:  # fourth-order central difference
-        s = _system_at(mech, ws, motion_fn, t + h * np.array([-2.0, -1.0, 1.0, 2.0]))
-        w = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * h)
-    else:  # fourth-order one-sided difference, towards the side in the same configuration
-        h = 10.0 * FD_STEP_S  # the one-sided stencil amplifies round-off more: a larger step balances it
-        ahead = t + 4 * h <= t_range[1] and motion_fn(np.array([t + 4 * h])).config[0] == config
-        side = 1.0 if ahead else -1.0
-        s = _system_at(mech, ws, motion_fn, t + side * h * np.arange(5.0))
-        w = side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+    if t - 2 * h >= t_range[0] and t + 2 * h <= t_range[1] and np.all(probe == config):
+        return t + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0]), np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
+    h = 10.0 * FD_STEP_S
+    ahead = t + 4 * h <= t_range[1] and motion_fn(np.array([t + 4 * h])).config[0] == config
+    side = 1.0 if ahead else -1.0
+    return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+
+
+def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: float, config: int,
+                     t_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """d(A, b)/dt at t (see :func:`derivative_stencil`)."""
+    times, w = derivative_stencil(motion_fn, t, config, t_range)
+    s = _system_at(mech, ws, motion_fn, times[w != 0.0])
+    w = w[w != 0.0]
     dA = sum(wk * sk[0] for wk, sk in zip(w, s))
     db = sum(wk * sk[1] for wk, sk in zip(w, s))
     return dA, db
