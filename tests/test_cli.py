@@ -51,7 +51,7 @@ def test_csv_numbers_are_finite_and_singular_samples_labelled(run_dir):
     assert [r["t_s"] for r in rows if r["singular"] == "removable"] == ["0.0", "1.0", "2.0", "3.0", "4.0"]
     for r in rows:
         for k, v in r.items():
-            if k != "singular":
+            if k not in ("singular", "regime", "law_consistent"):
                 assert np.isfinite(float(v)), (k, r["t_s"])
 
 
@@ -125,3 +125,17 @@ def test_urdf_command_writes_the_prototype(tmp_path):
     from pathlib import Path
 
     assert target.read_text() == (Path(__file__).resolve().parent.parent / "urdf" / "pus3sp.urdf").read_text()
+
+
+def test_each_sample_reports_its_joint_law_regime_and_consistency(run_dir):
+    """Configuration 2 obeys the spring law everywhere; the locked phase would need Fw > F_pre (and so
+    unlock) only on the approach to the parallel singularities."""
+    with open(run_dir / "case_study.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        assert r["regime"] == ("locked" if r["config"] == "1" else "spring")
+        if r["config"] == "2" and r["singular"] != "parallel":
+            assert r["law_consistent"] == "true", r["t_s"]
+    s = json.loads((run_dir / "summary.json").read_text())
+    intervals = s["joint_law"]["intervals_violating_the_law_s"]
+    assert len(intervals) == 2 and 0.7 < intervals[0][0] < intervals[0][1] < 0.8

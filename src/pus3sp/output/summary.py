@@ -16,6 +16,7 @@ import numpy as np
 from pus3sp.mechanism.case_study import CaseStudyResult, forces_at_switch
 from pus3sp.mechanism.forces import COND_BAND, ForceTrajectory
 from pus3sp.output.atomic import write_text_atomic
+from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics
 
 RANGE_COLUMNS = ("Fd1_N", "Fd2_N", "Fd3_N", "f1_N", "f2_N", "f3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
                  "F_spring_N", "F_ext_N")
@@ -142,6 +143,15 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
                     "correlation_where_cond_below_300": _round(corr_calm),
                     "note": "the pressing force -F_ext tracks F_spring except next to the parallel singularities"},
     })
+    law = classify_inverse_dynamics(SlideLaw.from_params(p), f, result.motion)
+    bad = law.determined & ~law.consistent
+    joint_law = {
+        "regime_counts": {r: int(np.sum(law.regime == r)) for r in ("locked", "spring", "end_stop")},
+        "consistent": bool(not bad.any()),
+        "intervals_violating_the_law_s": _intervals(f.t, bad),
+        "note": "where the locked slide would need Fw > F_pre, the prescribed locked motion is not what the "
+                "force-triggered slide would do: it would unlock (see pus3sp simulate)",
+    }
     return {
         "inputs": {"mechanism": {k: v for k, v in vars(p).items()}, "case_study": vars(cs)},
         "samples": int(f.t.size),
@@ -150,6 +160,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "parallel_band_cond_threshold": COND_BAND,
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
         "paper_claims": claims,
+        "joint_law": joint_law,
         "max_dynamics_residual_N": _round(np.max(f.dynamics_residual[regular])),
         "max_loop_residual": {"position_m": _round(np.max(f.loop_residual[:, 0])),
                               "velocity_m_s": _round(np.max(f.loop_residual[:, 1])),

@@ -12,6 +12,7 @@ import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult
 from pus3sp.output.atomic import write_atomic, write_text_atomic
+from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -45,6 +46,10 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
     "singular": ("-", "-", "'' regular; 'removable': rank loss with a finite limit (value = the limit); "
                            "'parallel': within the band around a parallel singularity (forces unbounded "
                            "at the instant; empty force fields = no finite force exists)"),
+    "regime": ("-", "-", "regime of the middle slide under the force-triggered joint law (paper Fig. 2): "
+                         "locked, spring or end_stop"),
+    "law_consistent": ("-", "-", "true when the prescribed motion obeys the joint law at this sample "
+                                 "(locked: Fw <= F_pre; spring: Fw = F_spring(d); end stop: Fw >= F_max)"),
     "dynamics_residual_N": ("N", "-", "max |[S^T J^T] x - (RNEA - tau_spring)|"),
     "loop_residual_m": ("m", "O", "max |p_rod_tip - p_platform| over the three cut joints"),
 }
@@ -71,6 +76,9 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
     cols["F_ext_N"] = f.F_ext
     cols["cond"] = f.cond
     cols["singular"] = f.singular
+    law = classify_inverse_dynamics(SlideLaw.from_params(result.config.mechanism), f, mo)
+    cols["regime"] = law.regime
+    cols["law_consistent"] = np.where(law.consistent, "true", "false")
     cols["dynamics_residual_N"] = f.dynamics_residual
     cols["loop_residual_m"] = f.loop_residual[:, 0]
     assert list(cols) == list(COLUMNS)
