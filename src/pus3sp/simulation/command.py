@@ -65,7 +65,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--t0", type=float, default=None, help="start time [s] (replay: 1.9; shock: 0)")
     p.add_argument("--t1", type=float, default=None, help="end time [s] (replay: 2.5; shock: 0.6)")
     p.add_argument("--dt", type=float, default=1e-3, help="rk4 step / largest adaptive step [s]")
-    p.add_argument("--integrator", choices=("rk4", "adaptive"), default="rk4")
+    p.add_argument("--integrator", choices=("rk4", "adaptive"), default=None,
+                   help="rk4: fixed step --dt; adaptive: Dormand-Prince 5(4) with error control, largest step "
+                        "--dt (default: rk4 for replay, adaptive for shock, whose stiff servos and impacts "
+                        "need step control)")
     p.add_argument("--loads", type=Path, default=None, help="replay: CSV load profile to apply instead")
     p.add_argument("--start-state", type=Path, default=None, help="replay: JSON start state {q, v}")
     p.set_defaults(func=run_simulate)
@@ -119,7 +122,8 @@ def _replay(args: argparse.Namespace, config: Config) -> list[Path]:
     t1 = 2.5 if args.t1 is None else args.t1
     profile = read_load_profile(args.loads) if args.loads else None
     start = read_start_state(args.start_state) if args.start_state else None
-    r = run_replay(config, t0=t0, t1=t1, dt=args.dt, integrator=args.integrator, profile=profile, start=start)
+    integrator = args.integrator or "rk4"
+    r = run_replay(config, t0=t0, t1=t1, dt=args.dt, integrator=integrator, profile=profile, start=start)
     sim = r.sim
     cols = simulation_table(r.mech, sim, reference_motion(config, sim.t))
     law = SlideLaw.from_params(config.mechanism)
@@ -130,7 +134,7 @@ def _replay(args: argparse.Namespace, config: Config) -> list[Path]:
         ("t_s", "t"), ("regime", "regime"), ("consistent", "consistent"), ("margin_N", "margin_N"),
         ("reason", "reason"))}
     check["consistent"] = check["consistent"].astype(int)
-    title = f"replay {t0}-{t1} s, {args.integrator}, dt = {args.dt} s"
+    title = f"replay {t0}-{t1} s, {integrator}, dt = {args.dt} s"
     paths = write_all({
         "simulation.csv": lambda p: atomic_write_text(p, table_csv(cols)),
         "events.json": lambda p: atomic_write_text(p, events_json(sim.events)),
@@ -157,7 +161,7 @@ def _shock(args: argparse.Namespace, config: Config) -> list[Path]:
     spec = ShockSpec() if args.t1 is None else ShockSpec(t_end=args.t1)
     if not spec.t_end > 0:
         raise InputError(f"--t1 = {spec.t_end} s must be > 0")
-    c = run_shock(config, spec, integrator=args.integrator, dt=args.dt)
+    c = run_shock(config, spec, integrator=args.integrator or "adaptive", dt=args.dt)
     law = SlideLaw.from_params(config.mechanism)
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     tabs = {}
@@ -206,7 +210,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         print(f"pus3sp simulate: error: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:
-        print(f"pus3sp simulate: simulation failed: {exc}", file=sys.stderr)
+        hint = (" (a fixed step too large for the dynamics diverges: try --integrator adaptive or a smaller --dt)"
+                if args.integrator == "rk4" else "")
+        print(f"pus3sp simulate: simulation failed: {exc}{hint}", file=sys.stderr)
         return 1
     except ValueError as exc:
         print(f"pus3sp simulate: error: {exc}", file=sys.stderr)

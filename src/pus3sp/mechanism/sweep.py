@@ -1,0 +1,80 @@
+"""Parameter sweeps: the case study for many configurations, serially or over processes.
+
+Each configuration is computed by the batched engine (:mod:`pus3sp.mechanism.fast`) in one piece; the
+result of a sweep does not depend on ``jobs`` (the same deterministic function per configuration,
+results returned in input order).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pus3sp.mechanism.fast import fast_force_trajectory
+from pus3sp.mechanism.model import build_mechanism
+from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.params import Config
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """Headline numbers of one configuration's case study (regular samples, i.e. outside the parallel bands).
+
+    peak_Fd_N: max |Fd_i| [N]; peak_F4_N: max |F4| [N]; peak_F_ext_N: max |F_ext| [N];
+    parallel_s / removable_s: the singular instants [s]; min_cond / max_cond: of the wrench matrix.
+    """
+
+    config: Config
+    peak_Fd_N: float
+    peak_F4_N: float
+    peak_F_ext_N: float
+    parallel_s: tuple[float, ...]
+    removable_s: tuple[float, ...]
+    min_cond: float
+    max_cond: float
+
+
+def evaluate(config: Config) -> SweepPoint:
+    """The case study of one configuration by the batched engine."""
+    mech = build_mechanism(config.mechanism)
+    cs = config.case_study
+    motion = case_study_motion(cs, mech.params)
+    ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t))
+    ok = ft.singular != "parallel"
+    return SweepPoint(
+        config=config,
+        peak_Fd_N=float(np.max(np.abs(ft.Fd[ok]))),
+        peak_F4_N=float(np.max(np.linalg.norm(ft.F4_Q[ok], axis=1))),
+        peak_F_ext_N=float(np.max(np.abs(ft.F_ext[ok]))),
+        parallel_s=tuple(s.t_s for s in ft.singularities if s.kind == "parallel"),
+        removable_s=tuple(s.t_s for s in ft.singularities if s.kind == "removable"),
+        min_cond=float(np.min(ft.cond)),
+        max_cond=float(np.max(ft.cond[ok])),
+    )
+
+
+def sweep(configs: Sequence[Config], jobs: int = 1) -> list[SweepPoint]:
+    """Evaluate every configuration; ``jobs`` > 1 uses that many worker processes. Input order is kept.
+
+    A configuration that fails (e.g. an unreachable pose) raises its error, naming the configuration.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs} must be >= 1")
+    if jobs == 1 or len(configs) <= 1:
+        return [_evaluate_named(k, c) for k, c in enumerate(configs)]
+    with mp.get_context("fork").Pool(min(jobs, len(configs))) as pool:
+        return pool.starmap(_evaluate_named, list(enumerate(configs)))
+
+
+class SweepError(ValueError):
+    """One point of a sweep failed; the message names the point and the cause."""
+
+
+def _evaluate_named(k: int, config: Config) -> SweepPoint:
+    try:
+        return evaluate(config)
+    except ValueError as exc:
+        raise SweepError(f"sweep point {k} ({config.mechanism}): {type(exc).__name__}: {exc}") from None
