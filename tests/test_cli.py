@@ -96,7 +96,7 @@ def test_unreachable_trajectory_names_the_leg_and_time(tmp_path, capsys):
     assert cli.main(["case-study", "--config", str(cfg), "--out", str(out), "--dt", "0.01"]) == 2
     err = capsys.readouterr().err
     assert "cannot reach" in err and "at t = " in err and "by " in err
-    assert list(out.iterdir()) == []
+    assert not out.exists()  # the folder the failed run created is removed again
 
 
 def test_unwritable_output_folder_exits_3(tmp_path, capsys):

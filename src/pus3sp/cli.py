@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import time
 from dataclasses import replace
@@ -54,19 +55,28 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         raise ParameterError(f"--jobs {args.jobs}: must be >= 1")
     if args.engine == "reference" and (args.jobs > 1 or args.stream):
         raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
+    if args.engine == "fast" and config.mechanism.m_rod != 0.0:
+        raise ParameterError(f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; "
+                             "use --engine reference")
+    existed = Path(args.out).exists()
     out = prepare_output_dir(args.out)
-    t0 = time.perf_counter()
-    if args.stream:
-        return _stream(config, out, args.jobs, t0)
-    if args.engine == "fast":
-        from pus3sp.mechanism.long_run import concatenate, iter_case_study
+    try:
+        t0 = time.perf_counter()
+        if args.stream:
+            return _stream(config, out, args.jobs, t0)
+        if args.engine == "fast":
+            from pus3sp.mechanism.long_run import concatenate, iter_case_study
 
-        result = concatenate(list(iter_case_study(config, jobs=args.jobs)))
-    else:
-        result = run_case_study(config, progress=_progress_bar)
-    summary = build_summary(result)
-    elapsed = time.perf_counter() - t0
-    files = [*write_case_study_table(result, out), write_summary(summary, out), *write_figures(result, out)]
+            result = concatenate(list(iter_case_study(config, jobs=args.jobs)))
+        else:
+            result = run_case_study(config, progress=_progress_bar)
+        summary = build_summary(result)
+        elapsed = time.perf_counter() - t0
+        files = [*write_case_study_table(result, out), write_summary(summary, out), *write_figures(result, out)]
+    except BaseException:
+        if not existed and not any(out.iterdir()):
+            out.rmdir()  # leave no trace of a failed run in a folder it created
+        raise
     print_report(result, summary, files, elapsed)
     return 0
 
@@ -148,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("pus3sp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into e.g. `head`: stop quietly, as Unix tools do
+        sys.stdout = open(os.devnull, "w")  # python would flush the broken stdout at exit
+        return 0
 
 
 if __name__ == "__main__":

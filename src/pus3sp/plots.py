@@ -41,13 +41,19 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
     f = result.forces
     sel = f.config == cfg
     t = f.t[sel]
+    band = f.singular[sel] == "parallel"  # not drawn: the forces are unbounded there
+
+    def masked(y: np.ndarray) -> np.ndarray:
+        return np.where(band, np.nan, y)
+
     if kind == "Fd":
-        curves = {f"$F_{{d{k + 1}}}$ (on slider {k + 1}, +z$_O$)": f.Fd[sel, k] for k in range(3)}
+        curves = {f"$F_{{d{k + 1}}}$ (actuator on slider {k + 1}, +z$_O$)": masked(f.Fd[sel, k]) for k in range(3)}
     elif kind == "F4":
-        curves = {f"$F_{a}$": f.F4_Q[sel, k] for k, a in enumerate("uvw")}
+        curves = {f"$F_{a}$": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
         curves["$F_{pre}$"] = np.full(t.shape, result.config.mechanism.F_pre)
     else:
-        curves = {"$F_{ext}$ (along w at Q)": f.F_ext[sel], "$F_{spring}$ (along +w)": f.F_spring[sel]}
+        curves = {"$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
+                  "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel]}
     fig, ax = plt.subplots(figsize=(8.0, 4.5), dpi=110)
     for label, y in curves.items():
         style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == "$F_{pre}$" else {"lw": 1.4}
@@ -62,14 +68,17 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
         if s.kind == "parallel":
             band = (f.singular == "parallel") & (np.abs(f.t - s.t_s) < 0.05)
             lo, hi = (f.t[band][0], f.t[band][-1]) if band.any() else (s.t_s, s.t_s)
-            ax.axvspan(lo - 2e-3, hi + 2e-3, color="tab:red", alpha=0.18,
-                       label="parallel singularity (forces unbounded)" if first_band else None)
+            pad = max(0.0, 0.004 * (t[-1] - t[0]) - 0.5 * (hi - lo))  # widened to be visible at this scale
+            ax.axvspan(lo - pad, hi + pad, color="tab:red", alpha=0.18,
+                       label="parallel singularity: flagged band, not drawn" if first_band else None)
             ax.axvline(s.t_s, color="tab:red", lw=0.8)
             first_band = False
         else:
             ax.axvline(s.t_s, color="0.3", ls=":", lw=1.0)
+    if any(s.kind == "removable" and s.config == cfg for s in f.singularities):
+        ax.plot([], [], color="0.3", ls=":", lw=1.0, label="removable singularity (continuous limit)")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("force [N]")
+    ax.set_ylabel("force [N]" if kind != "F4" else "force of the middle leg on the platform, in {Q} [N]")
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     if clipped:

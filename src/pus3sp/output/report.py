@@ -11,17 +11,19 @@ from pus3sp.mechanism.case_study import CaseStudyResult
 def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:
     f = result.forces
     print(f"pus3sp case study: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
-          f"switch at {result.config.case_study.t_switch:g} s, {elapsed_s:.1f} s")
+          f"switch at {result.config.case_study.t_switch:g} s (computed in {elapsed_s:.1f} s)")
     print()
     print(f"{'quantity [N]':<12} {'config 1 min':>13} {'config 1 max':>13} {'config 2 min':>13} {'config 2 max':>13}")
-    ranges = summary["ranges_regular_samples"]
+    ranges = summary["ranges_well_conditioned_samples"]
     for name in ("Fd1_N", "Fd2_N", "Fd3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q", "F_spring_N", "F_ext_N"):
         row = f"{name:<12}"
         for cfg in ("config1", "config2"):
             lo, hi = ranges.get(cfg, {}).get(name, (float("nan"), float("nan")))
             row += f" {lo:13.4f} {hi:13.4f}"
         print(row)
-    print("(ranges over regular samples; the parallel-singularity bands are excluded)")
+    print(f"(ranges over the well-conditioned samples, cond < {summary['well_conditioned_cond_threshold']:g}: "
+          "closer to the parallel singularities the forces grow without bound, so ranges taken there would "
+          "only reflect the sampling; summary.json also has the ranges over all samples outside the flagged bands)")
     print()
     print("singular instants:")
     for s in summary["singularities"]:

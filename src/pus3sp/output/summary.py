@@ -55,18 +55,23 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     cs = result.config.case_study
     regular = f.singular != "parallel"
     cols = _columns(f)
-    ranges: dict[str, Any] = {}
-    for cfg in (1, 2):
-        sel = regular & (f.config == cfg)
-        if not sel.any():
-            continue
-        ranges[f"config{cfg}"] = {name: [_round(np.min(cols[name][sel])), _round(np.max(cols[name][sel]))]
-                                  for name in RANGE_COLUMNS}
+    def ranges_of(mask: np.ndarray) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for cfg in (1, 2):
+            sel = mask & (f.config == cfg)
+            if sel.any():
+                out[f"config{cfg}"] = {name: [_round(np.min(cols[name][sel])), _round(np.max(cols[name][sel]))]
+                                       for name in RANGE_COLUMNS}
+        return out
+
+    ranges = ranges_of(regular)
+    ranges_calm = ranges_of(regular & (f.cond < WELL_CONDITIONED))
     left, right = forces_at_switch(result)
     lc, rc = _columns(left), _columns(right)
     jumps = {name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]),
                     "jump": _round(rc[name][0] - lc[name][0])} for name in RANGE_COLUMNS}
 
+    calm = f.cond < WELL_CONDITIONED
     bands = []
     for s in f.singularities:
         entry: dict[str, Any] = {"t_s": _round(s.t_s), "kind": s.kind, "config": s.config,
@@ -79,7 +84,6 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
 
     c1 = regular & (f.config == 1)
     c2 = regular & (f.config == 2)
-    calm = f.cond < WELL_CONDITIONED
     claims = []
     fw1 = f.F4_Q[c1, 2]
     claims.append({
@@ -156,6 +160,11 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "inputs": {"mechanism": {k: v for k, v in vars(p).items()}, "case_study": vars(cs)},
         "samples": int(f.t.size),
         "ranges_regular_samples": ranges,
+        "ranges_well_conditioned_samples": ranges_calm,
+        "well_conditioned_cond_threshold": WELL_CONDITIONED,
+        "note_on_ranges": "outside the flagged bands but near a parallel singularity the forces are finite but "
+                          "large and depend on how close a sample falls: ranges_regular_samples change with dt, "
+                          "ranges_well_conditioned_samples (cond < threshold) do not",
         "singularities": bands,
         "parallel_band_cond_threshold": COND_BAND,
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},

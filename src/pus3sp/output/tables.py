@@ -42,7 +42,8 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
                              "the preload held inside the locked slide"),
     "F_ext_N": ("N", "Q", "external force along w at Q that makes the prescribed d(t) happen "
                           "(< 0 presses the platform towards S); 0 in configuration 1"),
-    "cond": ("-", "-", "2-norm condition number of the force system [S^T J^T]"),
+    "cond": ("-", "-", "1-norm condition number of the platform's 6x6 wrench matrix (rod lines and the middle "
+                       "leg's force through S, moments scaled by 1/a); singular exactly where the force problem is"),
     "singular": ("-", "-", "'' regular; 'removable': rank loss with a finite limit (value = the limit); "
                            "'parallel': within the band around a parallel singularity (forces unbounded "
                            "at the instant; empty force fields = no finite force exists)"),

@@ -1,21 +1,24 @@
-"""The ``pus3sp simulate`` subcommand.
+"""Forward simulation of the 3PUS-S(P) with the force-triggered middle slide (paper Fig. 2).
 
     pus3sp simulate [--scenario replay|shock] [--out DIR] [--config FILE] [--t0 T] [--t1 T] [--dt H]
                     [--integrator rk4|adaptive] [--loads CSV] [--start-state JSON]
 
-``replay`` (default, window 1.9-2.5 s): the case study's inverse-dynamics loads replayed open
-loop. It writes ``simulation.csv``, ``events.json``, ``loads.csv`` (the replayed profile),
-``law_check.csv`` (the joint-law regime and consistency of every inverse-dynamics sample),
-``tracking.png`` and ``regime.png``.
-``shock``: a force pulse on the held platform, with the switchable slide and with the slide
-permanently locked. It writes ``simulation.csv`` and ``events.json`` (switchable slide),
-``simulation_locked.csv``, ``shock_comparison.csv``, ``shock.png``, ``tracking.png`` and
-``regime.png``.
+replay (default, window 1.9-2.5 s): the case study's inverse-dynamics loads replayed open
+loop. It writes simulation.csv, events.json, loads.csv (the replayed profile),
+law_check.csv (the joint-law regime and consistency of every inverse-dynamics sample),
+tracking.png and regime.png.
+shock: a force pulse on the held platform, with the switchable slide and with the slide
+permanently locked. It writes simulation.csv and events.json (switchable slide),
+simulation_locked.csv, shock_comparison.csv, shock.png, tracking.png and
+regime.png.
 
-``--loads`` replaces the replayed profile with a CSV of columns t_s, Fd1_N, Fd2_N, Fd3_N,
-F_ext_N (a repeated t_s marks a jump). ``--start-state`` gives a JSON ``{"q": [...], "v": [...]}``
-start state (13 entries each). Exit codes: 0 success, 2 bad input (named in the message), 1 the
-simulation failed.
+--loads replaces the replayed profile with a CSV of columns t_s, Fd1_N, Fd2_N, Fd3_N,
+F_ext_N (a repeated t_s marks a jump). --start-state gives a JSON {"q": [...], "v": [...]}
+start state (13 entries each). Exit codes: 0 success, 2 bad input (named in the message), 3 the
+output folder cannot be written, 1 the simulation failed.
+
+Impacts at the stops (relock at d0, the end stop) are rigid and perfectly plastic: the slide's
+velocity jumps to zero with the momentum-consistent impulse; the kinetic energy lost is reported.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import numpy as np
 
 from pus3sp.mechanism.model import build_mechanism
 from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.output.atomic import OutputError
 from pus3sp.params import Config, ParameterError, load_config
 from pus3sp.simulation.forward import SimulationError, StartStateError, regularised_mechanism
 from pus3sp.simulation.joint_law import SlideLaw
@@ -56,15 +60,15 @@ class InputError(ValueError):
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``simulate`` subcommand; its ``func`` is :func:`run_simulate`."""
+    """Add the simulate subcommand; its func is :func:`run_simulate`."""
     p = subparsers.add_parser("simulate", help="forward simulation with the force-triggered slide",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", type=Path, default=Path("out/simulation"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("out/simulation"), help="output folder (default: %(default)s)")
     p.add_argument("--config", type=Path, default=None, help="TOML configuration (mechanism, case study)")
-    p.add_argument("--scenario", choices=("replay", "shock"), default="replay")
+    p.add_argument("--scenario", choices=("replay", "shock"), default="replay", help="default: %(default)s")
     p.add_argument("--t0", type=float, default=None, help="start time [s] (replay: 1.9; shock: 0)")
     p.add_argument("--t1", type=float, default=None, help="end time [s] (replay: 2.5; shock: 0.6)")
-    p.add_argument("--dt", type=float, default=1e-3, help="rk4 step / largest adaptive step [s]")
+    p.add_argument("--dt", type=float, default=1e-3, help="rk4 step / largest adaptive step [s] (default: %(default)s)")
     p.add_argument("--integrator", choices=("rk4", "adaptive"), default=None,
                    help="rk4: fixed step --dt; adaptive: Dormand-Prince 5(4) with error control, largest step "
                         "--dt (default: rk4 for replay, adaptive for shock, whose stiff servos and impacts "
@@ -183,7 +187,8 @@ def _shock(args: argparse.Namespace, config: Config) -> list[Path]:
         "simulation_locked.csv": lambda p: atomic_write_text(p, table_csv(tabs["locked"])),
         "events.json": lambda p: atomic_write_text(p, events_json(sw.events)),
         "shock_comparison.csv": lambda p: atomic_write_text(p, table_csv(table)),
-        "shock.png": lambda p: plot_shock([("switchable", sw), ("locked", c.locked.sim)], p, title),
+        "shock.png": lambda p: plot_shock([("switchable", sw), ("locked", c.locked.sim)], p, title,
+                                          window=(spec.t_start - spec.duration, spec.t_start + 3 * spec.duration)),
         "tracking.png": lambda p: plot_tracking(tabs["switchable"], p, f"Held pose: {title}"),
         "regime.png": lambda p: plot_regime(tabs["switchable"], law, sw.events, p, f"Slide regime: {title}"),
     }, args.out)
@@ -197,7 +202,7 @@ def _shock(args: argparse.Namespace, config: Config) -> list[Path]:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Run the subcommand; returns the exit code (0 ok, 2 bad input, 1 simulation failure)."""
+    """Run the subcommand; returns the exit code (0 ok, 2 bad input, 3 output not writable, 1 simulation failure)."""
     start = time.perf_counter()
     try:
         for name in ("t0", "t1", "dt"):
@@ -206,6 +211,9 @@ def run_simulate(args: argparse.Namespace) -> int:
             raise InputError(f"--dt = {args.dt} s must be > 0")
         config = load_config(args.config) if args.config else Config()
         paths = _replay(args, config) if args.scenario == "replay" else _shock(args, config)
+    except OutputError as exc:
+        print(f"pus3sp simulate: error: {exc}", file=sys.stderr)
+        return 3
     except (InputError, LoadError, StartStateError, ScenarioError, ParameterError) as exc:
         print(f"pus3sp simulate: error: {exc}", file=sys.stderr)
         return 2

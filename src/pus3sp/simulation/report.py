@@ -16,8 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -26,6 +24,7 @@ import pinocchio as pin
 
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.mechanism.motion import PlatformMotion, rotation_zyz
+from pus3sp.output.atomic import prepare_output_dir, write_atomic, write_text_atomic
 from pus3sp.simulation.forward import SimulationEvent, SimulationResult
 from pus3sp.simulation.joint_law import Regime, SlideLaw
 
@@ -33,20 +32,12 @@ DEGENERATE_S2 = 1e-7
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, lambda p: p.write_bytes(data))
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
+    write_text_atomic(path, text)
+
 
 
 def _wrap_near(angle: float, hint: float) -> float:
@@ -213,7 +204,7 @@ def plot_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[Sim
     ax[0].step(t, [order.index(r) for r in cols["regime"]], where="post")
     ax[0].set_yticks(range(3), order)
     ax[0].set_ylabel("regime")
-    ax[1].plot(t, cols["Fw_N_Q"], label="Fw (middle leg on platform, +w)")
+    ax[1].plot(t, cols["Fw_N_Q"], label="Fw (middle leg on platform, +w; at an event: the force that triggers it)")
     ax[1].axhline(law.F_pre, color="g", ls="--", label="F_pre")
     ax[1].axhline(law.F_max, color="r", ls="--", label="F_max")
     ax[1].set_ylabel("force [N]")
@@ -234,20 +225,30 @@ def plot_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[Sim
     plt.close(fig)
 
 
-def plot_shock(runs: Sequence[tuple[str, SimulationResult]], path: Path, title: str) -> None:
-    """Actuator forces, middle-leg force and spring energy of several shock runs."""
+def plot_shock(runs: Sequence[tuple[str, SimulationResult]], path: Path, title: str,
+               window: tuple[float, float] | None = None) -> None:
+    """Actuator forces, middle-leg force and spring energy of several shock runs.
+
+    Left: the whole run (its peaks include the relock impact); right, when ``window`` is given: the
+    pulse window [s] alone, on its own scale, where the two slides are compared under the load.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    for label, sim in runs:
-        ax[0].plot(sim.t, np.max(np.abs(sim.Fd), axis=1), label=f"{label}: max_i |Fd_i|")
-        ax[1].plot(sim.t, sim.Fw, label=f"{label}: Fw")
-        ax[2].plot(sim.t, sim.E_spring, label=f"{label}: spring energy")
-    ax[0].set_ylabel("[N]")
-    ax[1].set_ylabel("[N]")
-    ax[2].set_ylabel("[J]")
-    ax[2].set_xlabel("t [s]")
-    for a in ax:
-        a.legend()
+    ncol = 1 if window is None else 2
+    fig, axes = plt.subplots(3, ncol, figsize=(8 * ncol, 9), sharex="col", squeeze=False)
+    for c in range(ncol):
+        ax = axes[:, c]
+        for label, sim in runs:
+            sel = np.ones(sim.t.shape, bool) if c == 0 else (sim.t >= window[0]) & (sim.t <= window[1])
+            ax[0].plot(sim.t[sel], np.max(np.abs(sim.Fd[sel]), axis=1), label=f"{label}: max_i |Fd_i|")
+            ax[1].plot(sim.t[sel], sim.Fw[sel], label=f"{label}: Fw (middle leg on platform, +w)")
+            ax[2].plot(sim.t[sel], sim.E_spring[sel], label=f"{label}: spring energy")
+        ax[0].set_ylabel("driving force [N]")
+        ax[1].set_ylabel("middle-leg force [N]")
+        ax[2].set_ylabel("spring energy [J]")
+        ax[2].set_xlabel("t [s]")
+        ax[0].set_title("whole run (incl. the relock impact)" if c == 0 else "pulse window", fontsize=10)
+        for a in ax:
+            a.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     _save_figure(fig, path)
@@ -256,7 +257,7 @@ def plot_shock(runs: Sequence[tuple[str, SimulationResult]], path: Path, title: 
 
 def write_all(files: dict[str, Callable[[Path], None]], out: Path) -> list[Path]:
     """Call each writer with its path inside ``out``; returns the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_output_dir(out)
     done = []
     for name, writer in files.items():
         writer(out / name)

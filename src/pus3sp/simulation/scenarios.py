@@ -72,7 +72,9 @@ def replay_loads(mech: Mechanism, config: Config, t0: float, t1: float, spacing:
         ScenarioError: the window contains a parallel singularity (no finite forces exist there).
     """
     cs = config.case_study
-    if not (0.0 <= t0 < t1 <= cs.t_end):
+    if not t0 < t1:
+        raise ScenarioError(f"window [t0, t1] = [{t0}, {t1}] s: t0 must be before t1")
+    if not (0.0 <= t0 and t1 <= cs.t_end):
         raise ScenarioError(f"window [t0, t1] = [{t0}, {t1}] s must lie inside the case study [0, {cs.t_end}] s")
     ts = cs.t_switch
     pieces = []

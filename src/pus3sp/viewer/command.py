@@ -15,7 +15,7 @@ from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import SceneOptions, ViewTrajectory, build_scene, case_study_trajectory
 from pus3sp.viewer.server import MeshcatServer, ServerError
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3  # as the rest of the pus3sp command
 
 
 def _positive_float(text: str) -> float:
@@ -80,12 +80,12 @@ def run_view(args: argparse.Namespace) -> int:
         problem = _check_writable(args.html)
         if problem:
             print(f"pus3sp view: error: {problem}", file=sys.stderr)
-            return EXIT_ERROR
+            return EXIT_OUTPUT
     try:
         mech, traj = case_study_trajectory(config, dt=args.dt, forces=args.forces)
-    except (ParameterError, ValueError) as exc:
+    except (ParameterError, ValueError) as exc:  # unreachable pose, singular sample, bad motion
         print(f"pus3sp view: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+        return EXIT_USAGE
     if args.html is not None:
         return _export(args.html, mech, traj, options)
     return _serve(mech, traj, options)
@@ -98,7 +98,7 @@ def _export(path: Path, mech, traj: ViewTrajectory, options: SceneOptions) -> in
         write_html(path, window, title="pus3sp: 3PUS-S(P) case study")
     except OSError as exc:
         print(f"pus3sp view: error: cannot write {str(path)!r}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_ERROR
+        return EXIT_OUTPUT
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
     return EXIT_OK
 
