@@ -139,3 +139,35 @@ def test_each_sample_reports_its_joint_law_regime_and_consistency(run_dir):
     s = json.loads((run_dir / "summary.json").read_text())
     intervals = s["joint_law"]["intervals_violating_the_law_s"]
     assert len(intervals) == 2 and 0.7 < intervals[0][0] < intervals[0][1] < 0.8
+
+
+def test_fast_engine_with_massive_rods_is_an_input_error(tmp_path, capsys):
+    cfg = tmp_path / "rods.toml"
+    cfg.write_text("[mechanism]\nm_rod = 0.3\n")
+    assert cli.main(["case-study", "--engine", "fast", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    assert "m_rod = 0.3" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_view_of_an_unreachable_motion_exits_2(tmp_path, capsys):
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[mechanism]\nl1 = 0.07\n")
+    assert cli.main(["view", "--config", str(cfg), "--html", str(tmp_path / "v.html")]) == 2
+    assert "cannot reach" in capsys.readouterr().err
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_view_into_a_missing_folder_exits_3(tmp_path):
+    assert cli.main(["view", "--html", str(tmp_path / "no" / "v.html")]) == 3
+
+
+def test_simulate_into_an_unwritable_folder_exits_3(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert cli.main(["simulate", "--out", str(blocker / "sub")]) == 3
+    assert "cannot be written" in capsys.readouterr().err
+
+
+def test_simulate_window_backwards_names_the_problem(tmp_path, capsys):
+    assert cli.main(["simulate", "--t0", "2.5", "--t1", "1.9", "--out", str(tmp_path / "s")]) == 2
+    assert "t0 must be before t1" in capsys.readouterr().err
