@@ -20,9 +20,10 @@ from meshcat.path import Path as MPath
 from pus3sp.mechanism.forces import inverse_dynamics_trajectory
 from pus3sp.mechanism.kinematics import tree_configurations
 from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.output.atomic import write_text_atomic
 from pus3sp.params import Config
 from pus3sp.viewer import command
-from pus3sp.viewer.html_export import recording_visualizer, write_atomic, write_html
+from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import (
     FREE_COLOUR,
     HEAD_LENGTH_M,
@@ -263,10 +264,10 @@ def test_html_export_is_self_contained_and_atomic(case, tmp_path):
     assert "http://" not in text.split("<script id=\"scene-commands\"")[1]
     assert os.listdir(tmp_path) == ["scene.html"]
     with pytest.raises(OSError):
-        write_atomic(tmp_path / "missing" / "x.html", "x")
+        write_text_atomic(tmp_path / "missing" / "x.html", "x")
     out.write_text("old")
     with pytest.raises(TypeError):  # fails while writing: the old file stays, no temporary is left
-        write_atomic(out, 123)  # type: ignore[arg-type]
+        write_text_atomic(out, 123)  # type: ignore[arg-type]
     assert out.read_text() == "old" and os.listdir(tmp_path) == ["scene.html"]
 
 

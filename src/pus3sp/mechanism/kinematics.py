@@ -202,12 +202,8 @@ def forward_kinematics(mech: Mechanism, p: np.ndarray, d: float | None = None, q
     pin.forwardKinematics(model, ws.data, q)
     pin.updateFramePlacements(model, ws.data)
     oMq = ws.data.oMf[mech.platform_frame]
-    res = float(np.max(np.abs(_closure(mech, ws, q))))
+    res = float(np.max(np.abs(loop_residual(mech.chain, ws, q))))
     return ForwardKinematicsResult(oMq.rotation.copy(), oMq.translation.copy(), q, res)
-
-
-def _closure(mech: Mechanism, ws: Workspace, q: np.ndarray) -> np.ndarray:
-    return loop_residual(mech.chain, ws, q)
 
 
 def velocity_jacobians(mech: Mechanism, motion: PlatformMotion, n: int) -> tuple[np.ndarray, np.ndarray]:

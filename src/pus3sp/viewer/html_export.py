@@ -14,13 +14,13 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import meshcat
 import umsgpack
+
+from pus3sp.output.atomic import write_text_atomic
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 
@@ -107,32 +107,6 @@ def render_html(commands: list[Command], title: str = "pus3sp") -> str:
     return _PAGE.format(title=html.escape(title), viewer_js=js, commands=payload)
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file in the same directory and ``os.replace``.
-
-    Either the complete new file or the old state is left: the temporary file is removed on any error.
-    Raises OSError (e.g. a missing or unwritable directory).
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
 def write_html(path: str | Path, window: RecordingWindow, title: str = "pus3sp") -> Path:
     """Write the recorded scene as a self-contained HTML page, atomically; returns the path."""
-    return write_atomic(path, render_html(window.ordered(), title))
+    return write_text_atomic(path, render_html(window.ordered(), title))
