@@ -49,6 +49,7 @@ class InverseDynamicsSolution:
         dynamics_residual: max |A x - (tau_tree - tau_known)| [N or N m].
         loop_position: max |phi(q)| [m]; loop_velocity: max |J v| [m/s];
         loop_acceleration: max |J a + gamma| [m/s^2].
+        A, rhs: the solved system A x = rhs, A = [S^T J^T] (nv, na + nc), rhs = tau_tree - tau_known (nv,).
     """
 
     u: np.ndarray
@@ -60,6 +61,8 @@ class InverseDynamicsSolution:
     loop_position: float
     loop_velocity: float
     loop_acceleration: float
+    A: np.ndarray
+    rhs: np.ndarray
 
     @property
     def n_unknowns(self) -> int:
@@ -160,6 +163,7 @@ def inverse_dynamics(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.nda
         loop_position=float(np.max(np.abs(loop_residual(chain, ws, q)))),
         loop_velocity=float(np.max(np.abs(J @ v))),
         loop_acceleration=float(np.max(np.abs(J @ a + gamma))),
+        A=A, rhs=rhs,
     )
 
 

@@ -72,18 +72,19 @@ def constraint_drift(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.nda
 
 
 def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given: np.ndarray,
-                      given_idx: np.ndarray) -> np.ndarray:
+                      given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
     """Full v satisfying J v = 0, from the velocities of the coordinates ``given_idx``.
 
     Args:
         v_given: values of v[given_idx], shape (len(given_idx),).
         given_idx: indices in v of the independent coordinates.
+        J: the constraint Jacobian at q, if already computed (shape (nc, nv)).
 
     Raises:
         ClosureError: the remaining (dependent) columns of J are singular: the given coordinates do
             not determine the motion (a serial singularity of the loops).
     """
-    J = constraint_jacobian(chain, ws, q)
+    J = constraint_jacobian(chain, ws, q) if J is None else J
     dep = np.setdiff1d(np.arange(chain.model.nv), given_idx)
     v = np.zeros(chain.model.nv)
     v[given_idx] = v_given
@@ -92,10 +93,11 @@ def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given:
 
 
 def complete_acceleration(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray,
-                          a_given: np.ndarray, given_idx: np.ndarray) -> np.ndarray:
-    """Full a satisfying J a + gamma = 0, from the accelerations of the coordinates ``given_idx``."""
+                          a_given: np.ndarray, given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
+    """Full a satisfying J a + gamma = 0, from the accelerations of the coordinates ``given_idx``
+    (``J``: the constraint Jacobian at q, if already computed)."""
     gamma = constraint_drift(chain, ws, q, v)
-    J = constraint_jacobian(chain, ws, q)
+    J = constraint_jacobian(chain, ws, q) if J is None else J
     dep = np.setdiff1d(np.arange(chain.model.nv), given_idx)
     a = np.zeros(chain.model.nv)
     a[given_idx] = a_given

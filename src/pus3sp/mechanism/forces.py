@@ -187,7 +187,7 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
         cfg, d = int(motion.config[n]), float(motion.d[n])
         tk = _tau_known(mech, cfg, d)
         sol = inverse_dynamics(mech.chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tk, rcond=rcond)
-        A, b = force_system(mech, ws, q[n], v[n], a[n], cfg, d)
+        A, b = sol.A, sol.rhs
         det_sign[n] = np.linalg.slogdet(A)[0]
         x = np.concatenate([sol.u, sol.lam])
         if sol.cond > COND_SINGULAR:

@@ -18,6 +18,7 @@ from pus3sp.closedchain.kinematics import (
     Workspace,
     complete_acceleration,
     complete_velocity,
+    constraint_jacobian,
     loop_residual,
     solve_closure,
 )
@@ -133,15 +134,15 @@ def tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray,
     """
     model, data = mech.chain.model, ws.data
     ip = mech.i_platform_pose
-    pin.computeJointJacobians(model, data, q)
+    J = constraint_jacobian(mech.chain, ws, q)  # also leaves data.J (joint Jacobians) at q
     JQ = pin.getFrameJacobian(model, data, mech.platform_frame, LWA)[:, ip]
     # 6 equations, 4 unknowns, consistent by construction (Q = S + d w): normal equations are exact.
     v_mid = np.linalg.solve(JQ.T @ JQ, JQ.T @ np.concatenate([dQ, omega]))
-    v = complete_velocity(mech.chain, ws, q, v_mid, ip)
+    v = complete_velocity(mech.chain, ws, q, v_mid, ip, J)
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
     drift = pin.getFrameClassicalAcceleration(model, data, mech.platform_frame, LWA).vector
     a_mid = np.linalg.solve(JQ.T @ JQ, JQ.T @ (np.concatenate([ddQ, alpha]) - drift))
-    a = complete_acceleration(mech.chain, ws, q, v, a_mid, ip)
+    a = complete_acceleration(mech.chain, ws, q, v, a_mid, ip, J)
     return v, a
 
 
