@@ -175,3 +175,12 @@ def test_solution_reports_rank_loss_at_the_symmetric_pose(mech, ws):
     regular = inverse_dynamics(mech.chain, ws, q[1], v[1], a[1], mech.i_unknown)
     assert not singular.unique and singular.rank == 12 and not singular.is_valid()
     assert regular.unique and regular.is_valid() and regular.cond < 1e4
+
+
+def test_a_locked_configuration_with_a_moving_slide_is_refused(mech):
+    from pus3sp.mechanism.motion import MotionError, PlatformMotion
+
+    mo = case_study_motion(CS, mech.params, np.array([0.3, 0.4]))
+    moving = PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, mo.d - 0.01, mo.dd, mo.ddd, mo.config)
+    with pytest.raises(MotionError, match=r"configuration 1 \(slide locked\) needs d = 0.15 but sample 0"):
+        inverse_dynamics_trajectory(mech, moving)

@@ -89,3 +89,10 @@ def test_transmission_naming_an_unknown_joint_is_an_error():
 def test_missing_file_is_an_error(tmp_path):
     with pytest.raises(URDFError, match="cannot read URDF file"):
         load_closed_chain(tmp_path / "none.urdf")
+
+
+def test_a_urdf_that_does_not_match_the_parameters_is_refused(tmp_path):
+    f = tmp_path / "other.urdf"
+    f.write_text(mechanism_urdf(MechanismParams(a=0.21)))
+    with pytest.raises(URDFError, match="does not match the parameters"):
+        build_mechanism(MechanismParams(), urdf=f)

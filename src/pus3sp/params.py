@@ -139,10 +139,12 @@ class CaseStudy:
     dt: float = 1e-3
 
     def __post_init__(self) -> None:
-        for name in ("A1", "A2", "A3", "t_switch", "depth"):
+        for name in ("A1", "A2", "A3", "t_switch", "t_end", "depth"):
             _require_finite(name, getattr(self, name))
-        _require_nonnegative("t_switch", self.t_switch)
         _require_positive("dt", self.dt)
+        if self.t_switch < self.dt:
+            raise ParameterError(f"t_switch = {self.t_switch} s must be at least one sample (dt = {self.dt} s) "
+                                 "after t = 0: the case study runs configuration 1, then configuration 2")
         if not self.t_end > self.t_switch:
             raise ParameterError(f"t_end = {self.t_end} s must be after t_switch = {self.t_switch} s")
         if self.dt > self.t_end:

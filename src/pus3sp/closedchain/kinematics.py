@@ -146,11 +146,14 @@ def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: 
         dq[free], *_ = np.linalg.lstsq(J[:, free], -phi, rcond=None)
         # Backtracking on |phi|: a full step from far away (or near a singularity) may overshoot.
         step = 1.0
-        while step > 1e-4:
+        while True:
             q_try = pin.integrate(model, q, step * dq)
             if np.max(np.abs(loop_residual(chain, ws, q_try))) < res:
                 break
             step *= 0.5
+            if step < 1e-4:
+                raise ClosureError(f"loop closure stagnates at max |p1 - p2| = {res:.3e} m: no Newton step "
+                                   "reduces it (unreachable, or a singular configuration)")
         q = q_try
     raise ClosureError(
         f"loop closure did not converge in {max_iter} Newton iterations: max |p1 - p2| = {res:.3e} m"

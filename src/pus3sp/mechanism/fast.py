@@ -37,7 +37,7 @@ from pus3sp.mechanism.forces import (
 )
 from pus3sp.mechanism.kinematics import LegKinematics, leg_kinematics
 from pus3sp.mechanism.model import Mechanism
-from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, platform_kinematics
+from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, check_locked_slide, platform_kinematics
 from pus3sp.mechanism.wrench import wrench_condition, wrench_inverse, wrench_matrix
 
 SINGULAR_WRENCH_COND = 1e9  # above: the sample is exactly singular (limit, or no finite force)
@@ -153,8 +153,9 @@ def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: Mo
     p = mech.params
     if p.m_rod != 0.0:
         raise ValueError(f"the batched engine assumes massless rods (m_rod = {p.m_rod}); use the reference engine")
+    check_locked_slide(motion, p.d0)
     N = len(motion)
-    span = t_range or (float(motion.t[0]), float(motion.t[-1]))
+    span = t_range or ((float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf))
     sys_ = _system(mech, motion)
     W, b, legs = sys_.W, sys_.b, sys_.legs
     W_inv = wrench_inverse(W)

@@ -31,7 +31,7 @@ from pus3sp.closedchain.dynamics import (
     joint_wrenches,
     selection_matrix,
 )
-from pus3sp.closedchain.kinematics import Workspace, constraint_jacobian
+from pus3sp.closedchain.kinematics import ClosureError, Workspace, constraint_jacobian
 from pus3sp.closedchain.singular import (
     CONSISTENCY_TOL,
     PARALLEL,
@@ -42,12 +42,13 @@ from pus3sp.closedchain.singular import (
 )
 from pus3sp.mechanism.kinematics import tree_configurations, tree_state, tree_states
 from pus3sp.mechanism.model import PLATFORM_FRAME, Mechanism
-from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.mechanism.motion import PlatformMotion, check_locked_slide
 from pus3sp.mechanism.wrench import wrench_condition, wrench_matrix
 
 COND_SINGULAR = 1e10  # cond of [S^T J^T] above which a sample is exactly singular (limit or no finite force)
 COND_BAND = 3e3  # wrench-matrix 1-norm cond above which a sample next to a parallel singularity is flagged "parallel"
-FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity
+FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity [s]
+LOOP_TOL = 1e-9  # largest accepted closure residual of a state [m, m/s, m/s^2]
 
 MotionFunction = Callable[[np.ndarray], PlatformMotion]
 
@@ -137,9 +138,12 @@ def derivative_stencil(motion_fn: MotionFunction, t: float, config: int, t_range
     if t - 2 * h >= t_range[0] and t + 2 * h <= t_range[1] and np.all(probe == config):
         return t + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0]), np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
     h = 10.0 * FD_STEP_S
-    ahead = t + 4 * h <= t_range[1] and motion_fn(np.array([t + 4 * h])).config[0] == config
-    side = 1.0 if ahead else -1.0
-    return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+    for side in (1.0, -1.0):
+        end = t + side * 4 * h
+        if t_range[0] <= end <= t_range[1] and np.all(motion_fn(np.array([t + side * h, end])).config == config):
+            return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+    raise SingularityError(f"cannot take the limit at the singular sample t = {t!r} s: no side of it stays in "
+                           f"configuration {config} within the run {t_range} s for a finite difference")
 
 
 def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: float, config: int,
@@ -171,10 +175,13 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
     Raises:
         UnreachablePoseError, MotionError, SingularityError.
     """
+    check_locked_slide(motion, mech.params.d0)
     ws = Workspace.for_chain(mech.chain)
     N = len(motion)
-    q, v, a = tree_states(mech, motion, ws)
-    _, legs, pk = tree_configurations(mech, motion)
+    q, legs, pk = tree_configurations(mech, motion)
+    v, a = np.zeros_like(q), np.zeros_like(q)
+    for n in range(N):
+        v[n], a[n] = tree_state(mech, ws, q[n], pk.omega[n], pk.alpha[n], pk.dQ[n], pk.ddQ[n])
     if t_range is None:
         t_range = (float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf)
     out = {k: np.zeros((N, 3)) for k in ("Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "loop_residual")}
@@ -188,6 +195,11 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
         tk = _tau_known(mech, cfg, d)
         sol = inverse_dynamics(mech.chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tk, rcond=rcond)
         A, b = sol.A, sol.rhs
+        if max(sol.loop_position, sol.loop_velocity, sol.loop_acceleration) > LOOP_TOL:
+            raise ClosureError(
+                f"the state at t = {float(motion.t[n])!r} s is off the loop closure (|phi| = {sol.loop_position:.2e} "
+                f"m, |J v| = {sol.loop_velocity:.2e}, |J a + gamma| = {sol.loop_acceleration:.2e}): does the "
+                "model match the parameters?")
         det_sign[n] = np.linalg.slogdet(A)[0]
         x = np.concatenate([sol.u, sol.lam])
         if sol.cond > COND_SINGULAR:

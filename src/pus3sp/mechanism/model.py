@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.loops import URDFError
 from pus3sp.closedchain.model import ClosedChain, load_closed_chain
 from pus3sp.mechanism.geometry import LEGS
 from pus3sp.mechanism.urdf import mechanism_urdf
@@ -48,6 +49,19 @@ class Mechanism:
         return np.concatenate([self.i_mid, [self.i_slide]])
 
 
+def _check_matches(chain: ClosedChain, expected: ClosedChain, source: str, tol: float = 1e-12) -> None:
+    """The URDF must describe the mechanism of the parameters: same joints, placements and inertias."""
+    m, e = chain.model, expected.model
+    if list(m.names) != list(e.names):
+        raise URDFError(f"{source}: joints {list(m.names)} differ from the mechanism's {list(e.names)}")
+    for j in range(1, m.njoints):
+        gap = np.max(np.abs(m.jointPlacements[j].homogeneous - e.jointPlacements[j].homogeneous))
+        dm = np.max(np.abs(m.inertias[j].toDynamicParameters() - e.inertias[j].toDynamicParameters()))
+        if gap > tol or dm > tol:
+            raise URDFError(f"{source}: joint {m.names[j]!r} does not match the parameters (placement differs "
+                            f"by {gap:.3e}, inertia parameters by {dm:.3e}): regenerate the URDF from them")
+
+
 def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | None = None) -> Mechanism:
     """Build the model from parameters (the URDF is generated in memory) or from a URDF file.
 
@@ -56,6 +70,8 @@ def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | No
     """
     params = params or MechanismParams()
     chain = load_closed_chain(mechanism_urdf(params) if urdf is None else urdf)
+    if urdf is not None:
+        _check_matches(chain, load_closed_chain(mechanism_urdf(params)), str(urdf))
     # URDF carries no gravity: Pinocchio's default is (0, 0, -9.81); use the parameter.
     chain.model.gravity = pin.Motion(np.array([0.0, 0.0, -params.g]), np.zeros(3))
     if chain.actuated != PRISMATIC_JOINTS:

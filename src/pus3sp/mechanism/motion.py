@@ -73,6 +73,21 @@ class PlatformMotion:
                               self.dd[sl], self.ddd[sl], self.config[sl])
 
 
+def check_locked_slide(motion: PlatformMotion, d0: float, tol: float = 1e-12) -> None:
+    """Configuration-1 samples must hold the slide at the locked length: d = d0, d' = d'' = 0.
+
+    Raises:
+        MotionError: naming the first offending sample, its time and value.
+    """
+    locked = motion.config == 1
+    for name, values, target in (("d", motion.d, d0), ("dd", motion.dd, 0.0), ("ddd", motion.ddd, 0.0)):
+        bad = locked & (np.abs(values - target) > tol * max(1.0, abs(target)))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise MotionError(f"configuration 1 (slide locked) needs {name} = {target!r} but sample {k} "
+                              f"(t = {float(motion.t[k])!r} s) has {name} = {float(values[k])!r}")
+
+
 def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None,
                       force_config: int | None = None) -> PlatformMotion:
     """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).

@@ -76,8 +76,13 @@ class MeshcatServer:
         self._log = tempfile.TemporaryFile()
         cmd = [sys.executable, "-u", "-m", "pus3sp.viewer.server", "--host", self.host,
                "--parent-pid", str(os.getpid())]
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                      stderr=self._log, env=_child_env())
+        try:
+            self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                          stderr=self._log, env=_child_env())
+        except BaseException:
+            self._log.close()
+            self._log = None
+            raise
         try:
             lines = self._read_urls()
         except BaseException:
