@@ -208,7 +208,7 @@ def test_forward_kinematics_inverts_inverse_kinematics_on_random_poses(mech, ws,
 
 
 def test_forward_kinematics_of_unreachable_actuators_raises(mech, ws):
-    with pytest.raises(ClosureError, match="did not converge|stagnates"):
+    with pytest.raises(ClosureError, match=r"did not converge|stagnates"):
         forward_kinematics(mech, np.array([0.0, 0.9, 0.0]), ws=ws, max_iter=30)
 
 

@@ -111,10 +111,10 @@ def test_missing_file_is_a_parameter_error(tmp_path):
 
 
 def test_switch_must_leave_room_for_configuration_1():
-    with pytest.raises(ParameterError, match="t_switch = 0.0 s must be at least one sample"):
+    with pytest.raises(ParameterError, match=r"t_switch = 0\.0 s must be at least one sample"):
         CaseStudy(t_switch=0.0)
 
 
 def test_infinite_end_time_is_rejected():
-    with pytest.raises(ParameterError, match="t_end = inf must be a finite number"):
+    with pytest.raises(ParameterError, match=r"t_end = inf must be a finite number"):
         CaseStudy(t_end=float("inf"))
