@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.mechanism.singularities import band_of
 from pus3sp.output.atomic import write_atomic
 
 FIGURES = {
@@ -66,8 +67,7 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
         if s.config != cfg:
             continue
         if s.kind == "parallel":
-            band = (f.singular == "parallel") & (np.abs(f.t - s.t_s) < 0.05)
-            lo, hi = (f.t[band][0], f.t[band][-1]) if band.any() else (s.t_s, s.t_s)
+            lo, hi = band_of(s, f.t, f.singular) or (s.t_s, s.t_s)
             pad = max(0.0, 0.004 * (t[-1] - t[0]) - 0.5 * (hi - lo))  # widened to be visible at this scale
             ax.axvspan(lo - pad, hi + pad, color="tab:red", alpha=0.18,
                        label="parallel singularity: flagged band, not drawn" if first_band else None)

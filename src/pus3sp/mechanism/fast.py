@@ -25,19 +25,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.closedchain.singular import CONSISTENCY_TOL, PARALLEL, REMOVABLE, inconsistency, removable_limit
-from pus3sp.mechanism.forces import (
-    ForceTrajectory,
-    MotionFunction,
-    SingularInstant,
-    SingularityError,
-    _dedupe,
-    _flag_parallel_bands,
-    derivative_stencil,
-)
+from pus3sp.closedchain.singular import REMOVABLE, inconsistency, removable_limit
+from pus3sp.mechanism.forces import ForceTrajectory, MotionFunction, SingularityError, derivative_stencil
 from pus3sp.mechanism.kinematics import LegKinematics, leg_kinematics
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, check_locked_slide, platform_kinematics
+from pus3sp.mechanism.singularities import (
+    UNRESOLVED,
+    SingularInstant,
+    dedupe_instants,
+    flag_parallel_bands,
+    kind_of,
+    sign_change_brackets,
+)
 from pus3sp.mechanism.wrench import wrench_condition, wrench_inverse, wrench_matrix
 
 SINGULAR_WRENCH_COND = 1e9  # above: the sample is exactly singular (limit, or no finite force)
@@ -96,7 +96,7 @@ def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, id
     for j, n in enumerate(idx):
         W, b = sys_.W[n], sys_.b[n]
         incons = inconsistency(W, b, RCOND)
-        kind = REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL
+        kind = kind_of(incons)
         instants.append(SingularInstant(float(motion.t[n]), kind, int(motion.config[n]), incons))
         if kind == REMOVABLE:
             x[j] = removable_limit(W, b, dW[j], db[j], RCOND)
@@ -173,21 +173,17 @@ def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: Mo
         singular[idx] = [s.kind for s in found]
         instants += found
     det_sign = np.sign(np.linalg.det(W))
-    for k in np.flatnonzero(det_sign[:-1] * det_sign[1:] < 0):
-        if singular[k] or singular[k + 1] or motion.config[k] != motion.config[k + 1]:
-            continue
+    for k in sign_change_brackets(det_sign, singular, motion.config):
         cfg = int(motion.config[k])
-        if motion_fn is None:
-            t_s = 0.5 * float(motion.t[k] + motion.t[k + 1])
-            Ws, bs = W[k], b[k]
-        else:
-            t_s = _refine(mech, motion_fn, float(motion.t[k]), float(motion.t[k + 1]), cfg)
-            _, s = _det_at(mech, motion_fn, t_s, cfg)
-            Ws, bs = s.W[0], s.b[0]
-        incons = inconsistency(Ws, bs, RCOND)
-        instants.append(SingularInstant(t_s, REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL, cfg, incons))
-    instants = _dedupe(instants, motion)
-    _flag_parallel_bands(instants, motion, cond, singular)
+        if motion_fn is None:  # neither located nor classified: a neighbour's system says nothing reliable
+            instants.append(SingularInstant(0.5 * float(motion.t[k] + motion.t[k + 1]), UNRESOLVED, cfg, float("nan")))
+            continue
+        t_s = _refine(mech, motion_fn, float(motion.t[k]), float(motion.t[k + 1]), cfg)
+        _, s = _det_at(mech, motion_fn, t_s, cfg)
+        incons = inconsistency(s.W[0], s.b[0], RCOND)
+        instants.append(SingularInstant(t_s, kind_of(incons), cfg, incons))
+    instants = dedupe_instants(instants, motion.t)
+    flag_parallel_bands(instants, motion.t, cond, singular)
 
     cfg2 = motion.config == 2
     f = x[:, :3]

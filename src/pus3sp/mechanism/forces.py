@@ -32,21 +32,21 @@ from pus3sp.closedchain.dynamics import (
     selection_matrix,
 )
 from pus3sp.closedchain.kinematics import ClosureError, Workspace, constraint_jacobian
-from pus3sp.closedchain.singular import (
-    CONSISTENCY_TOL,
-    PARALLEL,
-    REMOVABLE,
-    inconsistency,
-    refine_sign_change,
-    removable_limit,
-)
-from pus3sp.mechanism.kinematics import tree_configurations, tree_state, tree_states
+from pus3sp.closedchain.singular import PARALLEL, inconsistency, refine_sign_change, removable_limit
+from pus3sp.mechanism.kinematics import tree_configurations, tree_state
 from pus3sp.mechanism.model import PLATFORM_FRAME, Mechanism
 from pus3sp.mechanism.motion import PlatformMotion, check_locked_slide
+from pus3sp.mechanism.singularities import (
+    UNRESOLVED,
+    SingularInstant,
+    dedupe_instants,
+    flag_parallel_bands,
+    kind_of,
+    sign_change_brackets,
+)
 from pus3sp.mechanism.wrench import wrench_condition, wrench_matrix
 
 COND_SINGULAR = 1e10  # cond of [S^T J^T] above which a sample is exactly singular (limit or no finite force)
-COND_BAND = 3e3  # wrench-matrix 1-norm cond above which a sample next to a parallel singularity is flagged "parallel"
 FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity [s]
 LOOP_TOL = 1e-9  # largest accepted closure residual of a state [m, m/s, m/s^2]
 
@@ -55,16 +55,6 @@ MotionFunction = Callable[[np.ndarray], PlatformMotion]
 
 class SingularityError(RuntimeError):
     """A singular sample cannot be resolved (no motion function to take its limit)."""
-
-
-@dataclass(frozen=True)
-class SingularInstant:
-    """A rank loss of the force system: time [s], kind, configuration, inconsistency |M^T b|/|b|."""
-
-    t_s: float
-    kind: str
-    config: int
-    inconsistency: float
 
 
 @dataclass(frozen=True)
@@ -204,7 +194,7 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
         x = np.concatenate([sol.u, sol.lam])
         if sol.cond > COND_SINGULAR:
             incons = inconsistency(A, b, rcond)
-            kind = REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL
+            kind = kind_of(incons)
             instants.append(SingularInstant(float(motion.t[n]), kind, cfg, incons))
             singular[n] = kind
             if kind == PARALLEL:
@@ -237,8 +227,8 @@ def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
             progress(n + 1, N)
 
     instants += _sign_change_instants(mech, ws, motion, motion_fn, det_sign, singular, rcond)
-    instants = _dedupe(instants, motion)
-    _flag_parallel_bands(instants, motion, cond, singular)
+    instants = dedupe_instants(instants, motion.t)
+    flag_parallel_bands(instants, motion.t, cond, singular)
     return ForceTrajectory(t=motion.t.copy(), config=motion.config.copy(), p=legs.p, F_spring=F_spring,
                            F_ext=F_ext, cond=cond, dynamics_residual=resid, singular=singular.astype(str),
                            singularities=tuple(sorted(instants, key=lambda s: s.t_s)), **out)
@@ -248,53 +238,20 @@ def _sign_change_instants(mech: Mechanism, ws: Workspace, motion: PlatformMotion
                           det_sign: np.ndarray, singular: np.ndarray, rcond: float) -> list[SingularInstant]:
     """Instants where det A changes sign between two regular samples (a rank loss in between)."""
     found = []
-    for k in np.nonzero(det_sign[:-1] * det_sign[1:] < 0)[0]:
-        if singular[k] or singular[k + 1] or motion.config[k] != motion.config[k + 1]:
-            continue
+    for k in sign_change_brackets(det_sign, singular, motion.config):
         t_lo, t_hi = float(motion.t[k]), float(motion.t[k + 1])
         cfg = int(motion.config[k])
-        if motion_fn is None:
-            t_s = 0.5 * (t_lo + t_hi)
-            A1, b1 = _system_at_samples(mech, ws, motion, k)
-            incons = inconsistency(A1, b1, rcond)
-        else:
-            def sign_at(t: float) -> float:
-                (A, _b), = _system_at(mech, ws, motion_fn, np.array([t]))
-                return float(np.linalg.slogdet(A)[0])
+        if motion_fn is None:  # neither located nor classified: a neighbour's system says nothing reliable
+            found.append(SingularInstant(0.5 * (t_lo + t_hi), UNRESOLVED, cfg, float("nan")))
+            continue
 
-            t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=1e-10)
-            (A1, b1), = _system_at(mech, ws, motion_fn, np.array([t_s]))
-            incons = inconsistency(A1, b1, rcond)
-        found.append(SingularInstant(t_s, REMOVABLE if incons < CONSISTENCY_TOL else PARALLEL, cfg, incons))
+        def sign_at(t: float) -> float:
+            (A, _b), = _system_at(mech, ws, motion_fn, np.array([t]))
+            return float(np.linalg.slogdet(A)[0])
+
+        t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=1e-10)
+        (A1, b1), = _system_at(mech, ws, motion_fn, np.array([t_s]))
+        incons = inconsistency(A1, b1, rcond)
+        found.append(SingularInstant(t_s, kind_of(incons), cfg, incons))
     return found
 
-
-def _system_at_samples(mech: Mechanism, ws: Workspace, motion: PlatformMotion, k: int
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    q, v, a = tree_states(mech, motion.at(k), ws)
-    return force_system(mech, ws, q[0], v[0], a[0], int(motion.config[k]), float(motion.d[k]))
-
-
-def _dedupe(instants: list[SingularInstant], motion: PlatformMotion) -> list[SingularInstant]:
-    dt = float(np.min(np.diff(motion.t))) if len(motion) > 1 else 1.0
-    kept: list[SingularInstant] = []
-    for s in sorted(instants, key=lambda s: (s.t_s, s.kind)):
-        if kept and abs(s.t_s - kept[-1].t_s) < 0.5 * dt and s.kind == kept[-1].kind:
-            continue
-        kept.append(s)
-    return kept
-
-
-def _flag_parallel_bands(instants: list[SingularInstant], motion: PlatformMotion, cond: np.ndarray,
-                         singular: np.ndarray) -> None:
-    """Flag the contiguous samples with cond > COND_BAND around each parallel instant."""
-    for s in instants:
-        if s.kind != PARALLEL:
-            continue
-        k = int(np.argmin(np.abs(motion.t - s.t_s)))
-        for step in (-1, 1):
-            j = k if step == 1 else k - 1
-            while 0 <= j < len(cond) and cond[j] > COND_BAND:
-                if not singular[j]:
-                    singular[j] = PARALLEL
-                j += step

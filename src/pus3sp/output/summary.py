@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult, forces_at_switch
-from pus3sp.mechanism.forces import COND_BAND, ForceTrajectory
+from pus3sp.mechanism.forces import ForceTrajectory
+from pus3sp.mechanism.singularities import COND_BAND, band_of
 from pus3sp.output.atomic import write_text_atomic
 from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics
 
@@ -77,9 +78,9 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         entry: dict[str, Any] = {"t_s": _round(s.t_s), "kind": s.kind, "config": s.config,
                                  "inconsistency": _round(s.inconsistency)}
         if s.kind == "parallel":
-            flagged = np.nonzero((f.singular == "parallel") & (np.abs(f.t - s.t_s) < 0.05))[0]
-            if flagged.size:
-                entry["band_s"] = [_round(f.t[flagged[0]]), _round(f.t[flagged[-1]])]
+            band = band_of(s, f.t, f.singular)
+            if band is not None:
+                entry["band_s"] = [_round(band[0]), _round(band[1])]
         bands.append(entry)
 
     c1 = regular & (f.config == 1)
@@ -178,7 +179,22 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
 
 
 def write_summary(summary: dict[str, Any], out_dir: Path) -> Path:
-    return write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+    return write_text_atomic(out_dir / "summary.json", summary_json(summary))
+
+
+def summary_json(summary: dict[str, Any]) -> str:
+    """JSON text; a non-finite number (e.g. a correlation over too few samples) becomes null, never NaN."""
+    return json.dumps(_finite_or_null(summary), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
+def _finite_or_null(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if np.isfinite(x) else None
+    return x
 
 
 def _json_default(x: Any) -> Any:

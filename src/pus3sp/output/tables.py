@@ -92,8 +92,6 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
         if values.dtype.kind != "f":
             continue
         bad = ~np.isfinite(values) & ~flagged
-        if name in ("cond", "dynamics_residual_N"):
-            bad &= ~flagged
         if bad.any():
             k = int(np.argmax(bad))
             raise ValueError(f"column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
