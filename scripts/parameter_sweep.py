@@ -44,7 +44,7 @@ def main() -> int:
             for v, pt in zip(args.values, points)]
     print("  ".join(f"{h:>14}" for h in header[:4]) + "  parallel singularities [s]")
     for r in rows:
-        print("  ".join(f"{float(x):14.4f}" if k < 4 else "" for k, x in enumerate(r[:4])) + "  " + r[4])
+        print("  ".join(f"{float(x):14.4f}" for x in r[:4]) + "  " + r[4])
     print("(peaks over regular samples: the flagged bands around parallel singularities are excluded)")
     if args.csv:
         def writer(tmp):

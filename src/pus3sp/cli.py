@@ -1,6 +1,7 @@
 """Command line: ``pus3sp case-study | urdf | view | simulate``.
 
-Exit codes: 0 success, 2 bad input (config, URDF, motion, unreachable pose), 3 output not writable.
+Exit codes: 0 success, 1 a simulation failed (``simulate``), 2 bad input (config, URDF, motion,
+unreachable pose), 3 output not writable, 130 interrupted.
 """
 
 from __future__ import annotations

@@ -14,33 +14,12 @@ At an instant t_s where A loses rank:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 REMOVABLE = "removable"
 PARALLEL = "parallel"
 CONSISTENCY_TOL = 1e-8
-
-
-@dataclass(frozen=True)
-class NullSpaces:
-    """Right (N, shape (n, k)) and left (M, shape (m, k)) null spaces of A at relative threshold rcond."""
-
-    N: np.ndarray
-    M: np.ndarray
-    singular_values: np.ndarray
-    rank: int
-
-
-def null_spaces(A: np.ndarray, rcond: float) -> NullSpaces:
-    U, s, Vt = np.linalg.svd(A)
-    rank = int(np.sum(s > rcond * s[0]))
-    n = A.shape[1]
-    k_right = n - rank
-    k_left = A.shape[0] - rank
-    return NullSpaces(Vt[rank:].T if k_right else np.zeros((n, 0)), U[:, rank:] if k_left else
-                      np.zeros((A.shape[0], 0)), s, rank)
 
 
 def inconsistency(A: np.ndarray, b: np.ndarray, rcond: float, min_nullity: int = 1) -> float:

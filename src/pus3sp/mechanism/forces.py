@@ -10,7 +10,7 @@ u_s is the force along w on the platform that its joint must carry:
   so the solve determines it exactly; it is then applied as an external wrench on the platform
   to recover the middle leg's force F4 = Fu u + Fv v + Fw w with Fw = F_spring.
 
-Signs (DESIGN.md section 2): Fd_i is the force of actuator i on slider i along +z_O; the rod force
+Signs (docs/model.md section 1): Fd_i is the force of actuator i on slider i along +z_O; the rod force
 f_i > 0 is compression (rod i pushes the platform with f_i e_i at A_i); F4 is the force of the
 middle leg on the platform, in {Q}; M4 its moment about Q, in {Q}; F_ext < 0 presses the
 platform towards S.

@@ -1,4 +1,4 @@
-"""Attachment points and fixed geometry of the 3PUS-S(P) (DESIGN.md section 2).
+"""Attachment points and fixed geometry of the 3PUS-S(P) (docs/model.md section 1).
 
 sigma_i = 2 pi (i-1)/3 - 5 pi/6; B_i in {O}; A_i in {Q}; S = (0, 0, l0) in {O}.
 """

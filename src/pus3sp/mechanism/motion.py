@@ -93,7 +93,7 @@ def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None
     """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).
 
     Configuration 2 holds for t >= t_switch, with d = d0 - depth sin^2(pi (t - t_switch));
-    d'' jumps from 0 to -2 pi^2 depth at the switch (DESIGN.md erratum 8). ``force_config``
+    d'' jumps from 0 to -2 pi^2 depth at the switch (docs/model.md section 6, erratum 8). ``force_config``
     applies one configuration's law at every t (e.g. 1 to take the left limit at the switch).
     """
     if t is None:

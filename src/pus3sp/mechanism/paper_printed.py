@@ -1,7 +1,7 @@
 """The paper's equations exactly as printed, typos included: for comparison and erratum tests only.
 
 Nothing in the package computes with these. Each function names its equation and the erratum of
-DESIGN.md section 3 it reproduces; the corrected versions live in :mod:`pus3sp.mechanism.motion`
+docs/model.md section 6 it reproduces; the corrected versions live in :mod:`pus3sp.mechanism.motion`
 and :mod:`pus3sp.mechanism.kinematics`.
 """
 

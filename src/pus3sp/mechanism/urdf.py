@@ -1,6 +1,6 @@
 """Generate the URDF of the 3PUS-S(P) as a kinematic tree with cut spherical joints.
 
-Tree (DESIGN.md section 5), every joint at zero = the assembled home pose R = I, d = d0:
+Tree (docs/model.md section 2), every joint at zero = the assembled home pose R = I, d = d0:
 
     base -S_rx-> mid_x -S_ry-> mid_y -S_rz-> mid_sleeve -slide-> platform -(fixed)-> platform_A{i}
     base -P{i}-> slider{i} -U{i}_a-> cross{i} -U{i}_b-> rod{i} -(fixed)-> rod{i}_tip

@@ -1,6 +1,6 @@
 """The middle slide's force-triggered joint law (the paper's equivalent constraint-gradient model, Fig. 2).
 
-Sign convention (DESIGN.md section 2): Fw is the force of the middle leg on the platform along +w
+Sign convention (docs/model.md section 1): Fw is the force of the middle leg on the platform along +w
 (w points from S to Q; Fw > 0 pushes the platform away from S). The slide coordinate is
 q_s = d - d0 (d: length S to Q). Its generalized force is exactly Fw.
 
@@ -153,8 +153,8 @@ class LawClassification:
 
 
 def classify_samples(law: SlideLaw, t: np.ndarray, d: np.ndarray, dd: np.ndarray, ddd: np.ndarray,
-                     Fw: np.ndarray, *, force_tol: float = 1e-6, length_tol: float = 1e-9,
-                     rate_tol: float = 1e-9) -> LawClassification:
+                     Fw: np.ndarray, *, force_tol: float = FORCE_TOL_N, length_tol: float = LENGTH_TOL_M,
+                     rate_tol: float = RATE_TOL) -> LawClassification:
     """Check a prescribed slide motion d(t) and the middle-leg force Fw(t) against the law.
 
     Rules, per sample:

@@ -1,6 +1,6 @@
 """Loads driving a forward simulation: actuator forces and the external force on the platform.
 
-Signs (DESIGN.md section 2): Fd_i [N] is the force of actuator i on slider i along +z_O.
+Signs (docs/model.md section 1): Fd_i [N] is the force of actuator i on slider i along +z_O.
 F_ext [N] is an external force F_ext w applied at Q; F_ext < 0 presses the platform towards S.
 An optional extra force F_O [N], in {O} axes, acts at a platform point r_Q given in {Q} (metres
 from Q), for loads that do not pass through Q.

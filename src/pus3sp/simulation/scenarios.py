@@ -13,7 +13,7 @@ the parallel singularities, where the ideal forces do not exist; this is checked
 actuator is a PD position servo with static feed-forward,
 Fd = Fd_static + Kp (p_ref - p) - Kd p'. A half-sine force pulse F_O(t) acts at a point of the
 platform rim. It is simulated twice, with the switchable slide and with the slide permanently locked
-(F_pre = F_max = inf in effect). The comparison gives the peak actuator forces, the peak loop
+(F_pre = 1e12 N, F_max = 2e12 N: the lock always holds). The comparison gives the peak actuator forces, the peak loop
 (rod) forces, the peak middle-leg force and the energy taken by the spring.
 """
 
@@ -48,10 +48,7 @@ def _locked_motion(cs: CaseStudy, config: Config) -> Callable[[np.ndarray], Plat
     """The configuration-1 law extended to all t (d = d0): the left limit at the switch."""
 
     def fn(t: np.ndarray) -> PlatformMotion:
-        m = case_study_motion(cs, config.mechanism, np.asarray(t, dtype=float))
-        n = len(m)
-        return PlatformMotion(m.t, m.phi, m.dphi, m.ddphi, np.full(n, config.mechanism.d0), np.zeros(n),
-                              np.zeros(n), np.ones(n, dtype=int))
+        return case_study_motion(cs, config.mechanism, np.asarray(t, dtype=float), force_config=1)
 
     return fn
 
