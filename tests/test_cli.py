@@ -106,7 +106,8 @@ def test_unwritable_output_folder_exits_3(tmp_path, capsys):
     assert "cannot be written" in capsys.readouterr().err
 
 
-def test_a_failing_write_leaves_no_partial_file(tmp_path, monkeypatch):
+def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch):
+    """Everything is rendered before anything is written: no new CSV next to an older run's figures."""
     import pus3sp.plots as plots
 
     def boom(*args, **kwargs):
@@ -116,7 +117,7 @@ def test_a_failing_write_leaves_no_partial_file(tmp_path, monkeypatch):
     out = tmp_path / "o"
     with pytest.raises(OSError, match="disk full"):
         cli.main(["case-study", "--dt", "0.05", "--out", str(out)])
-    assert not [p for p in out.iterdir() if p.name.startswith(".") or p.suffix == ".png"]
+    assert not out.exists()  # created by the run, empty, removed again
 
 
 def test_urdf_command_writes_the_prototype(tmp_path):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from pus3sp.mechanism.forces import inverse_dynamics_trajectory
+from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics, classify_samples
 from pus3sp.mechanism.model import build_mechanism
 from pus3sp.mechanism.motion import case_study_motion
 from pus3sp.params import Config
@@ -22,7 +23,6 @@ from pus3sp.simulation.forward import (
     regularised_mechanism,
     simulate,
 )
-from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics, classify_samples
 from pus3sp.simulation.loads import Drive, LoadError, LoadProfile
 from pus3sp.simulation.report import euler_series, platform_rotations
 from pus3sp.simulation.scenarios import (

@@ -42,12 +42,12 @@ def _config(path: str | None) -> Config:
 
 
 def run_case_study_command(args: argparse.Namespace) -> int:
-    from pus3sp.mechanism.case_study import run_case_study
-    from pus3sp.output.atomic import prepare_output_dir
+    from pus3sp.mechanism.case_study import run_case_study, with_switch_values
+    from pus3sp.output.atomic import prepare_output_dir, write_outputs
     from pus3sp.output.report import print_report
-    from pus3sp.output.summary import build_summary, write_summary
-    from pus3sp.output.tables import write_case_study_table
-    from pus3sp.plots import write_figures
+    from pus3sp.output.summary import build_summary, summary_json
+    from pus3sp.output.tables import render_case_study_table
+    from pus3sp.plots import render_figures
 
     config = _config(args.config)
     if args.dt is not None:
@@ -68,12 +68,14 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         if args.engine == "fast":
             from pus3sp.mechanism.long_run import concatenate, iter_case_study
 
-            result = concatenate(list(iter_case_study(config, jobs=args.jobs)))
+            result = with_switch_values(concatenate(list(iter_case_study(config, jobs=args.jobs))))
         else:
             result = run_case_study(config, progress=_progress_bar)
         summary = build_summary(result)
         elapsed = time.perf_counter() - t0
-        files = [*write_case_study_table(result, out), write_summary(summary, out), *write_figures(result, out)]
+        rendered = {**render_case_study_table(result), "summary.json": summary_json(summary),
+                    **render_figures(result)}
+        files = write_outputs(out, rendered)
     except BaseException:
         if not existed and not any(out.iterdir()):
             out.rmdir()  # leave no trace of a failed run in a folder it created

@@ -7,7 +7,7 @@ next to the singularities; curves leaving the axes are clipped and the plot says
 
 from __future__ import annotations
 
-from pathlib import Path
+import io
 
 import matplotlib
 
@@ -17,7 +17,6 @@ import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult
 from pus3sp.mechanism.singularities import band_of
-from pus3sp.output.atomic import write_atomic
 
 FIGURES = {
     "fig3_driving_forces_config1.png": ("Fig. 3  Driving forces, configuration 1", 1, "Fd"),
@@ -89,15 +88,17 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
     return fig
 
 
-def write_figures(result: CaseStudyResult, out_dir: Path) -> list[Path]:
-    """Write the five figures into ``out_dir`` (atomically); returns their paths."""
-    paths = []
+def render_figures(result: CaseStudyResult) -> dict[str, bytes]:
+    """The five figures as PNG bytes, by file name (nothing is written)."""
+    out = {}
     for name, (title, cfg, kind) in FIGURES.items():
         if not np.any(result.forces.config == cfg):
             continue
         fig = _figure(result, title, cfg, kind)
         try:
-            paths.append(write_atomic(out_dir / name, lambda p, fig=fig: fig.savefig(p, format="png")))
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png")
+            out[name] = buf.getvalue()
         finally:
             plt.close(fig)
-    return paths
+    return out

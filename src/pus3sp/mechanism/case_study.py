@@ -15,12 +15,17 @@ from pus3sp.params import Config
 
 @dataclass(frozen=True)
 class CaseStudyResult:
-    """The configuration, the model, the prescribed motion and the inverse-dynamics results."""
+    """The configuration, the model, the prescribed motion and the inverse-dynamics results.
+
+    ``at_switch``: the forces at t_switch under the configuration-1 and the configuration-2 law
+    (:func:`forces_at_switch`), or None when not computed (chunks of a long run).
+    """
 
     config: Config
     mechanism: Mechanism
     motion: PlatformMotion
     forces: ForceTrajectory
+    at_switch: tuple[ForceTrajectory, ForceTrajectory] | None = None
 
 
 def run_case_study(config: Config | None = None, *, dt: float | None = None,
@@ -42,7 +47,12 @@ def run_case_study(config: Config | None = None, *, dt: float | None = None,
         return case_study_motion(cs, mech.params, t)
 
     forces = inverse_dynamics_trajectory(mech, motion, motion_fn, progress=progress)
-    return CaseStudyResult(config, mech, motion, forces)
+    return with_switch_values(CaseStudyResult(config, mech, motion, forces))
+
+
+def with_switch_values(result: CaseStudyResult) -> CaseStudyResult:
+    """The result with its ``at_switch`` forces computed."""
+    return replace(result, at_switch=forces_at_switch(result))
 
 
 def forces_at_switch(result: CaseStudyResult) -> tuple[ForceTrajectory, ForceTrajectory]:

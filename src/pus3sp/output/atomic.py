@@ -54,3 +54,18 @@ def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> Path:
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return write_atomic(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def write_outputs(out_dir: Path, outputs: dict[str, str | bytes]) -> list[Path]:
+    """Write already rendered files (text or bytes) into ``out_dir``, each atomically.
+
+    Rendering everything first means a failure while computing or drawing leaves no new file next to
+    an older run's files.
+    """
+    paths = []
+    for name, content in outputs.items():
+        if isinstance(content, str):
+            paths.append(write_text_atomic(out_dir / name, content))
+        else:
+            paths.append(write_atomic(out_dir / name, lambda p, c=content: p.write_bytes(c)))
+    return paths

@@ -8,16 +8,14 @@ parallel bands are excluded: there the forces are unbounded).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult, forces_at_switch
+from pus3sp.mechanism.case_study import CaseStudyResult
 from pus3sp.mechanism.forces import ForceTrajectory
+from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.mechanism.singularities import COND_BAND, band_of
-from pus3sp.output.atomic import write_text_atomic
-from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics
 
 RANGE_COLUMNS = ("Fd1_N", "Fd2_N", "Fd3_N", "f1_N", "f2_N", "f3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
                  "F_spring_N", "F_ext_N")
@@ -67,7 +65,9 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
 
     ranges = ranges_of(regular)
     ranges_calm = ranges_of(regular & (f.cond < WELL_CONDITIONED))
-    left, right = forces_at_switch(result)
+    if result.at_switch is None:
+        raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
+    left, right = result.at_switch
     lc, rc = _columns(left), _columns(right)
     jumps = {name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]),
                     "jump": _round(rc[name][0] - lc[name][0])} for name in RANGE_COLUMNS}
@@ -176,10 +176,6 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
                               "velocity_m_s": _round(np.max(f.loop_residual[:, 1])),
                               "acceleration_m_s2": _round(np.max(f.loop_residual[:, 2]))},
     }
-
-
-def write_summary(summary: dict[str, Any], out_dir: Path) -> Path:
-    return write_text_atomic(out_dir / "summary.json", summary_json(summary))
 
 
 def summary_json(summary: dict[str, Any]) -> str:

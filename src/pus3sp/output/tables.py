@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.output.atomic import write_atomic, write_text_atomic
-from pus3sp.simulation.joint_law import SlideLaw, classify_inverse_dynamics
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -119,15 +119,15 @@ def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
     return buf.getvalue()
 
 
-def _write_columns(out_dir: Path) -> Path:
+def columns_json() -> str:
+    """The column dictionary: unit, frame and meaning of every column."""
     meta = {name: {"unit": u, "frame": fr, "description": desc} for name, (u, fr, desc) in COLUMNS.items()}
-    return write_text_atomic(out_dir / "case_study_columns.json", json.dumps(meta, indent=2) + "\n")
+    return json.dumps(meta, indent=2) + "\n"
 
 
-def write_case_study_table(result: CaseStudyResult, out_dir: Path) -> tuple[Path, Path]:
-    """Write ``case_study.csv`` and its column dictionary ``case_study_columns.json``."""
-    csv_path = write_text_atomic(out_dir / "case_study.csv", format_csv(case_study_rows(result)))
-    return csv_path, _write_columns(out_dir)
+def render_case_study_table(result: CaseStudyResult) -> dict[str, str]:
+    """``case_study.csv`` and ``case_study_columns.json`` as text, by file name (nothing is written)."""
+    return {"case_study.csv": format_csv(case_study_rows(result)), "case_study_columns.json": columns_json()}
 
 
 def stream_case_study_table(chunks: Iterable[CaseStudyResult], out_dir: Path) -> tuple[Path, Path, list]:
@@ -142,4 +142,4 @@ def stream_case_study_table(chunks: Iterable[CaseStudyResult], out_dir: Path) ->
                 instants.extend(chunk.forces.singularities)
 
     csv_path = write_atomic(out_dir / "case_study.csv", writer)
-    return csv_path, _write_columns(out_dir), instants
+    return csv_path, write_text_atomic(out_dir / "case_study_columns.json", columns_json()), instants

@@ -78,9 +78,9 @@ from pus3sp.closedchain.kinematics import (
     loop_residual,
     solve_closure,
 )
+from pus3sp.mechanism.joint_law import Regime, SlideLaw
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.simulation.integrators import INTEGRATORS, StepControl, take_step
-from pus3sp.simulation.joint_law import Regime, SlideLaw
 from pus3sp.simulation.loads import Drive
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

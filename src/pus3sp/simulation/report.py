@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.mechanism.joint_law import Regime, SlideLaw
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.mechanism.motion import PlatformMotion, rotation_zyz
 from pus3sp.output.atomic import prepare_output_dir, write_atomic, write_text_atomic
 from pus3sp.simulation.forward import SimulationEvent, SimulationResult
-from pus3sp.simulation.joint_law import Regime, SlideLaw
 
 DEGENERATE_S2 = 1e-7
 
