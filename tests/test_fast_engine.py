@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.forces import SingularityError
+from pus3sp.mechanism.forces import SingularityError, inverse_dynamics_trajectory
 from pus3sp.mechanism.model import build_mechanism
 from pus3sp.mechanism.motion import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
@@ -62,3 +62,17 @@ def test_rods_with_mass_are_refused():
 def test_singular_sample_without_motion_function_is_an_error(mech):
     with pytest.raises(SingularityError, match="is singular"):
         fast_force_trajectory(mech, case_study_motion(CS, mech.params, np.array([1.0])))
+
+
+def test_rod_length_closure_holds_with_its_rates(fast):
+    """The batched engine's own closure check: | |A_i - U_i| - l1 | and its first two time derivatives."""
+    assert np.max(fast.loop_residual[:, 0]) <= 1e-12
+    assert np.max(fast.loop_residual[:, 1:]) <= 1e-10
+
+
+def test_a_sign_change_between_samples_without_motion_function_is_unresolved(mech):
+    """Without the motion as a function of time nothing can locate or classify it: say so."""
+    mo = case_study_motion(CS, mech.params, np.arange(1, 201) * 0.0095)  # steps over t = 0.7295 and 1.0
+    for engine in (fast_force_trajectory, inverse_dynamics_trajectory):
+        kinds = {s.kind for s in engine(mech, mo).singularities}
+        assert kinds == {"unresolved"}, engine.__name__

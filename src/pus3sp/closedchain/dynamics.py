@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import Workspace, constraint_drift, constraint_jacobian, loop_residual
+from pus3sp.closedchain.kinematics import Workspace, constraint_drift, constraint_jacobian, cut_points, loop_residual
 from pus3sp.closedchain.model import ClosedChain
 
 DEFAULT_RCOND = 1e-10
@@ -179,12 +179,11 @@ def joint_wrenches(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarr
     model, data = chain.model, ws.data
     pin.forwardKinematics(model, data, q)
     fext = external_forces(chain, data, wrenches)
+    p1, p2 = cut_points(chain, data)
     for k, c in enumerate(chain.constraints):
         f = np.asarray(lam[3 * k: 3 * k + 3], dtype=float)
-        p1 = (data.oMi[c.joint1_id] * c.joint1_placement).translation
-        p2 = (data.oMi[c.joint2_id] * c.joint2_placement).translation
-        _add_point_force(fext, data, c.joint1_id, p1, f)
-        _add_point_force(fext, data, c.joint2_id, p2, -f)
+        _add_point_force(fext, data, c.joint1_id, p1[k], f)
+        _add_point_force(fext, data, c.joint2_id, p2[k], -f)
     pin.rnea(model, data, q, v, a, fext)
     out = np.zeros((model.njoints, 6))
     for j in range(1, model.njoints):

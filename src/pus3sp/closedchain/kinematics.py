@@ -36,7 +36,9 @@ class Workspace:
         return cls(chain.model.createData(), chain.create_constraint_datas())
 
 
-def _cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+def cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+    """World positions of the two sides of every cut, each shape (n_loops, 3) [m]; ``data`` must hold the
+    joint placements of the configuration (after forwardKinematics)."""
     p1 = np.array([(data.oMi[c.joint1_id] * c.joint1_placement).translation for c in chain.constraints])
     p2 = np.array([(data.oMi[c.joint2_id] * c.joint2_placement).translation for c in chain.constraints])
     return p1, p2
@@ -45,7 +47,7 @@ def _cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndar
 def loop_residual(chain: ClosedChain, ws: Workspace, q: np.ndarray) -> np.ndarray:
     """phi(q) = p1 - p2 for every cut, stacked, shape (nc,) [m]."""
     pin.forwardKinematics(chain.model, ws.data, q)
-    p1, p2 = _cut_points(chain, ws.data)
+    p1, p2 = cut_points(chain, ws.data)
     return (p1 - p2).reshape(-1)
 
 
@@ -137,7 +139,7 @@ def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: 
     res = np.inf
     for _ in range(max_iter):
         J = constraint_jacobian(chain, ws, q)
-        p1, p2 = _cut_points(chain, ws.data)
+        p1, p2 = cut_points(chain, ws.data)
         phi = (p1 - p2).reshape(-1)
         res = float(np.max(np.abs(phi)))
         if res <= tol:

@@ -191,9 +191,7 @@ def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: Mo
     d = motion.d
     finite = np.all(np.isfinite(x), axis=1)
     resid = np.where(finite, np.max(np.abs(np.einsum("nij,nj->ni", W, np.nan_to_num(x)) - b), axis=1), np.inf)
-    AU = legs.A - legs.U
-    loop = np.zeros((N, 3))
-    loop[:, 0] = np.max(np.abs(np.linalg.norm(AU, axis=2) - p.l1), axis=1)
+    loop = legs.rod_length_residuals(p.l1)
     if progress is not None:
         progress(N, N)
     return ForceTrajectory(

@@ -66,8 +66,10 @@ class ForceTrajectory:
     for massless rods); F4_Q (N, 3) = (Fu, Fv, Fw) [N] in {Q}; M4_Q (N, 3) [N m] about Q in {Q};
     F_spring (N,) [N] (in configuration 1 the preload held inside the locked slide); F_ext (N,) [N];
     cond (N,) condition number of the platform's wrench matrix (:mod:`pus3sp.mechanism.wrench`);
-    dynamics_residual (N,) [N]; loop_residual (N, 3):
-    max |phi| [m], |J v| [m/s], |J a + gamma| [m/s^2]; singular (N,) "", "removable" or "parallel".
+    dynamics_residual (N,) [N]; loop_residual (N, 3): closure residuals at position, velocity and
+    acceleration level [m, m/s, m/s^2] (reference engine: the cut-point gaps max |phi|, |J v|,
+    |J a + gamma|; batched engine: the rod-length closures | |A_i - U_i| - l1 | and their rates);
+    singular (N,) "", "removable", "parallel" or "unresolved" (see :mod:`pus3sp.mechanism.singularities`).
     singularities: the instants found, refined in time.
     """
 

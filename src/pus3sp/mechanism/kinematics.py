@@ -46,7 +46,8 @@ class LegKinematics:
 
     p, dp, ddp: slider heights and derivatives, shape (N, 3) [m, m/s, m/s^2];
     A, U: attachment points A_i and U-joint centres U_i, shape (N, 3, 3) [m] (axis 1 = leg);
-    e: unit rod vectors from U_i to A_i, shape (N, 3, 3).
+    e: unit rod vectors from U_i to A_i, shape (N, 3, 3);
+    dA, ddA: velocity and acceleration of A_i, shape (N, 3, 3) [m/s, m/s^2].
     """
 
     p: np.ndarray
@@ -55,6 +56,21 @@ class LegKinematics:
     A: np.ndarray
     U: np.ndarray
     e: np.ndarray
+    dA: np.ndarray
+    ddA: np.ndarray
+
+    def rod_length_residuals(self, l1: float) -> np.ndarray:
+        """Residuals of the closures |A_i - U_i| = l1 and of their first two time derivatives, each the
+        largest over the legs, shape (N, 3) [m, m/s, m/s^2] (U_i moves along z_O at p_i')."""
+        AU = self.A - self.U
+        dAU = self.dA.copy()
+        dAU[..., 2] -= self.dp
+        ddAU = self.ddA.copy()
+        ddAU[..., 2] -= self.ddp
+        pos = np.linalg.norm(AU, axis=2) - l1
+        vel = np.einsum("nki,nki->nk", AU, dAU) / l1
+        acc = (np.einsum("nki,nki->nk", dAU, dAU) + np.einsum("nki,nki->nk", AU, ddAU)) / l1
+        return np.stack([np.max(np.abs(x), axis=1) for x in (pos, vel, acc)], axis=1)
 
 
 def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> LegKinematics:
@@ -88,7 +104,7 @@ def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> Le
     dAU = dA.copy()
     dAU[..., 2] -= dp
     ddp = (np.einsum("nki,nki->nk", dAU, dAU) + np.einsum("nki,nki->nk", AU, ddA)) / h
-    return LegKinematics(p, dp, ddp, A, U, AU / p_.l1)
+    return LegKinematics(p, dp, ddp, A, U, AU / p_.l1, dA, ddA)
 
 
 def middle_leg_angles(R: np.ndarray) -> np.ndarray:

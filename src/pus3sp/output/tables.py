@@ -52,7 +52,8 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
     "law_consistent": ("-", "-", "true when the prescribed motion obeys the joint law at this sample "
                                  "(locked: Fw <= F_pre; spring: Fw = F_spring(d); end stop: Fw >= F_max)"),
     "dynamics_residual_N": ("N", "-", "max |[S^T J^T] x - (RNEA - tau_spring)|"),
-    "loop_residual_m": ("m", "O", "max |p_rod_tip - p_platform| over the three cut joints"),
+    "loop_residual_m": ("m", "O", "closure residual: max |p_rod_tip - p_platform| over the cut joints (reference "
+                                  "engine) or max | |A_i - U_i| - l1 | (fast engine)"),
 }
 
 
