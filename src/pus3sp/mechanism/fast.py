@@ -38,6 +38,7 @@ from pus3sp.mechanism.singularities import (
     kind_of,
     sign_change_brackets,
 )
+from pus3sp.mechanism.vectors import cross
 from pus3sp.mechanism.wrench import wrench_condition, wrench_inverse, wrench_matrix
 
 SINGULAR_WRENCH_COND = 1e9  # above: the sample is exactly singular (limit, or no finite force)
@@ -63,7 +64,7 @@ def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
     b = np.empty((len(motion), 6))
     b[:, :3] = p.m * pk.ddQ
     b[:, 2] += p.m * p.g
-    b[:, 3:] = (np.einsum("nij,nj->ni", I_O, pk.alpha) + np.cross(pk.omega, Iw)) / p.a
+    b[:, 3:] = (np.einsum("nij,nj->ni", I_O, pk.alpha) + cross(pk.omega, Iw)) / p.a
     cfg2 = motion.config == 2
     F_spring = p.spring_force(motion.d)
     b[cfg2, :3] -= F_spring[cfg2, None] * pk.R[cfg2, :, 2]
@@ -103,39 +104,40 @@ def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, id
     return x, instants
 
 
-def _det_at(mech: Mechanism, motion_fn: MotionFunction, t: float, config: int) -> tuple[float, _System]:
-    mo = motion_fn(np.array([t]))
-    s = _system(mech, _with_config(mo, np.array([config])))
-    return float(np.linalg.det(s.W[0])), s
+def _systems_at(mech: Mechanism, motion_fn: MotionFunction, t: np.ndarray, config: np.ndarray) -> _System:
+    """The 6 x 6 systems at times t, each in the given configuration's law (one batched evaluation)."""
+    return _system(mech, _with_config(motion_fn(np.asarray(t, dtype=float)), np.asarray(config)))
 
 
-def _refine(mech: Mechanism, motion_fn: MotionFunction, t_lo: float, t_hi: float, config: int,
-            tol: float = 1e-12, max_iter: int = 60) -> float:
-    """Illinois regula falsi on det W(t) over a bracket with a sign change."""
-    f_lo, _ = _det_at(mech, motion_fn, t_lo, config)
-    f_hi, _ = _det_at(mech, motion_fn, t_hi, config)
-    side = 0
-    t = t_lo
+def _refine(mech: Mechanism, motion_fn: MotionFunction, t_lo: np.ndarray, t_hi: np.ndarray, f_lo: np.ndarray,
+            f_hi: np.ndarray, config: np.ndarray, tol: float = 1e-12, max_iter: int = 60) -> np.ndarray:
+    """Zeros of det W(t) in brackets [t_lo, t_hi] with det values f_lo, f_hi of opposite signs, shape (n,) [s].
+
+    The Illinois variant of regula falsi, all brackets at once: each iteration evaluates the new points
+    of every unfinished bracket in one batched call (a bisection would need ~35 evaluations for 1e-12 s
+    from a 1 ms bracket, this needs about 8).
+    """
+    t_lo, t_hi, f_lo, f_hi = (np.array(x, dtype=float) for x in (t_lo, t_hi, f_lo, f_hi))
+    side = np.zeros(t_lo.size)
+    t = 0.5 * (t_lo + t_hi)
+    active = np.ones(t_lo.size, dtype=bool)
     for _ in range(max_iter):
-        t = (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo)
-        if t_hi - t_lo <= tol:
+        t = np.where(active, (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo), t)
+        active &= (t_hi - t_lo) > tol
+        if not active.any():
             break
-        f, _ = _det_at(mech, motion_fn, t, config)
-        if f == 0.0:
-            return t
-        if np.sign(f) == np.sign(f_hi):
-            t_hi, f_hi = t, f
-            if side == 1:
-                f_lo *= 0.5
-            side = 1
-        else:
-            t_lo, f_lo = t, f
-            if side == -1:
-                f_hi *= 0.5
-            side = -1
-        if abs(t_hi - t_lo) <= tol:
-            break
-    return float(t)
+        k = np.flatnonzero(active)
+        f = np.linalg.det(_systems_at(mech, motion_fn, t[k], config[k]).W)
+        hit = f == 0.0
+        active[k[hit]] = False
+        upper = (np.sign(f) == np.sign(f_hi[k])) & ~hit
+        lower = ~upper & ~hit
+        ku, kl = k[upper], k[lower]
+        f_lo[ku] = np.where(side[ku] == 1, 0.5 * f_lo[ku], f_lo[ku])
+        t_hi[ku], f_hi[ku], side[ku] = t[ku], f[upper], 1
+        f_hi[kl] = np.where(side[kl] == -1, 0.5 * f_hi[kl], f_hi[kl])
+        t_lo[kl], f_lo[kl], side[kl] = t[kl], f[lower], -1
+    return t
 
 
 def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: MotionFunction | None = None, *,
@@ -172,16 +174,19 @@ def fast_force_trajectory(mech: Mechanism, motion: PlatformMotion, motion_fn: Mo
         x[idx], found = _singular_samples(mech, motion, sys_, idx, motion_fn, span)
         singular[idx] = [s.kind for s in found]
         instants += found
-    det_sign = np.sign(np.linalg.det(W))
-    for k in sign_change_brackets(det_sign, singular, motion.config):
-        cfg = int(motion.config[k])
-        if motion_fn is None:  # neither located nor classified: a neighbour's system says nothing reliable
-            instants.append(SingularInstant(0.5 * float(motion.t[k] + motion.t[k + 1]), UNRESOLVED, cfg, float("nan")))
-            continue
-        t_s = _refine(mech, motion_fn, float(motion.t[k]), float(motion.t[k + 1]), cfg)
-        _, s = _det_at(mech, motion_fn, t_s, cfg)
-        incons = inconsistency(s.W[0], s.b[0], RCOND)
-        instants.append(SingularInstant(t_s, kind_of(incons), cfg, incons))
+    det = np.linalg.det(W)
+    brackets = np.array(sign_change_brackets(np.sign(det), singular, motion.config), dtype=int)
+    if brackets.size and motion_fn is None:  # neither located nor classified: a neighbour's system says nothing
+        instants += [SingularInstant(0.5 * float(motion.t[k] + motion.t[k + 1]), UNRESOLVED,
+                                     int(motion.config[k]), float("nan")) for k in brackets]
+    elif brackets.size:
+        cfg = motion.config[brackets]
+        t_s = _refine(mech, motion_fn, motion.t[brackets], motion.t[brackets + 1], det[brackets],
+                      det[brackets + 1], cfg)
+        at = _systems_at(mech, motion_fn, t_s, cfg)
+        for j in range(brackets.size):
+            incons = inconsistency(at.W[j], at.b[j], RCOND)
+            instants.append(SingularInstant(float(t_s[j]), kind_of(incons), int(cfg[j]), incons))
     instants = dedupe_instants(instants, motion.t)
     flag_parallel_bands(instants, motion.t, cond, singular)
 

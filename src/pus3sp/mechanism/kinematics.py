@@ -25,6 +25,7 @@ from pus3sp.closedchain.kinematics import (
 from pus3sp.mechanism.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, euler_rate_matrix, platform_kinematics
+from pus3sp.mechanism.vectors import cross
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -97,9 +98,9 @@ def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> Le
     p = k[..., 2] - h
     U = B[None] + p[..., None] * np.array([0.0, 0.0, 1.0])
     AU = A - U
-    dA = pk.dQ[:, None, :] + np.cross(pk.omega[:, None, :], r)
-    ddA = pk.ddQ[:, None, :] + np.cross(pk.alpha[:, None, :], r) + np.cross(
-        pk.omega[:, None, :], np.cross(pk.omega[:, None, :], r))
+    dA = pk.dQ[:, None, :] + cross(pk.omega[:, None, :], r)
+    ddA = pk.ddQ[:, None, :] + cross(pk.alpha[:, None, :], r) + cross(
+        pk.omega[:, None, :], cross(pk.omega[:, None, :], r))
     dp = np.einsum("nki,nki->nk", AU, dA) / h
     dAU = dA.copy()
     dAU[..., 2] -= dp
@@ -240,7 +241,7 @@ def velocity_jacobians(mech: Mechanism, motion: PlatformMotion, n: int) -> tuple
     E = euler_rate_matrix(one.phi)[0]
     AU = legs.A[0] - legs.U[0]
     AS = legs.A[0] - sphere_centre(mech.params)
-    f = np.array([[AU[i] @ np.cross(E[:, j], AS[i]) for j in range(3)] for i in range(3)])
+    f = np.array([[AU[i] @ cross(E[:, j], AS[i]) for j in range(3)] for i in range(3)])
     m = AU[:, 2]
     g = -AU @ pk.R[0][:, 2]
     J1 = np.zeros((4, 4))

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pus3sp.mechanism.vectors import cross
 from pus3sp.params import CaseStudy, MechanismParams
 
 
@@ -193,8 +194,8 @@ def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> Platfo
     om = angular_velocity(motion.phi, motion.dphi)
     al = angular_acceleration(motion.phi, motion.dphi, motion.ddphi)
     d, dd, ddd = motion.d[:, None], motion.dd[:, None], motion.ddd[:, None]
-    om_w = np.cross(om, w)
+    om_w = cross(om, w)
     Q = np.array([0.0, 0.0, mech.l0]) + d * w
     dQ = dd * w + d * om_w
-    ddQ = ddd * w + 2.0 * dd * om_w + d * (np.cross(al, w) + np.cross(om, om_w))
+    ddQ = ddd * w + 2.0 * dd * om_w + d * (cross(al, w) + cross(om, om_w))
     return PlatformKinematics(R, om, al, Q, dQ, ddQ)

@@ -15,6 +15,7 @@ import numpy as np
 
 from pus3sp.mechanism.kinematics import LegKinematics
 from pus3sp.mechanism.motion import PlatformKinematics
+from pus3sp.mechanism.vectors import cross
 from pus3sp.params import MechanismParams
 
 
@@ -24,12 +25,12 @@ def wrench_matrix(p: MechanismParams, pk: PlatformKinematics, legs: LegKinematic
     W = np.zeros((n, 6, 6))
     r = legs.A - pk.Q[:, None, :]
     W[:, :3, :3] = np.transpose(legs.e, (0, 2, 1))
-    W[:, 3:, :3] = np.transpose(np.cross(r, legs.e), (0, 2, 1)) / p.a
+    W[:, 3:, :3] = np.transpose(cross(r, legs.e), (0, 2, 1)) / p.a
     sq = -(pk.Q - np.array([0.0, 0.0, p.l0]))  # S - Q
     for k in range(2):
         axis = pk.R[:, :, k]
         W[:, :3, 3 + k] = axis
-        W[:, 3:, 3 + k] = np.cross(sq, axis) / p.a
+        W[:, 3:, 3 + k] = cross(sq, axis) / p.a
     W[:, :3, 5] = pk.R[:, :, 2]
     return W
 
