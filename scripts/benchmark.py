@@ -52,17 +52,24 @@ def _config_with_samples(n: int) -> Config:
     return replace(cfg, case_study=replace(cfg.case_study, dt=cfg.case_study.t_end / (n - 1)))
 
 
-def _throughput(n: int, jobs: int) -> tuple[float, float]:
-    """(samples per second, peak traced memory of this process [MB]) for a run of n samples, no output."""
+def _throughput(n: int, jobs: int) -> float:
+    """Samples per second for a run of n samples, no output."""
     cfg = _config_with_samples(n)
-    tracemalloc.start()
     t0 = time.perf_counter()
     count = sum(len(chunk.motion) for chunk in iter_case_study(cfg, jobs=jobs))
-    elapsed = time.perf_counter() - t0
+    assert count == n
+    return n / (time.perf_counter() - t0)
+
+
+def _peak_memory(n: int) -> float:
+    """Peak memory traced by Python's allocator during a serial run of n samples [MB] (a separate run:
+    tracing slows numpy's allocations down, so it is not timed)."""
+    tracemalloc.start()
+    for _ in iter_case_study(_config_with_samples(n), jobs=1):
+        pass
     peak = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
-    assert count == n
-    return n / elapsed, peak
+    return peak
 
 
 def main() -> int:
@@ -114,11 +121,9 @@ def main() -> int:
     sizes = [100_000] if args.quick else [100_000, 1_000_000]
     for size in sizes:
         for jobs in jobs_list:
-            rate, peak = _throughput(size, jobs)
             label = f"throughput, {size:.0e} samples, --jobs {jobs} [samples/s]"
-            print(f"{label:<58} {rate:14.0f}")
-            if jobs == 1:
-                print(f"{'  peak traced memory of the process [MB]':<58} {peak:14.1f}")
+            print(f"{label:<58} {_throughput(size, jobs):14.0f}")
+        print(f"{f'  peak traced memory, {size:.0e} samples, serial [MB]':<58} {_peak_memory(size):14.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         size = sizes[0]
         t0 = time.perf_counter()

@@ -65,3 +65,14 @@ def test_streamed_csv_equals_the_in_memory_csv(tmp_path):
 def test_jobs_with_the_reference_engine_is_an_input_error(tmp_path, capsys):
     assert cli.main(["case-study", "--jobs", "2", "--out", str(tmp_path)]) == 2
     assert "--engine fast" in capsys.readouterr().err
+
+
+def test_a_chunk_edge_inside_a_flagged_band_widens_its_margin(mech):
+    """Chunk boundaries at the parallel singularity t = 0.7295 s with a 2-sample margin: the window grows
+    until its edges leave the high-conditioning region, and the flags equal those of one piece."""
+    cfg = replace(Config(), case_study=replace(Config().case_study, dt=1e-4, t_end=3.0))
+    cs = cfg.case_study
+    mo = case_study_motion(cs, mech.params)
+    one = fast_force_trajectory(mech, mo, lambda t: case_study_motion(cs, mech.params, t))
+    assert np.sum(one.singular == "parallel") > 10
+    _same(concatenate(list(iter_case_study(cfg, chunk=7295, margin=2))).forces, one)

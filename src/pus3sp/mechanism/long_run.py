@@ -1,8 +1,9 @@
 """Long case-study runs: chunks of samples computed by the batched engine, serially or in processes.
 
 A run of N samples is cut into chunks of ``chunk`` samples. Each chunk is computed with ``margin``
-extra samples on either side, so that singular instants at its edges and the flagged bands around
-them are seen exactly as in one piece; only the chunk's own samples are kept. Chunks are yielded in
+extra samples on either side, widened until neither edge of the computed window lies in a
+high-conditioning region (cond > COND_BAND), so that singular instants near its edges and the
+flagged bands around them are seen exactly as in one piece; only the chunk's own samples are kept. Chunks are yielded in
 order, and at most ``2 * jobs`` are in flight, so memory stays bounded whatever N is. The result
 does not depend on ``jobs``: each chunk is computed by the same deterministic function.
 """
@@ -21,9 +22,11 @@ from pus3sp.mechanism.fast import fast_force_trajectory
 from pus3sp.mechanism.forces import ForceTrajectory
 from pus3sp.mechanism.model import Mechanism, build_mechanism
 from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.mechanism.singularities import COND_BAND
 from pus3sp.params import Config
 
-DEFAULT_CHUNK = 50_000
+DEFAULT_CHUNK = 20_000
+DEFAULT_MARGIN = 64
 
 
 @dataclass(frozen=True)
@@ -39,7 +42,7 @@ class ChunkSpec:
 def chunk_specs(n: int, chunk: int = DEFAULT_CHUNK, margin: int | None = None) -> list[ChunkSpec]:
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} must be >= 1")
-    margin = max(16, chunk // 10) if margin is None else margin
+    margin = DEFAULT_MARGIN if margin is None else margin
     return [ChunkSpec(k, min(k + chunk, n), n, margin) for k in range(0, n, chunk)]
 
 
@@ -56,10 +59,17 @@ def compute_chunk(config: Config, spec: ChunkSpec, mech: Mechanism | None = None
     """The case study's samples [spec.start, spec.stop) by the batched engine."""
     mech = mech or build_mechanism(config.mechanism)
     cs = config.case_study
-    lo, hi = max(0, spec.start - spec.margin), min(spec.n, spec.stop + spec.margin)
-    motion = case_study_motion(cs, mech.params, _sample_times(config, lo, hi))
-    ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t),
-                               t_range=(0.0, (spec.n - 1) * cs.dt))
+    margin = max(1, spec.margin)
+    while True:
+        lo, hi = max(0, spec.start - margin), min(spec.n, spec.stop + margin)
+        motion = case_study_motion(cs, mech.params, _sample_times(config, lo, hi))
+        ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t),
+                                   t_range=(0.0, (spec.n - 1) * cs.dt))
+        open_lo = lo > 0 and ft.cond[0] > COND_BAND
+        open_hi = hi < spec.n and ft.cond[-1] > COND_BAND
+        if not (open_lo or open_hi):
+            break
+        margin *= 4  # a band may continue beyond the window: look further
     keep = slice(spec.start - lo, spec.stop - lo)
     t0 = spec.start * cs.dt
     t1 = spec.stop * cs.dt if spec.stop < spec.n else np.inf
