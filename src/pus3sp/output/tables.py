@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from collections.abc import Iterable
 from pathlib import Path
@@ -99,25 +97,20 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
                              "on a sample that is not flagged singular: refusing to write it")
 
 
+def _cells(values: np.ndarray) -> list[str]:
+    """One column as CSV cells: floats as their shortest round-trip repr, non-finite ones empty."""
+    if values.dtype.kind == "f":
+        return [repr(x) if x == x and abs(x) != float("inf") else "" for x in values.tolist()]
+    return [str(x) for x in values.tolist()]
+
+
 def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
-    """CSV text; floats with 17 significant digits, non-finite values (flagged samples only) left empty."""
+    """CSV text; floats exactly (shortest round-trip repr), non-finite values (flagged samples only) left
+    empty. No cell needs quoting (numbers and the fixed words of the label columns)."""
     _check_finite(cols)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    if header:
-        w.writerow(list(cols))
-    n = len(cols["t_s"])
-    arrays = list(cols.values())
-    for i in range(n):
-        row = []
-        for arr in arrays:
-            x = arr[i]
-            if isinstance(x, (float, np.floating)):
-                row.append(repr(float(x)) if np.isfinite(x) else "")
-            else:
-                row.append(str(x))
-        w.writerow(row)
-    return buf.getvalue()
+    lines = [",".join(cols)] if header else []
+    lines.extend(",".join(row) for row in zip(*(_cells(np.asarray(v)) for v in cols.values())))
+    return "\n".join(lines) + "\n"
 
 
 def columns_json() -> str:
