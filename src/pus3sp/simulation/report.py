@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.mechanism.joint_law import Regime, SlideLaw
+from pus3sp.mechanism.kinematics import euler_zyz_from_rotation
 from pus3sp.mechanism.model import Mechanism
 from pus3sp.mechanism.motion import PlatformMotion, rotation_zyz
 from pus3sp.output.atomic import prepare_output_dir, write_atomic, write_text_atomic
@@ -53,7 +54,7 @@ def euler_zyz_near(R: np.ndarray, hint: np.ndarray) -> np.ndarray:
         phi1 = hint[0]
         phi3 = total - phi1 if R[2, 2] > 0 else phi1 - total
         return np.array([phi1, _wrap_near(phi2, hint[1]), _wrap_near(phi3, hint[2])])
-    a = np.array([np.arctan2(R[1, 2], R[0, 2]), np.arctan2(s2, R[2, 2]), np.arctan2(R[2, 1], -R[2, 0])])
+    a = euler_zyz_from_rotation(R)  # the phi2 > 0 branch; its twin (phi1 + pi, -phi2, phi3 + pi) is b
     b = np.array([a[0] + np.pi, -a[1], a[2] + np.pi])
     best = None
     for cand in (a, b):
