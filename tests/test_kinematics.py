@@ -51,7 +51,7 @@ def _vee(S):
 def test_loop_closure_holds_along_the_whole_case_study(mech, motion, ws):
     q, v, a = tree_states(mech, motion, ws)
     pos = vel = acc = 0.0
-    for n in range(0, len(motion), 3):
+    for n in range(len(motion)):
         J = constraint_jacobian(mech.chain, ws, q[n])
         gamma = constraint_drift(mech.chain, ws, q[n], v[n])
         pos = max(pos, np.max(np.abs(loop_residual(mech.chain, ws, q[n]))))
