@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -24,7 +26,7 @@ def test_dimensions_of_the_tree_and_of_the_closures(mech):
 
 
 def test_the_committed_file_loads_like_the_generated_text(mech):
-    from_file = build_mechanism(MechanismParams(), urdf="urdf/pus3sp.urdf")
+    from_file = build_mechanism(MechanismParams(), urdf=Path(__file__).resolve().parent.parent / "urdf" / "pus3sp.urdf")
     assert from_file.chain.urdf_text == mech.chain.urdf_text
 
 
