@@ -8,7 +8,7 @@ given as sampled arrays), then run
     python scripts/animate_trajectory.py --html motion.html   # offline page
     python scripts/animate_trajectory.py --source samples --no-forces
 
-Conventions (see ``pus3sp.mechanism.motion``): Z-Y-Z Euler angles phi (N, 3) [rad] with
+Conventions (see ``pus3sp.motion.samples``): Z-Y-Z Euler angles phi (N, 3) [rad] with
 R = Rz(phi1) Ry(phi2) Rz(phi3) from {Q} to {O}; slide length d (N,) [m] from S to Q;
 config 1 (slide locked, d must stay d0) or 2 (slide free). Inverse dynamics needs the first and
 second time derivatives too: give them analytically, or let ``motion_from_samples`` estimate them.
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import MechanismParams, load_config
 from pus3sp.viewer import (
     MeshcatServer,

@@ -27,14 +27,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_states
-from pus3sp.mechanism.long_run import iter_case_study
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.dynamics.kinematics import tree_states
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.output.tables import stream_case_study_table
 from pus3sp.params import Config
+from pus3sp.studies.long_run import iter_case_study
 
 
 def _median_time(fn, repeat: int, number: int = 1) -> float:

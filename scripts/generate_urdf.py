@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pus3sp.mechanism.urdf import mechanism_urdf
+from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.output.atomic import write_text_atomic
 from pus3sp.params import MechanismParams
 

@@ -16,9 +16,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from pus3sp.mechanism.sweep import SweepError, sweep
 from pus3sp.output.atomic import write_atomic
 from pus3sp.params import Config, MechanismParams, ParameterError
+from pus3sp.studies.sweep import SweepError, sweep
 
 
 def main() -> int:

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from pus3sp.closedchain.kinematics import Workspace
-from pus3sp.mechanism.case_study import CaseStudyResult, run_case_study
-from pus3sp.mechanism.model import Mechanism, build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.model.mechanism import Mechanism, build_mechanism
+from pus3sp.motion.samples import PlatformMotion, case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
+from pus3sp.studies.case_study import CaseStudyResult, run_case_study
 
 
 @pytest.fixture(scope="session")

@@ -108,7 +108,7 @@ def test_unwritable_output_folder_exits_3(tmp_path, capsys):
 
 def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch):
     """Everything is rendered before anything is written: no new CSV next to an older run's figures."""
-    import pus3sp.plots as plots
+    import pus3sp.output.figures as plots
 
     def boom(*args, **kwargs):
         raise OSError("disk full")

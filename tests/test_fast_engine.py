@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.forces import SingularityError, inverse_dynamics_trajectory
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.dynamics.reference import SingularityError, inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 CS = CaseStudy()

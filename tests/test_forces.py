@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 from pus3sp.closedchain.dynamics import ExternalWrench, inverse_dynamics, joint_wrenches
-from pus3sp.mechanism.forces import SingularityError, force_system, inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_configurations, tree_states
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.kinematics import tree_configurations, tree_states
+from pus3sp.dynamics.reference import SingularityError, force_system, inverse_dynamics_trajectory
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import CaseStudy
 
 CS = CaseStudy()
@@ -178,7 +178,7 @@ def test_solution_reports_rank_loss_at_the_symmetric_pose(mech, ws):
 
 
 def test_a_locked_configuration_with_a_moving_slide_is_refused(mech):
-    from pus3sp.mechanism.motion import MotionError, PlatformMotion
+    from pus3sp.motion.samples import MotionError, PlatformMotion
 
     mo = case_study_motion(CS, mech.params, np.array([0.3, 0.4]))
     moving = PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, mo.d - 0.01, mo.dd, mo.ddd, mo.config)

@@ -17,10 +17,10 @@ import pytest
 
 from pus3sp.closedchain.dynamics import inverse_dynamics, selection_matrix
 from pus3sp.closedchain.kinematics import Workspace
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_states
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.kinematics import tree_states
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 SAMPLES_S = (0.3, 1.6, 2.4, 3.55)  # regular samples, two per configuration (cond([S^T J^T]) ~ 40)

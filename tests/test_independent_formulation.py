@@ -20,9 +20,9 @@ from newton_euler_reference import (
     platform_system,
     solve,
 )
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 FORCE_TOL_N = 1e-8  # the agreement requirement (N for forces, N m for the moment M4)

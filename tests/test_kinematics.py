@@ -7,14 +7,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import paper_printed
 from pus3sp.closedchain.kinematics import (
     ClosureError,
     constraint_drift,
     constraint_jacobian,
     loop_residual,
 )
-from pus3sp.mechanism import paper_printed
-from pus3sp.mechanism.kinematics import (
+from pus3sp.dynamics.kinematics import (
     UnreachablePoseError,
     euler_zyz_from_rotation,
     forward_kinematics,
@@ -23,7 +23,7 @@ from pus3sp.mechanism.kinematics import (
     tree_states,
     velocity_jacobians,
 )
-from pus3sp.mechanism.motion import (
+from pus3sp.motion.samples import (
     MotionError,
     PlatformMotion,
     case_study_motion,

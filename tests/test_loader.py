@@ -10,8 +10,8 @@ import pytest
 
 from pus3sp.closedchain.loops import URDFError
 from pus3sp.closedchain.model import load_closed_chain
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.urdf import mechanism_urdf
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.params import MechanismParams
 
 TEXT = mechanism_urdf(MechanismParams())

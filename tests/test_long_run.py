@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from pus3sp import cli
-from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.long_run import chunk_specs, concatenate, iter_case_study
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import Config
+from pus3sp.studies.long_run import chunk_specs, concatenate, iter_case_study
 
 CFG = replace(Config(), case_study=replace(Config().case_study, dt=2e-3))
 FIELDS = ("Fd", "rod_force", "F4_Q", "M4_Q", "F_ext", "cond", "singular")

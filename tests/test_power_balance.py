@@ -20,10 +20,10 @@ import pinocchio as pin
 import pytest
 
 from pus3sp.closedchain.kinematics import Workspace
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_states
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.kinematics import tree_states
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 H_S = 1e-5  # central-difference step for dE/dt

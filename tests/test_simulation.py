@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics, classify_samples
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics, classify_samples
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import Config
 from pus3sp.simulation.command import register
 from pus3sp.simulation.forward import (

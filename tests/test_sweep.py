@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import pytest
 
-from pus3sp.mechanism.sweep import SweepError, sweep
 from pus3sp.params import Config
+from pus3sp.studies.sweep import SweepError, sweep
 
 BASE = replace(Config(), case_study=replace(Config().case_study, dt=0.005))
 

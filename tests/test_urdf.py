@@ -11,7 +11,7 @@ import pytest
 import yourdfpy
 
 from pus3sp.closedchain.loops import read_actuated_joints, read_loop_joints
-from pus3sp.mechanism.urdf import mechanism_urdf
+from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.params import MechanismParams
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -17,9 +17,9 @@ import pinocchio as pin
 import pytest
 from meshcat.path import Path as MPath
 
-from pus3sp.mechanism.forces import inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_configurations
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.kinematics import tree_configurations
+from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.output.atomic import write_text_atomic
 from pus3sp.params import Config
 from pus3sp.viewer import command

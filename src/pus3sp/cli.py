@@ -16,9 +16,9 @@ from pathlib import Path
 
 from pus3sp.closedchain.kinematics import ClosureError
 from pus3sp.closedchain.loops import URDFError
-from pus3sp.mechanism.forces import SingularityError
-from pus3sp.mechanism.kinematics import UnreachablePoseError
-from pus3sp.mechanism.motion import MotionError
+from pus3sp.dynamics.kinematics import UnreachablePoseError
+from pus3sp.dynamics.reference import SingularityError
+from pus3sp.motion.samples import MotionError
 from pus3sp.output.atomic import OutputError
 from pus3sp.params import Config, ParameterError, load_config
 
@@ -42,12 +42,12 @@ def _config(path: str | None) -> Config:
 
 
 def run_case_study_command(args: argparse.Namespace) -> int:
-    from pus3sp.mechanism.case_study import run_case_study, with_switch_values
     from pus3sp.output.atomic import prepare_output_dir, write_outputs
+    from pus3sp.output.figures import render_figures
     from pus3sp.output.report import print_report
     from pus3sp.output.summary import build_summary, summary_json
     from pus3sp.output.tables import render_case_study_table
-    from pus3sp.plots import render_figures
+    from pus3sp.studies.case_study import run_case_study, with_switch_values
 
     config = _config(args.config)
     if args.dt is not None:
@@ -66,7 +66,7 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         if args.stream:
             return _stream(config, out, args.jobs, t0)
         if args.engine == "fast":
-            from pus3sp.mechanism.long_run import concatenate, iter_case_study
+            from pus3sp.studies.long_run import concatenate, iter_case_study
 
             result = with_switch_values(concatenate(list(iter_case_study(config, jobs=args.jobs))))
         else:
@@ -87,9 +87,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
 def _stream(config: Config, out: Path, jobs: int, t0: float) -> int:
     import json
 
-    from pus3sp.mechanism.long_run import iter_case_study, n_samples
     from pus3sp.output.atomic import write_text_atomic
     from pus3sp.output.tables import stream_case_study_table
+    from pus3sp.studies.long_run import iter_case_study, n_samples
 
     csv_path, meta_path, instants = stream_case_study_table(iter_case_study(config, jobs=jobs), out)
     summary = {"samples": n_samples(config), "engine": "fast", "jobs": jobs,
@@ -104,7 +104,7 @@ def _stream(config: Config, out: Path, jobs: int, t0: float) -> int:
 
 
 def run_urdf_command(args: argparse.Namespace) -> int:
-    from pus3sp.mechanism.urdf import mechanism_urdf
+    from pus3sp.model.urdf import mechanism_urdf
     from pus3sp.output.atomic import write_text_atomic
 
     text = mechanism_urdf(_config(args.config).mechanism)

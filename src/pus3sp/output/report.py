@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pus3sp.mechanism.case_study import CaseStudyResult
+from pus3sp.studies.case_study import CaseStudyResult
 
 
 def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:

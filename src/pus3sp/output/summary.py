@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult
-from pus3sp.mechanism.forces import ForceTrajectory
-from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics
-from pus3sp.mechanism.singularities import COND_BAND, band_of
+from pus3sp.dynamics.reference import ForceTrajectory
+from pus3sp.dynamics.singularities import COND_BAND, band_of
+from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
+from pus3sp.studies.case_study import CaseStudyResult
 
 RANGE_COLUMNS = ("Fd1_N", "Fd2_N", "Fd3_N", "f1_N", "f2_N", "f3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
                  "F_spring_N", "F_ext_N")

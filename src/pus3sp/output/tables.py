@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult
-from pus3sp.mechanism.joint_law import SlideLaw, classify_inverse_dynamics
+from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.output.atomic import write_atomic, write_text_atomic
+from pus3sp.studies.case_study import CaseStudyResult
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
 COLUMNS: dict[str, tuple[str, str, str]] = {

@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pus3sp.mechanism.joint_law import SlideLaw
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.model.slide_law import SlideLaw
+from pus3sp.motion.samples import PlatformMotion
 from pus3sp.output.atomic import OutputError
 from pus3sp.params import Config, ParameterError, load_config
 from pus3sp.simulation.forward import SimulationError, StartStateError, regularised_mechanism

@@ -78,8 +78,8 @@ from pus3sp.closedchain.kinematics import (
     loop_residual,
     solve_closure,
 )
-from pus3sp.mechanism.joint_law import Regime, SlideLaw
-from pus3sp.mechanism.model import Mechanism
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.model.slide_law import Regime, SlideLaw
 from pus3sp.simulation.integrators import INTEGRATORS, StepControl, take_step
 from pus3sp.simulation.loads import Drive
 

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.mechanism.joint_law import Regime, SlideLaw
-from pus3sp.mechanism.kinematics import euler_zyz_from_rotation
-from pus3sp.mechanism.model import Mechanism
-from pus3sp.mechanism.motion import PlatformMotion, rotation_zyz
+from pus3sp.dynamics.kinematics import euler_zyz_from_rotation
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.model.slide_law import Regime, SlideLaw
+from pus3sp.motion.samples import PlatformMotion, rotation_zyz
 from pus3sp.output.atomic import prepare_output_dir, write_atomic, write_text_atomic
 from pus3sp.simulation.forward import SimulationEvent, SimulationResult
 

@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.mechanism.forces import ForceTrajectory, inverse_dynamics_trajectory
-from pus3sp.mechanism.joint_law import LawClassification, SlideLaw, classify_inverse_dynamics
-from pus3sp.mechanism.kinematics import tree_states
-from pus3sp.mechanism.model import Mechanism, build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.dynamics.kinematics import tree_states
+from pus3sp.dynamics.reference import ForceTrajectory, inverse_dynamics_trajectory
+from pus3sp.model.mechanism import Mechanism, build_mechanism
+from pus3sp.model.slide_law import LawClassification, SlideLaw, classify_inverse_dynamics
+from pus3sp.motion.samples import PlatformMotion, case_study_motion
 from pus3sp.params import CaseStudy, Config
 from pus3sp.simulation.forward import SimulationResult, regularised_mechanism, simulate
 from pus3sp.simulation.loads import Drive, LoadProfile

@@ -23,10 +23,10 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pus3sp.mechanism.forces import MotionFunction, inverse_dynamics_trajectory
-from pus3sp.mechanism.kinematics import tree_configurations
-from pus3sp.mechanism.model import SLIDE_JOINT, Mechanism, build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.dynamics.kinematics import tree_configurations
+from pus3sp.dynamics.reference import MotionFunction, inverse_dynamics_trajectory
+from pus3sp.model.mechanism import SLIDE_JOINT, Mechanism, build_mechanism
+from pus3sp.motion.samples import PlatformMotion, case_study_motion
 from pus3sp.params import Config
 
 ROOT = "mechanism"  # Pinocchio's root node, under /meshcat

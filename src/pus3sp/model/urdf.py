@@ -22,7 +22,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from pus3sp.mechanism.geometry import LEGS, base_points, platform_points, sigma, u_joint_rotation
+from pus3sp.model.geometry import LEGS, base_points, platform_points, sigma, u_joint_rotation
 from pus3sp.params import MechanismParams
 
 COLOURS = {

@@ -33,10 +33,8 @@ from pus3sp.closedchain.dynamics import (
 )
 from pus3sp.closedchain.kinematics import ClosureError, Workspace, constraint_jacobian
 from pus3sp.closedchain.singular import PARALLEL, inconsistency, refine_sign_change, removable_limit
-from pus3sp.mechanism.kinematics import tree_configurations, tree_state
-from pus3sp.mechanism.model import PLATFORM_FRAME, Mechanism
-from pus3sp.mechanism.motion import PlatformMotion, check_locked_slide
-from pus3sp.mechanism.singularities import (
+from pus3sp.dynamics.kinematics import tree_configurations, tree_state
+from pus3sp.dynamics.singularities import (
     UNRESOLVED,
     SingularInstant,
     dedupe_instants,
@@ -44,7 +42,9 @@ from pus3sp.mechanism.singularities import (
     kind_of,
     sign_change_brackets,
 )
-from pus3sp.mechanism.wrench import wrench_condition, wrench_matrix
+from pus3sp.dynamics.wrench import wrench_condition, wrench_matrix
+from pus3sp.model.mechanism import PLATFORM_FRAME, Mechanism
+from pus3sp.motion.samples import PlatformMotion, check_locked_slide
 
 COND_SINGULAR = 1e10  # cond of [S^T J^T] above which a sample is exactly singular (limit or no finite force)
 FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity [s]
@@ -65,11 +65,11 @@ class ForceTrajectory:
     [N, compression > 0]; rod_lateral (N, 3) [N] (the force component normal to the rod, zero
     for massless rods); F4_Q (N, 3) = (Fu, Fv, Fw) [N] in {Q}; M4_Q (N, 3) [N m] about Q in {Q};
     F_spring (N,) [N] (in configuration 1 the preload held inside the locked slide); F_ext (N,) [N];
-    cond (N,) condition number of the platform's wrench matrix (:mod:`pus3sp.mechanism.wrench`);
+    cond (N,) condition number of the platform's wrench matrix (:mod:`pus3sp.dynamics.wrench`);
     dynamics_residual (N,) [N]; loop_residual (N, 3): closure residuals at position, velocity and
     acceleration level [m, m/s, m/s^2] (reference engine: the cut-point gaps max |phi|, |J v|,
     |J a + gamma|; batched engine: the rod-length closures | |A_i - U_i| - l1 | and their rates);
-    singular (N,) "", "removable", "parallel" or "unresolved" (see :mod:`pus3sp.mechanism.singularities`).
+    singular (N,) "", "removable", "parallel" or "unresolved" (see :mod:`pus3sp.dynamics.singularities`).
     singularities: the instants found, refined in time.
     """
 

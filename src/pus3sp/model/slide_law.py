@@ -221,7 +221,7 @@ def classify_inverse_dynamics(law: SlideLaw, ft, motion) -> LawClassification:
     """:func:`classify_samples` on an inverse-dynamics result.
 
     Args:
-        ft: a :class:`pus3sp.mechanism.forces.ForceTrajectory` (Fw = ``ft.F4_Q[:, 2]``).
-        motion: the :class:`pus3sp.mechanism.motion.PlatformMotion` it was computed from.
+        ft: a :class:`pus3sp.dynamics.reference.ForceTrajectory` (Fw = ``ft.F4_Q[:, 2]``).
+        motion: the :class:`pus3sp.motion.samples.PlatformMotion` it was computed from.
     """
     return classify_samples(law, motion.t, motion.d, motion.dd, motion.ddd, ft.F4_Q[:, 2])

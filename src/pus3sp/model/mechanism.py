@@ -10,8 +10,8 @@ import pinocchio as pin
 
 from pus3sp.closedchain.loops import URDFError
 from pus3sp.closedchain.model import ClosedChain, load_closed_chain
-from pus3sp.mechanism.geometry import LEGS
-from pus3sp.mechanism.urdf import mechanism_urdf
+from pus3sp.model.geometry import LEGS
+from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.params import MechanismParams
 
 MIDDLE_JOINTS = ("S_rx", "S_ry", "S_rz")

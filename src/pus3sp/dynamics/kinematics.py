@@ -22,10 +22,10 @@ from pus3sp.closedchain.kinematics import (
     loop_residual,
     solve_closure,
 )
-from pus3sp.mechanism.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
-from pus3sp.mechanism.model import Mechanism
-from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, euler_rate_matrix, platform_kinematics
-from pus3sp.mechanism.vectors import cross
+from pus3sp.model.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.motion.samples import PlatformKinematics, PlatformMotion, euler_rate_matrix, platform_kinematics
+from pus3sp.vectors import cross
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult
-from pus3sp.mechanism.singularities import band_of
+from pus3sp.dynamics.singularities import band_of
+from pus3sp.studies.case_study import CaseStudyResult
 
 FIGURES = {
     "fig3_driving_forces_config1.png": ("Fig. 3  Driving forces, configuration 1", 1, "Fd"),

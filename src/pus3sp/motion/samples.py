@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.mechanism.vectors import cross
 from pus3sp.params import CaseStudy, MechanismParams
+from pus3sp.vectors import cross
 
 
 class MotionError(ValueError):

@@ -1,6 +1,6 @@
 """Parameter sweeps: the case study for many configurations, serially or over processes.
 
-Each configuration is computed by the batched engine (:mod:`pus3sp.mechanism.fast`) in one piece; the
+Each configuration is computed by the batched engine (:mod:`pus3sp.dynamics.batched`) in one piece; the
 result of a sweep does not depend on ``jobs`` (the same deterministic function per configuration,
 results returned in input order).
 """
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.model import build_mechanism
-from pus3sp.mechanism.motion import case_study_motion
+from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.samples import case_study_motion
 from pus3sp.params import Config
 
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pus3sp.mechanism.forces import ForceTrajectory, inverse_dynamics_trajectory
-from pus3sp.mechanism.model import Mechanism, build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
+from pus3sp.dynamics.reference import ForceTrajectory, inverse_dynamics_trajectory
+from pus3sp.model.mechanism import Mechanism, build_mechanism
+from pus3sp.motion.samples import PlatformMotion, case_study_motion
 from pus3sp.params import Config
 
 

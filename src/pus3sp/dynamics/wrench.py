@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pus3sp.mechanism.kinematics import LegKinematics
-from pus3sp.mechanism.motion import PlatformKinematics
-from pus3sp.mechanism.vectors import cross
+from pus3sp.dynamics.kinematics import LegKinematics
+from pus3sp.motion.samples import PlatformKinematics
 from pus3sp.params import MechanismParams
+from pus3sp.vectors import cross
 
 
 def wrench_matrix(p: MechanismParams, pk: PlatformKinematics, legs: LegKinematics) -> np.ndarray:

@@ -3,9 +3,9 @@
 Why not Pinocchio here: each Pinocchio call costs about a microsecond of Python overhead, so a
 per-sample pipeline (kinematics, Jacobians, drift, RNEA, solve) costs ~200 RNEA calls per sample.
 With massless rods and middle-leg links (the paper's model) the force problem reduces exactly to the
-platform's Newton-Euler equations (a 6 x 6 system per sample, :mod:`pus3sp.mechanism.wrench`) and
+platform's Newton-Euler equations (a 6 x 6 system per sample, :mod:`pus3sp.dynamics.wrench`) and
 the sliders' equations, which numpy batches over samples. The tests check that the results equal the
-reference path (:func:`pus3sp.mechanism.forces.inverse_dynamics_trajectory`, Pinocchio RNEA + loop
+reference path (:func:`pus3sp.dynamics.reference.inverse_dynamics_trajectory`, Pinocchio RNEA + loop
 closures) to the round-off the conditioning allows, and that both find the same singular instants.
 
 Platform (world axes, moments about Q):
@@ -26,11 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from pus3sp.closedchain.singular import REMOVABLE, inconsistency, removable_limit
-from pus3sp.mechanism.forces import ForceTrajectory, MotionFunction, SingularityError, derivative_stencil
-from pus3sp.mechanism.kinematics import LegKinematics, leg_kinematics
-from pus3sp.mechanism.model import Mechanism
-from pus3sp.mechanism.motion import PlatformKinematics, PlatformMotion, check_locked_slide, platform_kinematics
-from pus3sp.mechanism.singularities import (
+from pus3sp.dynamics.kinematics import LegKinematics, leg_kinematics
+from pus3sp.dynamics.reference import ForceTrajectory, MotionFunction, SingularityError, derivative_stencil
+from pus3sp.dynamics.singularities import (
     UNRESOLVED,
     SingularInstant,
     dedupe_instants,
@@ -38,8 +36,10 @@ from pus3sp.mechanism.singularities import (
     kind_of,
     sign_change_brackets,
 )
-from pus3sp.mechanism.vectors import cross
-from pus3sp.mechanism.wrench import wrench_condition, wrench_inverse, wrench_matrix
+from pus3sp.dynamics.wrench import wrench_condition, wrench_inverse, wrench_matrix
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.motion.samples import PlatformKinematics, PlatformMotion, check_locked_slide, platform_kinematics
+from pus3sp.vectors import cross
 
 SINGULAR_WRENCH_COND = 1e9  # above: the sample is exactly singular (limit, or no finite force)
 RCOND = 1e-9

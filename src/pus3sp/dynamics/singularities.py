@@ -1,6 +1,6 @@
 """Singular instants of a force trajectory: what they are, how samples around them are flagged.
 
-Shared by both engines (:mod:`pus3sp.mechanism.forces`, :mod:`pus3sp.mechanism.fast`), so they find
+Shared by both engines (:mod:`pus3sp.dynamics.reference`, :mod:`pus3sp.dynamics.batched`), so they find
 and flag the same things. Kinds: ``removable`` (consistent rank loss: the forces have a finite limit),
 ``parallel`` (inconsistent: the forces are unbounded), ``unresolved`` (a sign change of det A between
 two samples, with no motion function to locate and classify it).

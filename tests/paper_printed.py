@@ -1,16 +1,16 @@
 """The paper's equations exactly as printed, typos included: for comparison and erratum tests only.
 
 Nothing in the package computes with these. Each function names its equation and the erratum of
-docs/model.md section 6 it reproduces; the corrected versions live in :mod:`pus3sp.mechanism.motion`
-and :mod:`pus3sp.mechanism.kinematics`.
+docs/model.md section 6 it reproduces; the corrected versions live in :mod:`pus3sp.motion.samples`
+and :mod:`pus3sp.dynamics.kinematics`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pus3sp.mechanism.geometry import sigma
-from pus3sp.mechanism.motion import rotation_zyz
+from pus3sp.model.geometry import sigma
+from pus3sp.motion.samples import rotation_zyz
 from pus3sp.params import MechanismParams
 
 

@@ -17,13 +17,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pus3sp.mechanism.case_study import CaseStudyResult
-from pus3sp.mechanism.fast import fast_force_trajectory
-from pus3sp.mechanism.forces import ForceTrajectory
-from pus3sp.mechanism.model import Mechanism, build_mechanism
-from pus3sp.mechanism.motion import PlatformMotion, case_study_motion
-from pus3sp.mechanism.singularities import COND_BAND
+from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.dynamics.reference import ForceTrajectory
+from pus3sp.dynamics.singularities import COND_BAND
+from pus3sp.model.mechanism import Mechanism, build_mechanism
+from pus3sp.motion.samples import PlatformMotion, case_study_motion
 from pus3sp.params import Config
+from pus3sp.studies.case_study import CaseStudyResult
 
 DEFAULT_CHUNK = 20_000
 DEFAULT_MARGIN = 64
