@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.laws import FunctionLaw, MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import MechanismParams, load_config
 from pus3sp.viewer import (
@@ -98,13 +99,12 @@ def main(argv: list[str] | None = None) -> int:
 
     params = load_config(args.config).mechanism if args.config else MechanismParams()
     mech = build_mechanism(params)
-    if args.source == "function":
-        def motion_fn(t: np.ndarray) -> PlatformMotion:
-            return my_motion(t, params)
-        motion = motion_fn(np.arange(0.0, 4.0 + 0.5 * args.dt, args.dt))
+    motion: MotionLaw | PlatformMotion
+    if args.source == "function":  # a law: evaluated between samples at singular instants
+        motion = FunctionLaw(lambda t: my_motion(t, params), span=(0.0, 4.0), dt=args.dt, switches=(2.0,))
     else:
-        motion, motion_fn = motion_from_samples(*my_samples(params)), None  # no continuous limit for samples
-    traj = trajectory_from_motion(mech, motion, motion_fn, forces=args.forces)
+        motion = motion_from_samples(*my_samples(params))  # samples only: no continuous limit between them
+    traj = trajectory_from_motion(mech, motion, forces=args.forces)
     options = SceneOptions(forces=args.forces, speed=args.speed)
 
     if args.html:

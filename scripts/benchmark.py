@@ -27,13 +27,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.dynamics import batched, reference
 from pus3sp.dynamics.kinematics import tree_states
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.output.tables import stream_case_study_table
-from pus3sp.params import Config
+from pus3sp.params import RunConfig
 from pus3sp.studies.long_run import iter_case_study
 
 
@@ -47,8 +46,8 @@ def _median_time(fn, repeat: int, number: int = 1) -> float:
     return statistics.median(times)
 
 
-def _config_with_samples(n: int) -> Config:
-    cfg = Config()
+def _config_with_samples(n: int) -> RunConfig:
+    cfg = RunConfig()
     return replace(cfg, case_study=replace(cfg.case_study, dt=cfg.case_study.t_end / (n - 1)))
 
 
@@ -82,19 +81,16 @@ def main() -> int:
     cores = os.cpu_count() or 1
     jobs_list = args.jobs or list(range(1, cores + 1))
 
-    cfg = Config()
+    cfg = RunConfig()
     cs = cfg.case_study
     mech = build_mechanism(cfg.mechanism)
 
-    def motion_fn(t):
-        return case_study_motion(cs, mech.params, t)
-
-    motion = motion_fn(np.arange(round(cs.t_end / cs.dt) + 1) * cs.dt)
+    law = CaseStudyLaw(cs, mech.params)
+    motion = law.sample()
     n = len(motion)
 
     def pipeline():
-        mo = motion_fn(np.arange(n) * cs.dt)
-        return fast_force_trajectory(mech, mo, motion_fn)
+        return batched.inverse_dynamics(mech, law)
 
     pipeline()
     per_sample_us = _median_time(pipeline, args.repeat) / n * 1e6
@@ -106,7 +102,7 @@ def main() -> int:
     rnea_us = _median_time(lambda: pin.rnea(model, data, q, v, a), args.repeat, number=20000) * 1e6
 
     t0 = time.perf_counter()
-    inverse_dynamics_trajectory(mech, motion, motion_fn)
+    reference.inverse_dynamics(mech, law)
     reference_us = (time.perf_counter() - t0) / n * 1e6
 
     print(f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
@@ -118,7 +114,7 @@ def main() -> int:
     print(f"{'reference path (Pinocchio per sample), per sample [us]':<58} {reference_us:14.1f}")
     print(f"{'  ratio to one RNEA call':<58} {reference_us / rnea_us:14.1f}")
 
-    sizes = [100_000] if args.quick else [100_000, 1_000_000]
+    sizes = [100_001] if args.quick else [100_001, 1_000_001]  # dt = t_end / (n - 1) divides t_switch
     for size in sizes:
         for jobs in jobs_list:
             label = f"throughput, {size:.0e} samples, --jobs {jobs} [samples/s]"
@@ -127,7 +123,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         size = sizes[0]
         t0 = time.perf_counter()
-        stream_case_study_table(iter_case_study(_config_with_samples(size), jobs=1), Path(tmp))
+        stream_case_study_table(iter_case_study(_config_with_samples(size), jobs=1), Path(tmp) / "case_study.csv")
         rate = size / (time.perf_counter() - t0)
         print(f"{f'streamed to CSV, {size:.0e} samples, --jobs 1 [samples/s]':<58} {rate:14.0f}")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

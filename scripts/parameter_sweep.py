@@ -16,8 +16,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from pus3sp.errors import ParameterError
 from pus3sp.output.atomic import write_atomic
-from pus3sp.params import Config, MechanismParams, ParameterError
+from pus3sp.params import MechanismParams, RunConfig
 from pus3sp.studies.sweep import SweepError, sweep
 
 
@@ -28,7 +29,7 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--csv", metavar="FILE", help="also write the table as CSV")
     args = parser.parse_args()
-    base = Config()
+    base = RunConfig()
     if args.key not in MechanismParams.__dataclass_fields__:
         print(f"unknown key {args.key!r}; valid: {sorted(MechanismParams.__dataclass_fields__)}", file=sys.stderr)
         return 2

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pus3sp.closedchain.kinematics import Workspace
+from pus3sp.closedchain.state import Workspace
 from pus3sp.model.mechanism import Mechanism, build_mechanism
-from pus3sp.motion.samples import PlatformMotion, case_study_motion
+from pus3sp.motion.laws import case_study_motion
+from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import CaseStudy, MechanismParams
 from pus3sp.studies.case_study import CaseStudyResult, run_case_study
 

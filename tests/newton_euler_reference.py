@@ -178,7 +178,7 @@ def platform_system(params: MechanismParams, s: Sample, kin: Kinematics, variant
     b = np.concatenate([params.m * (kin.ddQ + params.g * EZ),
                         I_w @ kin.alpha + np.cross(kin.omega, I_w @ kin.omega)])
     if s.config == 2:
-        b[:3] -= params.spring_force(s.d) * w
+        b[:3] -= (params.F_pre + params.K * (params.d0 - s.d)) * w
     return A, b
 
 
@@ -188,7 +188,7 @@ def solve(params: MechanismParams, s: Sample, variant: str = CORRECT) -> Forces:
     A, b = platform_system(params, s, kin, variant)
     x = np.linalg.solve(A, b)
     f = x[:3]
-    F_spring = float(params.spring_force(s.d)) if s.config == 2 else float(params.spring_force(params.d0))
+    F_spring = float(params.F_pre + params.K * (params.d0 - s.d)) if s.config == 2 else float(params.F_pre)
     Fw, F_ext = (F_spring, float(x[5])) if s.config == 2 else (float(x[5]), 0.0)
     F4 = x[3] * kin.R[:, 0] + x[4] * kin.R[:, 1] + Fw * kin.R[:, 2]
     if variant == PRINTED_EQ17:

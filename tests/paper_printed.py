@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from pus3sp.model.geometry import sigma
-from pus3sp.motion.samples import rotation_zyz
+from pus3sp.motion.euler import rotation_zyz
 from pus3sp.params import MechanismParams
 
 

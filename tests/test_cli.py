@@ -106,7 +106,7 @@ def test_unwritable_output_folder_exits_3(tmp_path, capsys):
     assert "cannot be written" in capsys.readouterr().err
 
 
-def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch):
+def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch, capsys):
     """Everything is rendered before anything is written: no new CSV next to an older run's figures."""
     import pus3sp.output.figures as plots
 
@@ -115,9 +115,9 @@ def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch):
 
     monkeypatch.setattr(plots.plt.Figure, "savefig", boom)
     out = tmp_path / "o"
-    with pytest.raises(OSError, match="disk full"):
-        cli.main(["case-study", "--dt", "0.05", "--out", str(out)])
-    assert not out.exists()  # created by the run, empty, removed again
+    assert cli.main(["case-study", "--dt", "0.05", "--out", str(out)]) == 3  # an OS error: exit 3, one line
+    assert "disk full" in capsys.readouterr().err
+    assert not out.exists()  # nothing written, no folder left
 
 
 def test_urdf_command_writes_the_prototype(tmp_path):

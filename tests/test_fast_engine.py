@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pus3sp.dynamics.batched import fast_force_trajectory
-from pus3sp.dynamics.reference import SingularityError, inverse_dynamics_trajectory
+from pus3sp.dynamics import batched, reference
+from pus3sp.errors import SingularityError
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.motion.laws import case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 CS = CaseStudy()
@@ -18,7 +18,7 @@ FIELDS = ("Fd", "rod_force", "F4_Q", "M4_Q", "F_ext", "F_spring", "p")
 @pytest.fixture(scope="module")
 def fast(case_study):
     mech = case_study.mechanism
-    return fast_force_trajectory(mech, case_study.motion, lambda t: case_study_motion(CS, mech.params, t))
+    return batched.inverse_dynamics(mech, case_study.law, case_study.motion.t)
 
 
 def _rows(a):
@@ -56,23 +56,23 @@ def test_same_singular_instants_and_flags_as_the_reference(case_study, fast):
 def test_rods_with_mass_are_refused():
     mech = build_mechanism(MechanismParams(m_rod=0.1))
     with pytest.raises(ValueError, match="massless rods"):
-        fast_force_trajectory(mech, case_study_motion(CS, mech.params, np.array([0.3])))
+        batched.inverse_dynamics(mech, case_study_motion(CS, mech.params, np.array([0.3])))
 
 
 def test_singular_sample_without_motion_function_is_an_error(mech):
     with pytest.raises(SingularityError, match="is singular"):
-        fast_force_trajectory(mech, case_study_motion(CS, mech.params, np.array([1.0])))
+        batched.inverse_dynamics(mech, case_study_motion(CS, mech.params, np.array([1.0])))
 
 
 def test_rod_length_closure_holds_with_its_rates(fast):
     """The batched engine's own closure check: | |A_i - U_i| - l1 | and its first two time derivatives."""
-    assert np.max(fast.loop_residual[:, 0]) <= 1e-12
-    assert np.max(fast.loop_residual[:, 1:]) <= 1e-10
+    assert np.max(fast.closure_residual[:, 0]) <= 1e-12
+    assert np.max(fast.closure_residual[:, 1:]) <= 1e-10
 
 
 def test_a_sign_change_between_samples_without_motion_function_is_unresolved(mech):
     """Without the motion as a function of time nothing can locate or classify it: say so."""
     mo = case_study_motion(CS, mech.params, np.arange(1, 201) * 0.0095)  # steps over t = 0.7295 and 1.0
-    for engine in (fast_force_trajectory, inverse_dynamics_trajectory):
-        kinds = {s.kind for s in engine(mech, mo).singularities}
-        assert kinds == {"unresolved"}, engine.__name__
+    for engine in (batched, reference):
+        kinds = {s.kind for s in engine.inverse_dynamics(mech, mo).singularities}
+        assert kinds == {"unresolved"}, engine.ENGINE

@@ -7,16 +7,18 @@ import pinocchio as pin
 import pytest
 
 from pus3sp.closedchain.dynamics import ExternalWrench, inverse_dynamics, joint_wrenches
+from pus3sp.dynamics import reference
 from pus3sp.dynamics.kinematics import tree_configurations, tree_states
-from pus3sp.dynamics.reference import SingularityError, force_system, inverse_dynamics_trajectory
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.dynamics.reference import force_system
+from pus3sp.errors import SingularityError
+from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
 from pus3sp.params import CaseStudy
 
 CS = CaseStudy()
 
 
-def _fn(mech):
-    return lambda t: case_study_motion(CS, mech.params, t)
+def _law(mech):
+    return CaseStudyLaw(CS, mech.params)
 
 
 def _regular(ft):
@@ -27,8 +29,8 @@ def test_every_regular_sample_satisfies_its_equations(case_study):
     ft = case_study.forces
     ok = ft.singular != "parallel"
     assert np.max(ft.dynamics_residual[ok]) <= 1e-9
-    assert np.max(ft.loop_residual[:, 0]) <= 1e-12
-    assert np.max(ft.loop_residual[:, 1:]) <= 1e-10
+    assert np.max(ft.closure_residual[:, 0]) <= 1e-12
+    assert np.max(ft.closure_residual[:, 1:]) <= 1e-10
 
 
 def test_no_value_is_non_finite_outside_a_flagged_sample(case_study):
@@ -62,7 +64,7 @@ def test_configuration_1_has_no_external_force_and_a_preloaded_spring(case_study
 def test_external_force_applied_at_Q_leaves_the_spring_alone_on_the_slide(mech, ws):
     """Re-running RNEA with F_ext w on the platform as an external wrench: the slide then carries F_spring."""
     mo = case_study_motion(CS, mech.params, np.array([2.37]))
-    ft = inverse_dynamics_trajectory(mech, mo, _fn(mech))
+    ft = reference.inverse_dynamics(mech, _law(mech), mo.t)
     q, v, a = tree_states(mech, mo, ws)
     w = tree_configurations(mech, mo)[2].R[0][:, 2]
     sol = inverse_dynamics(mech.chain, ws, q[0], v[0], a[0], mech.i_p,
@@ -131,7 +133,7 @@ def test_forces_grow_without_bound_at_a_parallel_singularity(case_study, mech):
     peaks = []
     for delta in (1e-3, 1e-4, 1e-5):
         mo = case_study_motion(CS, mech.params, np.array([s.t_s + delta]))
-        peaks.append(np.max(np.abs(inverse_dynamics_trajectory(mech, mo, _fn(mech)).Fd)))
+        peaks.append(np.max(np.abs(reference.inverse_dynamics(mech, _law(mech), mo.t).Fd)))
     assert peaks[1] / peaks[0] == pytest.approx(10.0, rel=0.05)
     assert peaks[2] / peaks[1] == pytest.approx(10.0, rel=0.01)
 
@@ -152,7 +154,7 @@ def test_removable_singular_value_is_the_continuous_limit_not_the_minimum_norm_p
     assert ft.singular[k] == "removable"
     h = np.array([1, 2, 3, 4]) * 1e-3
     for side in (-1.0, 1.0):
-        near = inverse_dynamics_trajectory(mech, case_study_motion(CS, mech.params, 1.0 + side * h), _fn(mech))
+        near = reference.inverse_dynamics(mech, _law(mech), 1.0 + side * h)
         coeffs = np.polyfit(h, near.Fd, 3)
         np.testing.assert_allclose(coeffs[-1], ft.Fd[k], atol=1e-6)
     mo = case_study.motion.at(k)
@@ -165,7 +167,7 @@ def test_removable_singular_value_is_the_continuous_limit_not_the_minimum_norm_p
 def test_singular_sample_without_a_motion_function_is_an_error(mech):
     mo = case_study_motion(CS, mech.params, np.array([1.0]))
     with pytest.raises(SingularityError, match=r"t = 1\.0 s.*is singular"):
-        inverse_dynamics_trajectory(mech, mo)
+        reference.inverse_dynamics(mech, mo)
 
 
 def test_solution_reports_rank_loss_at_the_symmetric_pose(mech, ws):
@@ -178,9 +180,10 @@ def test_solution_reports_rank_loss_at_the_symmetric_pose(mech, ws):
 
 
 def test_a_locked_configuration_with_a_moving_slide_is_refused(mech):
-    from pus3sp.motion.samples import MotionError, PlatformMotion
+    from pus3sp.errors import MotionError
+    from pus3sp.motion.samples import PlatformMotion
 
     mo = case_study_motion(CS, mech.params, np.array([0.3, 0.4]))
     moving = PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, mo.d - 0.01, mo.dd, mo.ddd, mo.config)
     with pytest.raises(MotionError, match=r"configuration 1 \(slide locked\) needs d = 0.15 but sample 0"):
-        inverse_dynamics_trajectory(mech, moving)
+        reference.inverse_dynamics(mech, moving)

@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 
 from pus3sp.closedchain.dynamics import inverse_dynamics, selection_matrix
-from pus3sp.closedchain.kinematics import Workspace
+from pus3sp.closedchain.state import Workspace
+from pus3sp.dynamics import reference
 from pus3sp.dynamics.kinematics import tree_states
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 SAMPLES_S = (0.3, 1.6, 2.4, 3.55)  # regular samples, two per configuration (cond([S^T J^T]) ~ 40)
@@ -56,7 +56,7 @@ def round_trips(request):
     for n in range(len(motion)):
         tau_known = np.zeros(model.nv)
         if motion.config[n] == 2:
-            tau_known[mech.i_slide] = params.spring_force(motion.d[n])
+            tau_known[mech.i_slide] = params.F_pre + params.K * (params.d0 - motion.d[n])
         sol = inverse_dynamics(chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tau_known)
         assert sol.unique and sol.cond < 1e3
         ddq = pin.constraintDynamics(model, data, q[n], v[n], S.T @ sol.u + tau_known, cms, cds,
@@ -108,8 +108,7 @@ def test_massless_rods_carry_forces_only_along_their_axis():
     t = np.arange(0.0, cs.t_end, 0.05) + 0.013
     for m_rod, expect_zero in ((0.0, True), (0.2, False)):
         params = MechanismParams(m_rod=m_rod)
-        ft = inverse_dynamics_trajectory(build_mechanism(params), case_study_motion(cs, params, t),
-                                         lambda tt, p=params: case_study_motion(cs, p, tt))
+        ft = reference.inverse_dynamics(build_mechanism(params), CaseStudyLaw(cs, params), t)
         regular = (ft.singular == "") & (ft.cond <= 1e6)
         assert regular.sum() > 60
         lateral = np.max(ft.rod_lateral[regular])

@@ -20,9 +20,9 @@ from newton_euler_reference import (
     platform_system,
     solve,
 )
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.params import CaseStudy, MechanismParams
 
 FORCE_TOL_N = 1e-8  # the agreement requirement (N for forces, N m for the moment M4)
@@ -48,16 +48,14 @@ def case():
 def trajectory(case):
     params, cs, mech = case
     t = np.arange(0.0, cs.t_end + 1e-12, GRID_STEP_S)
-    return inverse_dynamics_trajectory(mech, case_study_motion(cs, params, t),
-                                       lambda tt: case_study_motion(cs, params, tt))
+    return inverse_dynamics(mech, CaseStudyLaw(cs, params), t)
 
 
 @pytest.fixture(scope="module")
 def singular_instants(case):
     params, cs, mech = case
     t = np.array([t_s for t_s, _ in REMOVABLE_INSTANTS_S])  # the case study's time range, 0 .. 4 s
-    return inverse_dynamics_trajectory(mech, case_study_motion(cs, params, t),
-                                       lambda tt: case_study_motion(cs, params, tt))
+    return inverse_dynamics(mech, CaseStudyLaw(cs, params), t)
 
 
 def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory):
@@ -158,8 +156,7 @@ def test_gravity_parameter_is_honoured():
     params, cs = MechanismParams(g=3.71), CaseStudy()
     mech = build_mechanism(params)
     t = np.array([0.3, 2.4])
-    ft = inverse_dynamics_trajectory(mech, case_study_motion(cs, params, t),
-                                     lambda tt: case_study_motion(cs, params, tt))
+    ft = inverse_dynamics(mech, CaseStudyLaw(cs, params), t)
     for n, tt in enumerate(t):
         ref = solve(params, case_study_sample(cs, params, float(tt)))
         assert np.max(np.abs(ref.vector() - _package_vector(ft, n))) <= FORCE_TOL_N

@@ -8,28 +8,19 @@ import pinocchio as pin
 import pytest
 
 import paper_printed
-from pus3sp.closedchain.kinematics import (
-    ClosureError,
-    constraint_drift,
-    constraint_jacobian,
-    loop_residual,
-)
+from pus3sp.closedchain.kinematics import constraint_drift, constraint_jacobian, loop_residual
 from pus3sp.dynamics.kinematics import (
-    UnreachablePoseError,
-    euler_zyz_from_rotation,
     forward_kinematics,
     leg_kinematics,
+    platform_kinematics,
     tree_configurations,
     tree_states,
     velocity_jacobians,
 )
-from pus3sp.motion.samples import (
-    MotionError,
-    PlatformMotion,
-    case_study_motion,
-    platform_kinematics,
-    rotation_zyz,
-)
+from pus3sp.errors import ClosureError, MotionError, UnreachablePoseError
+from pus3sp.motion.euler import euler_zyz_from_rotation, rotation_zyz
+from pus3sp.motion.laws import case_study_motion
+from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import CaseStudy
 
 H = 1e-5  # central differences: truncation ~ h^2 f''' ~ 1e-9, round-off ~ eps/h ~ 1e-11

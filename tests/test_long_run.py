@@ -9,20 +9,19 @@ import numpy as np
 import pytest
 
 from pus3sp import cli
-from pus3sp.dynamics.batched import fast_force_trajectory
-from pus3sp.motion.samples import case_study_motion
-from pus3sp.params import Config
+from pus3sp.dynamics.batched import inverse_dynamics
+from pus3sp.motion.laws import CaseStudyLaw
+from pus3sp.params import RunConfig
 from pus3sp.studies.long_run import chunk_specs, concatenate, iter_case_study
 
-CFG = replace(Config(), case_study=replace(Config().case_study, dt=2e-3))
+CFG = replace(RunConfig(), case_study=replace(RunConfig().case_study, dt=2e-3))
 FIELDS = ("Fd", "rod_force", "F4_Q", "M4_Q", "F_ext", "cond", "singular")
 
 
 @pytest.fixture(scope="module")
 def whole(mech):
     cs = CFG.case_study
-    mo = case_study_motion(cs, mech.params)
-    return fast_force_trajectory(mech, mo, lambda t: case_study_motion(cs, mech.params, t))
+    return inverse_dynamics(mech, CaseStudyLaw(cs, mech.params))
 
 
 def _same(a, b):
@@ -70,9 +69,8 @@ def test_jobs_with_the_reference_engine_is_an_input_error(tmp_path, capsys):
 def test_a_chunk_edge_inside_a_flagged_band_widens_its_margin(mech):
     """Chunk boundaries at the parallel singularity t = 0.7295 s with a 2-sample margin: the window grows
     until its edges leave the high-conditioning region, and the flags equal those of one piece."""
-    cfg = replace(Config(), case_study=replace(Config().case_study, dt=1e-4, t_end=3.0))
+    cfg = replace(RunConfig(), case_study=replace(RunConfig().case_study, dt=1e-4, t_end=3.0))
     cs = cfg.case_study
-    mo = case_study_motion(cs, mech.params)
-    one = fast_force_trajectory(mech, mo, lambda t: case_study_motion(cs, mech.params, t))
+    one = inverse_dynamics(mech, CaseStudyLaw(cs, mech.params))
     assert np.sum(one.singular == "parallel") > 10
     _same(concatenate(list(iter_case_study(cfg, chunk=7295, margin=2))).forces, one)

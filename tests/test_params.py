@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from pus3sp.params import CaseStudy, MechanismParams, ParameterError, config_from_dict, load_config
+from pus3sp.errors import ParameterError
+from pus3sp.model.slide_law import SlideLaw
+from pus3sp.params import CaseStudy, MechanismParams, config_from_dict, load_config
 
 
 def test_defaults_are_the_papers_prototype():
@@ -26,8 +28,9 @@ def test_home_slider_height_puts_the_rod_at_its_length():
 
 def test_spring_force_is_the_preload_at_the_locked_length():
     p = MechanismParams()
-    assert p.spring_force(p.d0) == p.F_pre
-    assert p.spring_force(p.d_end_stop) == pytest.approx(p.F_max)
+    law = SlideLaw.from_params(p)
+    assert law.spring_force(p.d0) == p.F_pre
+    assert law.spring_force(law.d_end_stop) == pytest.approx(p.F_max)
 
 
 @pytest.mark.parametrize("key", ["a", "b", "l1", "l0", "d0", "m", "m_d", "K"])

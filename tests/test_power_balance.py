@@ -19,11 +19,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.kinematics import Workspace
+from pus3sp.closedchain.state import Workspace
 from pus3sp.dynamics.kinematics import tree_states
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
 from pus3sp.params import CaseStudy, MechanismParams
 
 H_S = 1e-5  # central-difference step for dE/dt
@@ -47,7 +47,7 @@ def balance():
     t = np.arange(0.0, cs.t_end + 1e-12, 0.007)
     t = t[np.abs(t - cs.t_switch) > 2 * H_S]  # d'' (hence E'') jumps at the switch
     motion = case_study_motion(cs, params, t)
-    ft = inverse_dynamics_trajectory(mech, motion, lambda tt: case_study_motion(cs, params, tt))
+    ft = inverse_dynamics(mech, CaseStudyLaw(cs, params), t)
     keep = (ft.singular == "") & (ft.cond <= COND_MAX)
     t = t[keep]
     motion = case_study_motion(cs, params, t)

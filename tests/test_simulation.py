@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -10,21 +9,18 @@ import math
 import numpy as np
 import pytest
 
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
+from pus3sp import cli
+from pus3sp.dynamics.reference import inverse_dynamics
+from pus3sp.errors import InputError as LoadError
+from pus3sp.errors import StartStateError
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics, classify_samples
-from pus3sp.motion.samples import case_study_motion
-from pus3sp.params import Config
-from pus3sp.simulation.command import register
-from pus3sp.simulation.forward import (
-    ForwardModel,
-    Regime,
-    StartStateError,
-    regularised_mechanism,
-    simulate,
-)
-from pus3sp.simulation.loads import Drive, LoadError, LoadProfile
-from pus3sp.simulation.report import euler_series, platform_rotations
+from pus3sp.motion.euler import euler_series
+from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
+from pus3sp.params import RunConfig
+from pus3sp.simulation.forward import ForwardModel, Regime, regularised_mechanism, simulate
+from pus3sp.simulation.loads import Drive, LoadProfile
+from pus3sp.simulation.report import platform_rotations
 from pus3sp.simulation.scenarios import (
     ShockSpec,
     case_study_state,
@@ -33,7 +29,7 @@ from pus3sp.simulation.scenarios import (
     shock_run,
 )
 
-CFG = Config()
+CFG = RunConfig()
 LAW = SlideLaw.from_params(CFG.mechanism)
 
 
@@ -82,7 +78,7 @@ def test_relock_condition_of_the_law():
 def test_case_study_inverse_dynamics_is_consistent_with_the_law(mech):
     t = np.linspace(1.5, 2.5, 201)  # away from the parallel singularities
     mo = case_study_motion(CFG.case_study, CFG.mechanism, t)
-    ft = inverse_dynamics_trajectory(mech, mo, lambda tt: case_study_motion(CFG.case_study, CFG.mechanism, tt))
+    ft = inverse_dynamics(mech, CaseStudyLaw(CFG.case_study, CFG.mechanism), t)
     c = classify_inverse_dynamics(LAW, ft, mo)
     assert c.all_consistent, c.reason[~c.consistent]
     assert set(c.regime[t < 2.0]) == {"locked"}
@@ -204,10 +200,7 @@ def test_start_state_off_the_manifold_is_rejected(mech):
 
 
 def _cli(argv):
-    ap = argparse.ArgumentParser(prog="pus3sp")
-    register(ap.add_subparsers(required=True))
-    args = ap.parse_args(argv)
-    return args.func(args)
+    return cli.main(argv)
 
 
 def test_cli_bad_inputs_exit_nonzero(tmp_path, mech, capsys):

@@ -6,10 +6,11 @@ from dataclasses import replace
 
 import pytest
 
-from pus3sp.params import Config
-from pus3sp.studies.sweep import SweepError, sweep
+from pus3sp.errors import InputError as SweepError
+from pus3sp.params import RunConfig
+from pus3sp.studies.sweep import sweep
 
-BASE = replace(Config(), case_study=replace(Config().case_study, dt=0.005))
+BASE = replace(RunConfig(), case_study=replace(RunConfig().case_study, dt=0.005))
 
 
 def _configs(values, key="a"):

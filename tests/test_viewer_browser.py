@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.params import Config
+from pus3sp.params import RunConfig
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import FREE_COLOUR, LOCKED_COLOUR, VISUALS, build_scene, case_study_trajectory
 from pus3sp.viewer.server import MeshcatServer
@@ -46,7 +46,7 @@ _timeout = alarm_fixture(TEST_TIMEOUT_S)
 
 @pytest.fixture(scope="module")
 def case():
-    return case_study_trajectory(Config(), dt=DT)
+    return case_study_trajectory(RunConfig(), dt=DT)
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import subprocess
@@ -17,12 +16,12 @@ import pinocchio as pin
 import pytest
 from meshcat.path import Path as MPath
 
+from pus3sp import cli
 from pus3sp.dynamics.kinematics import tree_configurations
-from pus3sp.dynamics.reference import inverse_dynamics_trajectory
-from pus3sp.motion.samples import case_study_motion
+from pus3sp.dynamics.reference import inverse_dynamics
+from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
 from pus3sp.output.atomic import write_text_atomic
-from pus3sp.params import Config
-from pus3sp.viewer import command
+from pus3sp.params import RunConfig
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import (
     FREE_COLOUR,
@@ -44,7 +43,7 @@ _timeout = alarm_fixture(TEST_TIMEOUT_S)
 
 @pytest.fixture(scope="module")
 def case():
-    mech, traj = case_study_trajectory(Config(), dt=DT)
+    mech, traj = case_study_trajectory(RunConfig(), dt=DT)
     vis, window = recording_visualizer()
     info = build_scene(vis, mech, traj)
     return mech, traj, info, window
@@ -78,7 +77,7 @@ def test_scene_holds_mechanism_arrows_markers_legend(case):
 
 def test_animation_duration_equals_trajectory(case):
     mech, traj, info, _ = case
-    assert traj.duration_s == pytest.approx(Config().case_study.t_end)
+    assert traj.duration_s == pytest.approx(RunConfig().case_study.t_end)
     ends = [max(np.array(t.frames) / c.fps) for c in info.animation.clips.values() for t in c.tracks.values()]
     assert max(ends) == pytest.approx(traj.duration_s, abs=1e-12)
     assert info.duration_s == pytest.approx(traj.duration_s)
@@ -108,9 +107,9 @@ def test_body_poses_match_pinocchio(case):
 
 def test_arrows_match_computed_forces(case):
     mech, traj, info, _ = case
-    cs = Config().case_study
+    cs = RunConfig().case_study
     motion = case_study_motion(cs, mech.params, traj.t)
-    ft = inverse_dynamics_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t))
+    ft = inverse_dynamics(mech, CaseStudyLaw(cs, mech.params), traj.t)
     _, legs, pk = tree_configurations(mech, motion)
     expected = {f"Fd{i + 1}": (legs.U[:, i], ft.Fd[:, i, None] * np.array([0.0, 0.0, 1.0]), "driving")
                 for i in range(3)}
@@ -157,7 +156,7 @@ def test_slide_colour_and_lock_switch_at_configuration_change(case):
 
 def test_cut_joint_markers_follow_the_closure(case):
     mech, traj, info, _ = case
-    motion = case_study_motion(Config().case_study, mech.params, traj.t)
+    motion = case_study_motion(RunConfig().case_study, mech.params, traj.t)
     _, legs, _ = tree_configurations(mech, motion)
     for i, node in enumerate(info.marker_nodes):
         _, pos = track(info, node, "position")
@@ -272,22 +271,18 @@ def test_html_export_is_self_contained_and_atomic(case, tmp_path):
 
 
 def _parse(argv):
-    ap = argparse.ArgumentParser(prog="pus3sp")
-    command.register(ap.add_subparsers(required=True))
-    return ap.parse_args(argv)
+    return cli.build_parser().parse_args(argv)
 
 
 def test_view_command_html_and_errors(tmp_path, capsys):
     out = tmp_path / "v.html"
-    args = _parse(["view", "--html", str(out), "--no-forces", "--dt", "0.05", "--speed", "2"])
-    assert args.func(args) == 0 and out.stat().st_size > 500_000
+    assert cli.main(["view", "--html", str(out), "--no-forces", "--dt", "0.05", "--speed", "2"]) == 0
+    assert out.stat().st_size > 500_000
     bad = tmp_path / "bad.toml"
     bad.write_text("[mechanism]\nl1 = -1\n")
-    args = _parse(["view", "--config", str(bad), "--html", str(tmp_path / "b.html")])
-    assert args.func(args) != 0
+    assert cli.main(["view", "--config", str(bad), "--html", str(tmp_path / "b.html")]) != 0
     assert "l1" in capsys.readouterr().err
-    args = _parse(["view", "--html", str(tmp_path / "nodir" / "c.html")])
-    assert args.func(args) != 0
+    assert cli.main(["view", "--html", str(tmp_path / "nodir" / "c.html")]) != 0
     assert "does not exist" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["bad.toml", "v.html"]
     with pytest.raises(SystemExit):
@@ -296,12 +291,9 @@ def test_view_command_html_and_errors(tmp_path, capsys):
 
 def test_view_command_serves_on_loopback_until_interrupted():
     code = textwrap.dedent("""
-        import argparse, sys
-        from pus3sp.viewer import command
-        ap = argparse.ArgumentParser(prog="pus3sp")
-        command.register(ap.add_subparsers(required=True))
-        args = ap.parse_args(["view", "--no-forces", "--dt", "0.1"])
-        sys.exit(args.func(args))
+        import sys
+        from pus3sp import cli
+        sys.exit(cli.main(["view", "--no-forces", "--dt", "0.1"]))
     """)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

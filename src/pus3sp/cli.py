@@ -1,131 +1,76 @@
-"""Command line: ``pus3sp case-study | urdf | view | simulate``.
+"""The ``pus3sp`` command: ``case-study | urdf | view | simulate``.
 
-Exit codes: 0 success, 1 a simulation failed (``simulate``), 2 bad input (config, URDF, motion,
-unreachable pose), 3 output not writable, 130 interrupted.
+Building the parser imports nothing heavy: each subcommand's module (Pinocchio, matplotlib, meshcat)
+is imported only when that subcommand runs, so ``pus3sp --help`` and ``--version`` answer at once
+and Ctrl-C works from the first instant. Subcommands raise; :func:`main` alone turns an error into
+an exit code, from :data:`pus3sp.errors.EXIT_CODES`:
+
+====  ===========================================================================
+code  meaning
+====  ===========================================================================
+0     success
+1     a simulation or the viewer's server failed
+2     bad input: configuration, URDF, motion, option, unreachable pose, singularity
+3     an output file or folder cannot be written
+130   interrupted (Ctrl-C or SIGTERM); the previous output is left as it was
+====  ===========================================================================
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
+import signal
 import sys
-import time
-from dataclasses import replace
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
-from pus3sp.closedchain.kinematics import ClosureError
-from pus3sp.closedchain.loops import URDFError
-from pus3sp.dynamics.kinematics import UnreachablePoseError
-from pus3sp.dynamics.reference import SingularityError
-from pus3sp.motion.samples import MotionError
-from pus3sp.output.atomic import OutputError
-from pus3sp.params import Config, ParameterError, load_config
-
-INPUT_ERRORS = (ParameterError, URDFError, UnreachablePoseError, MotionError, ClosureError, SingularityError)
-OPTIONAL_COMMANDS = ("pus3sp.viewer.command", "pus3sp.simulation.command")
+from pus3sp import __version__
+from pus3sp.errors import EXIT_INTERRUPTED, Pus3spError, exit_code
 
 
-def _progress_bar(done: int, total: int) -> None:
-    if not sys.stderr.isatty():
-        return
-    width = 40
-    k = int(width * done / total)
-    sys.stderr.write(f"\r  inverse dynamics [{'#' * k}{'.' * (width - k)}] {done}/{total}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
-def _config(path: str | None) -> Config:
-    return load_config(path) if path else Config()
-
-
-def run_case_study_command(args: argparse.Namespace) -> int:
-    from pus3sp.output.atomic import prepare_output_dir, write_outputs
-    from pus3sp.output.figures import render_figures
-    from pus3sp.output.report import print_report
-    from pus3sp.output.summary import build_summary, summary_json
-    from pus3sp.output.tables import render_case_study_table
-    from pus3sp.studies.case_study import run_case_study, with_switch_values
-
-    config = _config(args.config)
-    if args.dt is not None:
-        config = replace(config, case_study=replace(config.case_study, dt=float(args.dt)))
-    if args.jobs < 1:
-        raise ParameterError(f"--jobs {args.jobs}: must be >= 1")
-    if args.engine == "reference" and (args.jobs > 1 or args.stream):
-        raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
-    if args.engine == "fast" and config.mechanism.m_rod != 0.0:
-        raise ParameterError(f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; "
-                             "use --engine reference")
-    existed = Path(args.out).exists()
-    out = prepare_output_dir(args.out)
+def _positive_float(text: str) -> float:
     try:
-        t0 = time.perf_counter()
-        if args.stream:
-            return _stream(config, out, args.jobs, t0)
-        if args.engine == "fast":
-            from pus3sp.studies.long_run import concatenate, iter_case_study
-
-            result = with_switch_values(concatenate(list(iter_case_study(config, jobs=args.jobs))))
-        else:
-            result = run_case_study(config, progress=_progress_bar)
-        summary = build_summary(result)
-        elapsed = time.perf_counter() - t0
-        rendered = {**render_case_study_table(result), "summary.json": summary_json(summary),
-                    **render_figures(result)}
-        files = write_outputs(out, rendered)
-    except BaseException:
-        if not existed and not any(out.iterdir()):
-            out.rmdir()  # leave no trace of a failed run in a folder it created
-        raise
-    print_report(result, summary, files, elapsed)
-    return 0
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive finite number")
+    return value
 
 
-def _stream(config: Config, out: Path, jobs: int, t0: float) -> int:
-    import json
-
-    from pus3sp.output.atomic import write_text_atomic
-    from pus3sp.output.tables import stream_case_study_table
-    from pus3sp.studies.long_run import iter_case_study, n_samples
-
-    csv_path, meta_path, instants = stream_case_study_table(iter_case_study(config, jobs=jobs), out)
-    summary = {"samples": n_samples(config), "engine": "fast", "jobs": jobs,
-               "singularities": [{"t_s": s.t_s, "kind": s.kind, "config": s.config,
-                                  "inconsistency": s.inconsistency} for s in instants]}
-    sum_path = write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    print(f"pus3sp case study (streamed): {summary['samples']} samples in {time.perf_counter() - t0:.1f} s, "
-          f"{len(instants)} singular instants")
-    for p in (csv_path, meta_path, sum_path):
-        print(f"  {p}")
-    return 0
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
 
 
-def run_urdf_command(args: argparse.Namespace) -> int:
-    from pus3sp.model.urdf import mechanism_urdf
-    from pus3sp.output.atomic import write_text_atomic
+def _handler(target: str) -> Callable[[argparse.Namespace], int]:
+    """A subcommand's handler ``"module:function"``, imported when it runs."""
+    module, _, name = target.partition(":")
 
-    text = mechanism_urdf(_config(args.config).mechanism)
-    if args.output == "-":
-        sys.stdout.write(text)
-    else:
-        print(f"wrote {write_text_atomic(Path(args.output), text)}")
-    return 0
+    def run(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module(module), name)(args))
+
+    return run
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="pus3sp", description="Closed-chain inverse dynamics of the 3PUS-S(P) metamorphic parallel mechanism.")
-    sub = parser.add_subparsers(dest="command", required=True)
+def _add_case_study(sub: argparse._SubParsersAction) -> None:
     cs = sub.add_parser("case-study", help="the paper's case study: forces in both configurations",
                         description="Inverse dynamics along the paper's case-study motion (configuration 1 "
                                     "before t_switch = 2 s, configuration 2 after). Writes case_study.csv, "
                                     "case_study_columns.json, summary.json and the Figs. 3-7 PNGs.")
     cs.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
     cs.add_argument("--out", metavar="DIR", default="out/case_study", help="output folder (default: %(default)s)")
-    cs.add_argument("--dt", type=float, default=None, help="sample spacing [s] (default 1e-3, or the config's)")
+    cs.add_argument("--dt", type=_positive_float, default=None,
+                    help="sample spacing [s]; must divide t_switch and t_end (default 1e-3, or the config's)")
     cs.add_argument("--engine", choices=("reference", "fast"), default="reference",
                     help="reference: Pinocchio RNEA + loop closures (any rod mass); fast: batched numpy "
                          "Newton-Euler of the platform, massless rods, same results (default: %(default)s)")
@@ -133,36 +78,117 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--stream", action="store_true",
                     help="long runs: stream the CSV chunk by chunk with bounded memory (no figures; "
                          "summary.json lists the singular instants only)")
-    cs.set_defaults(func=run_case_study_command)
-    ur = sub.add_parser("urdf", help="write the URDF of a parameter set")
-    ur.add_argument("--config", metavar="FILE")
-    ur.add_argument("-o", "--output", default="-", help="file, or - for standard output")
-    ur.set_defaults(func=run_urdf_command)
-    for module in OPTIONAL_COMMANDS:
-        try:
-            importlib.import_module(module).register(sub)
-        except ModuleNotFoundError as exc:
-            if exc.name is None or not module.startswith(exc.name):
-                raise
+    cs.set_defaults(func=_handler("pus3sp.commands.case_study:run_case_study_command"))
+
+
+def _add_urdf(sub: argparse._SubParsersAction) -> None:
+    ur = sub.add_parser("urdf", help="write the URDF of a parameter set",
+                        description="Write the mechanism of a parameter set as a URDF tree with <loop_joint> cuts "
+                                    "and <transmission> actuators (the file the model is built from).")
+    ur.add_argument("--config", metavar="FILE", help="TOML file whose [mechanism] table sets the parameters "
+                                                     "(default: the paper's prototype)")
+    ur.add_argument("-o", "--output", default="-", metavar="FILE",
+                    help="the URDF file to write, or - for standard output (default: -)")
+    ur.set_defaults(func=_handler("pus3sp.commands.urdf:run_urdf_command"))
+
+
+def _add_view(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view", help="show the case-study motion in meshcat (browser) or export it to HTML",
+        description="Animate the case study in meshcat: both configurations, force arrows, cut joints. "
+                    "Without --html: serve on 127.0.0.1 until Ctrl-C. With --html: write an offline page.")
+    p.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained HTML page and exit")
+    p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration (default: the paper's values)")
+    p.add_argument("--forces", action=argparse.BooleanOptionalAction, default=True,
+                   help="draw the driving and middle-leg force arrows (default: yes)")
+    p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
+    p.add_argument("--dt", type=_positive_float, default=0.01,
+                   help="time step of the animation samples [s] (default 0.01)")
+    p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
+
+
+SIMULATE_DESCRIPTION = """Forward simulation of the 3PUS-S(P) with the force-triggered middle slide (paper Fig. 2).
+
+replay (default, window 1.9-2.5 s): the case study's inverse-dynamics loads replayed open
+loop. It writes simulation.csv, events.json, loads.csv (the replayed profile),
+law_check.csv (the joint-law regime and consistency of every inverse-dynamics sample),
+tracking.png and regime.png.
+shock: a force pulse on the held platform, with the switchable slide and with the slide
+permanently locked. It writes simulation.csv and events.json (switchable slide),
+simulation_locked.csv, shock_comparison.csv, shock.png, tracking.png and regime.png.
+
+--loads replaces the replayed profile with a CSV of columns t_s, Fd1_N, Fd2_N, Fd3_N,
+F_ext_N (a repeated t_s marks a jump). --start-state gives a JSON {"q": [...], "v": [...]}
+start state (13 entries each).
+
+Impacts at the stops (relock at d0, the end stop) are rigid and perfectly plastic: the slide's
+velocity jumps to zero with the momentum-consistent impulse; the kinetic energy lost is reported.
+"""
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="forward simulation with the force-triggered slide",
+                       description=SIMULATE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=Path("out/simulation"), help="output folder (default: %(default)s)")
+    p.add_argument("--config", type=Path, default=None, help="TOML configuration (mechanism, case study)")
+    p.add_argument("--scenario", choices=("replay", "shock"), default="replay", help="default: %(default)s")
+    p.add_argument("--t0", type=_finite_float, default=None, help="start time [s] (replay: 1.9; shock: 0)")
+    p.add_argument("--t1", type=_finite_float, default=None, help="end time [s] (replay: 2.5; shock: 0.6)")
+    p.add_argument("--dt", type=_positive_float, default=1e-3,
+                   help="rk4 step / largest adaptive step [s] (default: %(default)s)")
+    p.add_argument("--integrator", choices=("rk4", "adaptive"), default=None,
+                   help="rk4: fixed step --dt; adaptive: Dormand-Prince 5(4) with error control, largest step "
+                        "--dt (default: rk4 for replay, adaptive for shock, whose stiff servos and impacts "
+                        "need step control)")
+    p.add_argument("--loads", type=Path, default=None, help="replay: CSV load profile to apply instead")
+    p.add_argument("--start-state", type=Path, default=None, help="replay: JSON start state {q, v}")
+    p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser (imports nothing heavy)."""
+    parser = argparse.ArgumentParser(
+        prog="pus3sp", description="Closed-chain inverse dynamics of the 3PUS-S(P) metamorphic parallel mechanism.",
+        epilog="exit codes: 0 success, 1 simulation or server failure, 2 bad input, 3 output not writable, "
+               "130 interrupted")
+    parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
+        add(sub)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so both unwind and clean up alike."""
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
     try:
-        return int(args.func(args))
-    except INPUT_ERRORS as exc:
-        print(f"pus3sp: error: {exc}", file=sys.stderr)
-        return 2
-    except OutputError as exc:
-        print(f"pus3sp: error: {exc}", file=sys.stderr)
-        return 3
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. called from a test runner's worker): leave it
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; returns the exit code (see the module docstring)."""
+    try:
+        with _terminate_as_interrupt():
+            args = build_parser().parse_args(argv)
+            return int(args.func(args))
     except KeyboardInterrupt:
         print("pus3sp: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Pus3spError as exc:
+        print(f"pus3sp: error: {exc}", file=sys.stderr)
+        return exit_code(exc)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly, as Unix tools do
-        sys.stdout = open(os.devnull, "w")  # python would flush the broken stdout at exit
+        sys.stdout = open(os.devnull, "w")
         return 0
 
 

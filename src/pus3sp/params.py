@@ -16,14 +16,12 @@ from typing import Any
 
 import numpy as np
 
+from pus3sp.errors import ParameterError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
-
-
-class ParameterError(ValueError):
-    """A parameter value or a configuration file is not valid."""
 
 
 def _default_inertia() -> tuple[tuple[float, float, float], ...]:
@@ -111,15 +109,6 @@ class MechanismParams:
         """Slider height p_i at the home pose (all three equal) [m]."""
         return self.l0 + self.d0 - self.home_rod_height
 
-    @property
-    def d_end_stop(self) -> float:
-        """Slide length S to Q at which the spring force reaches F_max [m]."""
-        return self.d0 - (self.F_max - self.F_pre) / self.K
-
-    def spring_force(self, d: np.ndarray | float) -> np.ndarray | float:
-        """Spring force on the platform along +w, F_pre + K (d0 - d) [N] (positive pushes away from S)."""
-        return self.F_pre + self.K * (self.d0 - d)
-
 
 @dataclass(frozen=True)
 class CaseStudy:
@@ -152,7 +141,7 @@ class CaseStudy:
 
 
 @dataclass(frozen=True)
-class Config:
+class RunConfig:
     """A complete run configuration: the mechanism and the case study."""
 
     mechanism: MechanismParams = field(default_factory=MechanismParams)
@@ -162,8 +151,8 @@ class Config:
 _SECTIONS: dict[str, type] = {"mechanism": MechanismParams, "case_study": CaseStudy}
 
 
-def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Config:
-    """Build a Config from nested mappings ``{"mechanism": {...}, "case_study": {...}}``.
+def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> RunConfig:
+    """Build a RunConfig from nested mappings ``{"mechanism": {...}, "case_study": {...}}``.
 
     Raises:
         ParameterError: naming the unknown section or key (and the valid ones), a wrong type, or a
@@ -180,10 +169,10 @@ def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Config:
         if not isinstance(values, dict):
             raise ParameterError(f"{source}: [{section}] must be a table, got {type(values).__name__}")
         parts[section] = _build(cls, values, f"{source} [{section}]")
-    return Config(**parts)
+    return RunConfig(**parts)
 
 
-def load_config(path: str | Path) -> Config:
+def load_config(path: str | Path) -> RunConfig:
     """Read a TOML configuration file; missing keys keep the paper's defaults."""
     path = Path(path)
     try:

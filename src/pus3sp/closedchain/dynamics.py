@@ -15,14 +15,15 @@ rank: the result carries the singular values, the conditioning and whether it is
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import Workspace, constraint_drift, constraint_jacobian, cut_points, loop_residual
 from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.state import ChainState, Workspace, chain_state
+from pus3sp.errors import ModelError, Pus3spError
 
 DEFAULT_RCOND = 1e-10
 
@@ -87,35 +88,25 @@ class InverseDynamicsSolution:
                     and self.loop_velocity <= loop_tol and self.loop_acceleration <= loop_tol)
 
 
-def external_forces(chain: ClosedChain, data: pin.Data,
-                    wrenches: Mapping[str, ExternalWrench] | None) -> pin.StdVec_Force:
-    """Pinocchio's per-joint external forces (joint-local frames) from wrenches on named frames.
-
-    ``data`` must hold the placements of the current configuration (after forwardKinematics).
-    """
-    model = chain.model
+def external_forces(state: ChainState, wrenches: Mapping[str, ExternalWrench] | None) -> pin.StdVec_Force:
+    """Pinocchio's per-joint external forces (joint-local frames) from wrenches on named frames, placed
+    with the joint placements of ``state``."""
+    model = state.chain.model
+    data = state.data()
     fext = pin.StdVec_Force()
     for _ in range(model.njoints):
         fext.append(pin.Force.Zero())
     for name, w in (wrenches or {}).items():
         if not model.existFrame(name):
-            raise KeyError(f"external wrench on unknown frame {name!r}")
+            raise ModelError(f"external wrench on unknown frame {name!r}")
         frame = model.frames[model.getFrameId(name)]
-        _add_point_force(fext, data, frame.parentJoint,
-                         (data.oMi[frame.parentJoint] * frame.placement).translation,
-                         np.asarray(w.force, float), np.asarray(w.moment, float))
+        j = frame.parentJoint
+        oMj = data.oMi[j]
+        f_local = oMj.rotation.T @ np.asarray(w.force, float)
+        n_local = np.cross(oMj.actInv((oMj * frame.placement).translation), f_local)
+        n_local = n_local + oMj.rotation.T @ np.asarray(w.moment, float)
+        fext[j] = fext[j] + pin.Force(f_local, n_local)
     return fext
-
-
-def _add_point_force(fext: pin.StdVec_Force, data: pin.Data, joint: int, point_world: np.ndarray,
-                     force_world: np.ndarray, moment_world: np.ndarray | None = None) -> None:
-    oMj = data.oMi[joint]
-    f_local = oMj.rotation.T @ force_world
-    r_local = oMj.actInv(point_world)
-    n_local = np.cross(r_local, f_local)
-    if moment_world is not None:
-        n_local = n_local + oMj.rotation.T @ moment_world
-    fext[joint] = fext[joint] + pin.Force(f_local, n_local)
 
 
 def selection_matrix(nv: int, idx: np.ndarray) -> np.ndarray:
@@ -126,12 +117,90 @@ def selection_matrix(nv: int, idx: np.ndarray) -> np.ndarray:
 
 
 def solve_rank_revealing(A: np.ndarray, b: np.ndarray, rcond: float = DEFAULT_RCOND
-                         ) -> tuple[np.ndarray, np.ndarray, int]:
-    """Minimum-norm least-squares x of A x = b by SVD; returns (x, singular values, rank)."""
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-norm least-squares x of A x = b by SVD, batched over leading axes.
+
+    Args:
+        A: shape (..., m, n); b: shape (..., m).
+
+    Returns:
+        (x (..., n), singular values (..., min(m, n)) descending, rank (...,) int), the rank counting
+        singular values above ``rcond`` times the largest.
+    """
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
-    x = Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank])
+    keep = s > rcond * s[..., :1]
+    rank = np.sum(keep, axis=-1)
+    coef = np.where(keep, np.einsum("...ji,...j->...i", U, b) / np.where(keep, s, 1.0), 0.0)
+    x = np.einsum("...ji,...j->...i", Vt, coef)
     return x, s, rank
+
+
+@dataclass(frozen=True)
+class ForceSystem:
+    """The closed-chain force balance of one sample, A x = b, x = (u, lambda).
+
+    Attributes:
+        A: [S^T J^T], shape (nv, na + nc); b: RNEA(q, v, a, f_ext) - tau_known, shape (nv,).
+        tau_tree: RNEA(q, v, a, f_ext), shape (nv,).
+        wrench_base, wrench_cut: for each requested joint j, the wrench transmitted through j (parent
+            on subtree, joint-local frame, [force; moment about the joint origin]) is
+            ``wrench_base[j] - wrench_cut[j] @ lam``: shapes (6,) and (6, nc).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    tau_tree: np.ndarray
+    wrench_base: Mapping[int, np.ndarray]
+    wrench_cut: Mapping[int, np.ndarray]
+
+
+def force_system(state: ChainState, a: np.ndarray, unknown_idx: np.ndarray, *,
+                 wrenches: Mapping[str, ExternalWrench] | None = None, tau_known: np.ndarray | None = None,
+                 wrench_joints: Sequence[int] = ()) -> ForceSystem:
+    """The force balance at ``state`` with acceleration a (one RNEA pass).
+
+    Args:
+        state: a :class:`ChainState` with its velocity.
+        a: joint accelerations, shape (nv,), consistent with the closure (J a + gamma = 0).
+        unknown_idx: indices in v whose generalized force is unknown (actuators, locks), shape (na,).
+        wrenches: known external wrenches on named frames (world axes).
+        tau_known: known generalized forces (springs), shape (nv,).
+        wrench_joints: tree joints whose transmitted wrench is wanted.
+    """
+    chain = state.chain
+    model = chain.model
+    if state.v is None:
+        raise Pus3spError("force_system needs a state with its velocity (ChainState.with_velocity)")
+    fext = external_forces(state, wrenches)
+    data = state.data()
+    tau_tree = pin.rnea(model, data, state.q, state.v, np.asarray(a, dtype=float), fext).copy()
+    rhs = tau_tree if tau_known is None else tau_tree - tau_known
+    A = np.hstack([selection_matrix(model.nv, unknown_idx).T, state.J.T])
+    base, cut = {}, {}
+    for j in wrench_joints:
+        base[j] = np.concatenate([data.f[j].linear, data.f[j].angular])
+        cut[j] = _cut_force_map(state, data, j)
+    return ForceSystem(A, rhs, tau_tree, base, cut)
+
+
+def _cut_force_map(state: ChainState, data: pin.Data, joint: int) -> np.ndarray:
+    """C (6, nc) with C lam = the wrench of the cut forces on the subtree of ``joint``, in its local frame.
+
+    Side 1 of loop k receives +lam_k at p1_k, side 2 receives -lam_k at p2_k (world axes).
+    """
+    chain = state.chain
+    model = chain.model
+    oMj = data.oMi[joint]
+    Rt, o = oMj.rotation.T, oMj.translation
+    C = np.zeros((6, chain.nc))
+    for k, c in enumerate(chain.constraints):
+        for body, point, sign in ((c.joint1_id, state.p1[k], 1.0), (c.joint2_id, state.p2[k], -1.0)):
+            if body != 0 and joint in model.supports[body]:
+                r = point - o
+                skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+                C[:3, 3 * k: 3 * k + 3] += sign * Rt
+                C[3:, 3 * k: 3 * k + 3] += sign * Rt @ skew
+    return C
 
 
 def inverse_dynamics(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -147,46 +216,42 @@ def inverse_dynamics(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.nda
         tau_known: known generalized forces acting on the tree (e.g. springs), shape (nv,).
         rcond: relative singular-value threshold for the rank.
     """
-    model, data = chain.model, ws.data
-    pin.forwardKinematics(model, data, q)
-    fext = external_forces(chain, data, wrenches)
-    tau_tree = pin.rnea(model, data, q, v, a, fext).copy()
-    J = constraint_jacobian(chain, ws, q)
-    gamma = constraint_drift(chain, ws, q, v)
-    rhs = tau_tree if tau_known is None else tau_tree - tau_known
-    A = np.hstack([selection_matrix(model.nv, unknown_idx).T, J.T])
+    state = chain_state(chain, ws, q, v)
+    return solve_at(state, a, unknown_idx, wrenches=wrenches, tau_known=tau_known, rcond=rcond)
+
+
+def solve_at(state: ChainState, a: np.ndarray, unknown_idx: np.ndarray, *,
+             wrenches: Mapping[str, ExternalWrench] | None = None, tau_known: np.ndarray | None = None,
+             rcond: float = DEFAULT_RCOND) -> InverseDynamicsSolution:
+    """:func:`inverse_dynamics` at a computed state (with its velocity) and an acceleration a (nv,)."""
+    system = force_system(state, a, unknown_idx, wrenches=wrenches, tau_known=tau_known)
+    A, rhs = system.A, system.b
     x, s, rank = solve_rank_revealing(A, rhs, rcond)
     na = len(unknown_idx)
+    assert state.v is not None and state.gamma is not None
     return InverseDynamicsSolution(
-        u=x[:na], lam=x[na:], tau_tree=tau_tree, singular_values=s, rank=rank,
+        u=x[:na], lam=x[na:], tau_tree=system.tau_tree, singular_values=s, rank=int(rank),
         dynamics_residual=float(np.max(np.abs(A @ x - rhs))),
-        loop_position=float(np.max(np.abs(loop_residual(chain, ws, q)))),
-        loop_velocity=float(np.max(np.abs(J @ v))),
-        loop_acceleration=float(np.max(np.abs(J @ a + gamma))),
+        loop_position=float(np.max(np.abs(state.loop_residual))),
+        loop_velocity=float(np.max(np.abs(state.J @ state.v))),
+        loop_acceleration=float(np.max(np.abs(state.J @ a + state.gamma))),
         A=A, rhs=rhs,
     )
 
 
 def joint_wrenches(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                    lam: np.ndarray, *, wrenches: Mapping[str, ExternalWrench] | None = None) -> np.ndarray:
-    """Wrench transmitted through every tree joint, with the cut forces applied.
+    """Wrench transmitted through every tree joint, with the cut forces ``lam`` (nc,) applied.
 
     Returns:
         shape (njoints, 6): row j = [force, moment] [N, N m] that the parent body exerts on the
         subtree of joint j, in joint j's local frame, moment about the joint origin. Row 0 (universe)
         is zero. The joint's own generalized force is its projection on the motion subspace.
     """
-    model, data = chain.model, ws.data
-    pin.forwardKinematics(model, data, q)
-    fext = external_forces(chain, data, wrenches)
-    p1, p2 = cut_points(chain, data)
-    for k, c in enumerate(chain.constraints):
-        f = np.asarray(lam[3 * k: 3 * k + 3], dtype=float)
-        _add_point_force(fext, data, c.joint1_id, p1[k], f)
-        _add_point_force(fext, data, c.joint2_id, p2[k], -f)
-    pin.rnea(model, data, q, v, a, fext)
-    out = np.zeros((model.njoints, 6))
-    for j in range(1, model.njoints):
-        out[j, :3] = data.f[j].linear
-        out[j, 3:] = data.f[j].angular
+    state = chain_state(chain, ws, q, v)
+    joints = range(1, chain.model.njoints)
+    system = force_system(state, a, np.zeros(0, dtype=int), wrenches=wrenches, wrench_joints=joints)
+    out = np.zeros((chain.model.njoints, 6))
+    for j in joints:
+        out[j] = system.wrench_base[j] - system.wrench_cut[j] @ np.asarray(lam, dtype=float)
     return out

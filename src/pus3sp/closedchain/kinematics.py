@@ -10,101 +10,83 @@ Conventions (all arrays in {world} axes, SI):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.model import ClosedChain
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-class ClosureError(RuntimeError):
-    """The loop closure could not be satisfied (no assembly, or Newton did not converge)."""
-
-
-@dataclass(frozen=True)
-class Workspace:
-    """Reusable Pinocchio data objects for one chain (not thread-safe; one per process/thread)."""
-
-    data: pin.Data
-    cdatas: list
-
-    @classmethod
-    def for_chain(cls, chain: ClosedChain) -> Workspace:
-        return cls(chain.model.createData(), chain.create_constraint_datas())
-
-
-def cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
-    """World positions of the two sides of every cut, each shape (n_loops, 3) [m]; ``data`` must hold the
-    joint placements of the configuration (after forwardKinematics)."""
-    p1 = np.array([(data.oMi[c.joint1_id] * c.joint1_placement).translation for c in chain.constraints])
-    p2 = np.array([(data.oMi[c.joint2_id] * c.joint2_placement).translation for c in chain.constraints])
-    return p1, p2
+from pus3sp.closedchain.state import Workspace, chain_state, cut_points
+from pus3sp.errors import ClosureError
 
 
 def loop_residual(chain: ClosedChain, ws: Workspace, q: np.ndarray) -> np.ndarray:
-    """phi(q) = p1 - p2 for every cut, stacked, shape (nc,) [m]."""
+    """phi(q) = p1 - p2 for every cut, stacked, shape (nc,) [m] (one forward-kinematics pass)."""
     pin.forwardKinematics(chain.model, ws.data, q)
+    ws.stamp += 1
     p1, p2 = cut_points(chain, ws.data)
     return (p1 - p2).reshape(-1)
 
 
 def constraint_jacobian(chain: ClosedChain, ws: Workspace, q: np.ndarray) -> np.ndarray:
-    """J(q) = d(p1 - p2)/dq, shape (nc, nv). Also leaves ``ws.data`` at the kinematics of q."""
-    model, data = chain.model, ws.data
-    pin.computeJointJacobians(model, data, q)
-    cms = chain.constraint_list()
-    for cm, cd in zip(cms, ws.cdatas):
-        cm.calc(model, data, cd)  # required: getConstraintsJacobian does not call calc
-    return pin.getConstraintsJacobian(model, data, cms, ws.cdatas).copy()
+    """J(q) = d(p1 - p2)/dq, shape (nc, nv)."""
+    return chain_state(chain, ws, q).J
 
 
 def constraint_drift(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma(q, v): relative classical acceleration of the cut points at a = 0, shape (nc,) [m/s^2]."""
-    model, data = chain.model, ws.data
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    out = np.empty(chain.nc)
-    for k, c in enumerate(chain.constraints):
-        a1 = pin.getFrameClassicalAcceleration(model, data, c.joint1_id, c.joint1_placement, LWA).linear
-        a2 = pin.getFrameClassicalAcceleration(model, data, c.joint2_id, c.joint2_placement, LWA).linear
-        out[3 * k: 3 * k + 3] = a1 - a2
-    return out
+    gamma = chain_state(chain, ws, q, v).gamma
+    assert gamma is not None
+    return gamma
 
 
-def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given: np.ndarray,
-                      given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
-    """Full v satisfying J v = 0, from the velocities of the coordinates ``given_idx``.
-
-    Args:
-        v_given: values of v[given_idx], shape (len(given_idx),).
-        given_idx: indices in v of the independent coordinates.
-        J: the constraint Jacobian at q, if already computed (shape (nc, nv)).
+def dependent_velocity(J: np.ndarray, v_given: np.ndarray, given_idx: np.ndarray) -> np.ndarray:
+    """Full v with J v = 0 from v[given_idx] = v_given, shape (nv,) (J: loop Jacobian, (nc, nv)).
 
     Raises:
-        ClosureError: the remaining (dependent) columns of J are singular: the given coordinates do
-            not determine the motion (a serial singularity of the loops).
+        ClosureError: the dependent columns of J are singular: the given coordinates do not determine
+            the motion (a serial singularity of the loops).
     """
-    J = constraint_jacobian(chain, ws, q) if J is None else J
-    dep = np.setdiff1d(np.arange(chain.model.nv), given_idx)
-    v = np.zeros(chain.model.nv)
+    nv = J.shape[1]
+    dep = np.setdiff1d(np.arange(nv), given_idx)
+    v = np.zeros(nv)
     v[given_idx] = v_given
     v[dep] = _solve_dependent(J[:, dep], -J[:, given_idx] @ v_given, "velocity")
     return v
 
 
-def complete_acceleration(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray,
-                          a_given: np.ndarray, given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
-    """Full a satisfying J a + gamma = 0, from the accelerations of the coordinates ``given_idx``
-    (``J``: the constraint Jacobian at q, if already computed)."""
-    gamma = constraint_drift(chain, ws, q, v)
-    J = constraint_jacobian(chain, ws, q) if J is None else J
-    dep = np.setdiff1d(np.arange(chain.model.nv), given_idx)
-    a = np.zeros(chain.model.nv)
+def dependent_acceleration(J: np.ndarray, gamma: np.ndarray, a_given: np.ndarray, given_idx: np.ndarray
+                           ) -> np.ndarray:
+    """Full a with J a + gamma = 0 from a[given_idx] = a_given, shape (nv,) (gamma: the drift at (q, v)).
+
+    Raises:
+        ClosureError: as :func:`dependent_velocity`.
+    """
+    nv = J.shape[1]
+    dep = np.setdiff1d(np.arange(nv), given_idx)
+    a = np.zeros(nv)
     a[given_idx] = a_given
     a[dep] = _solve_dependent(J[:, dep], -J[:, given_idx] @ a_given - gamma, "acceleration")
     return a
+
+
+def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given: np.ndarray,
+                      given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
+    """Full v satisfying J v = 0 at q, from the velocities of the coordinates ``given_idx``.
+
+    Args:
+        v_given: values of v[given_idx], shape (len(given_idx),).
+        given_idx: indices in v of the independent coordinates.
+        J: the constraint Jacobian at q, if already computed (shape (nc, nv)).
+    """
+    J = constraint_jacobian(chain, ws, q) if J is None else J
+    return dependent_velocity(J, v_given, given_idx)
+
+
+def complete_acceleration(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray,
+                          a_given: np.ndarray, given_idx: np.ndarray) -> np.ndarray:
+    """Full a satisfying J a + gamma = 0 at (q, v), from the accelerations of the coordinates ``given_idx``."""
+    state = chain_state(chain, ws, q, v)
+    assert state.gamma is not None
+    return dependent_acceleration(state.J, state.gamma, a_given, given_idx)
 
 
 def _solve_dependent(Jd: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
@@ -138,9 +120,8 @@ def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: 
     q = np.array(q0, dtype=float)
     res = np.inf
     for _ in range(max_iter):
-        J = constraint_jacobian(chain, ws, q)
-        p1, p2 = cut_points(chain, ws.data)
-        phi = (p1 - p2).reshape(-1)
+        state = chain_state(chain, ws, q)
+        J, phi = state.J, state.loop_residual
         res = float(np.max(np.abs(phi)))
         if res <= tol:
             return q

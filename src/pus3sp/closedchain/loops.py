@@ -19,11 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pus3sp.errors import URDFError
+
 SUPPORTED_LOOP_TYPES = ("spherical",)
-
-
-class URDFError(ValueError):
-    """The URDF, or a closure or actuator declared in it, is malformed."""
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.loops import LoopJoint, URDFError, read_actuated_joints, read_loop_joints
+from pus3sp.closedchain.loops import LoopJoint, read_actuated_joints, read_loop_joints
+from pus3sp.errors import URDFError
 
 CLOSURE_TOLERANCE_M = 1e-9
 

@@ -14,12 +14,38 @@ At an instant t_s where A loses rank:
 from __future__ import annotations
 
 from collections.abc import Callable
+from enum import Enum
 
 import numpy as np
 
-REMOVABLE = "removable"
-PARALLEL = "parallel"
-CONSISTENCY_TOL = 1e-8
+from pus3sp.errors import InputError
+
+
+class SingularKind(str, Enum):
+    """What a singular sample or instant is. The values are the words written in the files.
+
+    * ``REGULAR`` (''): the force system has full rank; the forces are its unique solution.
+    * ``REMOVABLE``: a consistent rank loss at an instant; the value given is the continuous limit.
+    * ``PARALLEL``: an inconsistent rank loss (a parallel singularity): no finite force exists at
+      the instant, and the samples of its flagged band carry no force.
+    * ``UNRESOLVED``: a sign change of det A between two samples that could not be located or
+      classified (a motion given as samples only, without a law).
+    * ``INDETERMINATE``: the system stays singular over an interval (or is not crossed at first
+      order): the forces are not determined by the motion; no force is given.
+    """
+
+    REGULAR = ""
+    REMOVABLE = "removable"
+    PARALLEL = "parallel"
+    UNRESOLVED = "unresolved"
+    INDETERMINATE = "indeterminate"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+#: Kinds whose samples carry no force value (NaN in the arrays, empty cells in the files).
+NO_FORCE_KINDS = (SingularKind.PARALLEL, SingularKind.UNRESOLVED, SingularKind.INDETERMINATE)
 
 
 def inconsistency(A: np.ndarray, b: np.ndarray, rcond: float, min_nullity: int = 1) -> float:
@@ -66,7 +92,7 @@ def refine_sign_change(sign_at: Callable[[float], float], t_lo: float, t_hi: flo
     the final bracket, within tol of the sign change."""
     s_lo = np.sign(sign_at(t_lo))
     if s_lo == np.sign(sign_at(t_hi)):
-        raise ValueError(f"no sign change between t = {t_lo} and {t_hi}")
+        raise InputError(f"no sign change between t = {t_lo} and {t_hi}")
     for _ in range(max_iter):
         if t_hi - t_lo <= tol:
             break

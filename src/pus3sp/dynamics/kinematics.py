@@ -13,32 +13,49 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import (
-    ClosureError,
-    Workspace,
-    complete_acceleration,
-    complete_velocity,
-    constraint_jacobian,
-    loop_residual,
-    solve_closure,
-)
+from pus3sp.closedchain.kinematics import dependent_acceleration, dependent_velocity, loop_residual, solve_closure
+from pus3sp.closedchain.state import ChainState, Workspace, chain_state
+from pus3sp.errors import ClosureError, UnreachablePoseError
 from pus3sp.model.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
 from pus3sp.model.mechanism import Mechanism
-from pus3sp.motion.samples import PlatformKinematics, PlatformMotion, euler_rate_matrix, platform_kinematics
+from pus3sp.motion.euler import angular_acceleration, angular_velocity, euler_rate_matrix, rotation_zyz
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.params import MechanismParams
 from pus3sp.vectors import cross
 
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+@dataclass(frozen=True)
+class PlatformKinematics:
+    """Pose, twist and acceleration of the platform at N samples, all in {O}.
+
+    R (N, 3, 3); omega, alpha (N, 3) [rad/s, rad/s^2]; Q, dQ, ddQ (N, 3) [m, m/s, m/s^2]:
+    position, velocity and classical acceleration of the platform centre Q.
+    """
+
+    R: np.ndarray
+    omega: np.ndarray
+    alpha: np.ndarray
+    Q: np.ndarray
+    dQ: np.ndarray
+    ddQ: np.ndarray
 
 
-class UnreachablePoseError(ValueError):
-    """A leg cannot reach its platform attachment point A_i."""
+def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> PlatformKinematics:
+    """R, omega, alpha and Q, Q', Q'' from the Euler angles and d (eqs. (1), (10)-(14), corrected).
 
-    def __init__(self, leg: int, t: float, margin: float, sample: int) -> None:
-        self.leg, self.t, self.margin, self.sample = leg, t, margin, sample
-        super().__init__(
-            f"leg {leg} cannot reach A_{leg} at t = {t!r} s (sample {sample}): the horizontal distance "
-            f"from B_{leg} to A_{leg} exceeds the rod length l1 by {margin:.6g} m"
-        )
+    Q = S + d w; Q' = d' w + d omega x w; Q'' = d'' w + 2 d' omega x w + d (alpha x w + omega x (omega x w)).
+    """
+    R = rotation_zyz(motion.phi)
+    w = R[:, :, 2]
+    om = angular_velocity(motion.phi, motion.dphi)
+    al = angular_acceleration(motion.phi, motion.dphi, motion.ddphi)
+    d, dd, ddd = motion.d[:, None], motion.dd[:, None], motion.ddd[:, None]
+    om_w = cross(om, w)
+    Q = np.array([0.0, 0.0, mech.l0]) + d * w
+    dQ = dd * w + d * om_w
+    ddQ = ddd * w + 2.0 * dd * om_w + d * (cross(al, w) + cross(om, om_w))
+    return PlatformKinematics(R, om, al, Q, dQ, ddQ)
+
 
 
 @dataclass(frozen=True)
@@ -141,26 +158,35 @@ def tree_configurations(mech: Mechanism, motion: PlatformMotion) -> tuple[np.nda
     return q, legs, pk
 
 
-def tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
-               dQ: np.ndarray, ddQ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v, a) of all tree joints for one sample from the platform's twist and acceleration.
+def platform_tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
+                        dQ: np.ndarray, ddQ: np.ndarray) -> tuple[ChainState, np.ndarray]:
+    """The tree's state at q with its velocity, and its acceleration a (nv,), from the platform's motion.
 
     The middle leg's rates solve [Q'; omega] = J_Q v_mid (J_Q: the platform frame's 6x4
     LOCAL_WORLD_ALIGNED Jacobian in the middle-leg columns) and, at acceleration level,
     [Q''; alpha] = J_Q a_mid + drift; the legs' rates then satisfy J v = 0 and J a + gamma = 0.
+    Two Pinocchio passes: the Jacobians at q, then the drifts at (q, v).
     """
-    model, data = mech.chain.model, ws.data
     ip = mech.i_platform_pose
-    J = constraint_jacobian(mech.chain, ws, q)  # also leaves data.J (joint Jacobians) at q
-    JQ = pin.getFrameJacobian(model, data, mech.platform_frame, LWA)[:, ip]
+    pf = mech.platform_frame
+    pos = chain_state(mech.chain, ws, q, frames=(pf,))
+    JQ = pos.frame_jacobians[pf][:, ip]
     # 6 equations, 4 unknowns, consistent by construction (Q = S + d w): normal equations are exact.
-    v_mid = np.linalg.solve(JQ.T @ JQ, JQ.T @ np.concatenate([dQ, omega]))
-    v = complete_velocity(mech.chain, ws, q, v_mid, ip, J)
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    drift = pin.getFrameClassicalAcceleration(model, data, mech.platform_frame, LWA).vector
-    a_mid = np.linalg.solve(JQ.T @ JQ, JQ.T @ (np.concatenate([ddQ, alpha]) - drift))
-    a = complete_acceleration(mech.chain, ws, q, v, a_mid, ip, J)
-    return v, a
+    normal = JQ.T @ JQ
+    v = dependent_velocity(pos.J, np.linalg.solve(normal, JQ.T @ np.concatenate([dQ, omega])), ip)
+    state = pos.with_velocity(v)
+    assert state.gamma is not None
+    a_mid = np.linalg.solve(normal, JQ.T @ (np.concatenate([ddQ, alpha]) - state.frame_drifts[pf]))
+    return state, dependent_acceleration(state.J, state.gamma, a_mid, ip)
+
+
+def tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
+               dQ: np.ndarray, ddQ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(v, a) of all tree joints for one sample from the platform's twist and acceleration
+    (see :func:`platform_tree_state`)."""
+    state, a = platform_tree_state(mech, ws, q, omega, alpha, dQ, ddQ)
+    assert state.v is not None
+    return state.v, a
 
 
 def tree_states(mech: Mechanism, motion: PlatformMotion, ws: Workspace | None = None
@@ -173,18 +199,6 @@ def tree_states(mech: Mechanism, motion: PlatformMotion, ws: Workspace | None = 
     for n in range(len(motion)):
         v[n], a[n] = tree_state(mech, ws, q[n], pk.omega[n], pk.alpha[n], pk.dQ[n], pk.ddQ[n])
     return q, v, a
-
-
-def euler_zyz_from_rotation(R: np.ndarray) -> np.ndarray:
-    """Z-Y-Z angles (phi1, phi2, phi3) of R with phi2 in (0, pi), shape (3,) [rad].
-
-    Raises:
-        ValueError: at phi2 = 0 (R = Rz), where only phi1 + phi3 is defined.
-    """
-    s2 = np.hypot(R[0, 2], R[1, 2])
-    if s2 < 1e-12:
-        raise ValueError("Z-Y-Z angles are singular at phi2 = 0: only phi1 + phi3 is defined")
-    return np.array([np.arctan2(R[1, 2], R[0, 2]), np.arctan2(s2, R[2, 2]), np.arctan2(R[2, 1], -R[2, 0])])
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,10 @@
-"""Inverse dynamics of the 3PUS-S(P) in both configurations, along a trajectory.
+"""Reference engine: the inverse dynamics of the 3PUS-S(P) on Pinocchio, sample by sample.
+
+For each sample, the generic closed-chain path (:mod:`pus3sp.closedchain`): the tree's state from
+the platform motion (two kinematic passes: Jacobians at q, drifts at (q, v)), one RNEA pass, and the
+force balance A x = b with A = [S^T J^T] (13 x 13), b = RNEA - tau_spring, x = (u, lambda). The
+systems of all samples are then solved together by a batched SVD, which reveals their rank. Rods
+may carry mass (the batched engine, :mod:`pus3sp.dynamics.batched`, is exact for massless rods only).
 
 Unknown generalized forces: the three actuators P1..P3 and the slide. The slide's generalized force
 u_s is the force along w on the platform that its joint must carry:
@@ -7,253 +13,229 @@ u_s is the force along w on the platform that its joint must carry:
 * configuration 2 (slide free): the spring F_spring = F_pre + K (d0 - d) is a known generalized
   force, and u_s is the external force F_ext along w at Q. An external force along w at Q has a
   generalized force on the slide only (its moment about S vanishes, Q - S being parallel to w),
-  so the solve determines it exactly; it is then applied as an external wrench on the platform
-  to recover the middle leg's force F4 = Fu u + Fv v + Fw w with Fw = F_spring.
+  so the solve determines it exactly; the middle leg's force on the platform F4 = Fu u + Fv v + Fw w
+  is then the wrench through the slide joint with F_ext applied to the platform, Fw = F_spring.
 
-Signs (docs/model.md section 1): Fd_i is the force of actuator i on slider i along +z_O; the rod force
-f_i > 0 is compression (rod i pushes the platform with f_i e_i at A_i); F4 is the force of the
-middle leg on the platform, in {Q}; M4 its moment about Q, in {Q}; F_ext < 0 presses the
-platform towards S.
+Frames and signs: see :mod:`pus3sp.dynamics.results`. Singular samples and instants are classified
+as in :mod:`pus3sp.dynamics.singularities`, with the same tolerances as the batched engine.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from pus3sp.closedchain.dynamics import (
-    DEFAULT_RCOND,
-    ExternalWrench,
-    inverse_dynamics,
-    joint_wrenches,
-    selection_matrix,
-)
-from pus3sp.closedchain.kinematics import ClosureError, Workspace, constraint_jacobian
-from pus3sp.closedchain.singular import PARALLEL, inconsistency, refine_sign_change, removable_limit
-from pus3sp.dynamics.kinematics import tree_configurations, tree_state
+from pus3sp.closedchain.dynamics import force_system as chain_force_system
+from pus3sp.closedchain.dynamics import solve_rank_revealing
+from pus3sp.closedchain.singular import inconsistency, refine_sign_change, removable_limit
+from pus3sp.closedchain.state import Workspace
+from pus3sp.dynamics.kinematics import LegKinematics, platform_tree_state, tree_configurations
+from pus3sp.dynamics.results import ClosureMeasure, ForceTrajectory, SingularInstant, SingularKind
 from pus3sp.dynamics.singularities import (
-    UNRESOLVED,
-    SingularInstant,
     dedupe_instants,
+    derivative_stencil,
     flag_parallel_bands,
+    group_indeterminate,
     kind_of,
     sign_change_brackets,
 )
 from pus3sp.dynamics.wrench import wrench_condition, wrench_matrix
-from pus3sp.model.mechanism import PLATFORM_FRAME, Mechanism
+from pus3sp.errors import ClosureError, SingularityError
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
+from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
-COND_SINGULAR = 1e10  # cond of [S^T J^T] above which a sample is exactly singular (limit or no finite force)
-FD_STEP_S = 1e-5  # time step of the finite differences d(A, b)/dt at a removable singularity [s]
-LOOP_TOL = 1e-9  # largest accepted closure residual of a state [m, m/s, m/s^2]
-
-MotionFunction = Callable[[np.ndarray], PlatformMotion]
-
-
-class SingularityError(RuntimeError):
-    """A singular sample cannot be resolved (no motion function to take its limit)."""
-
-
-@dataclass(frozen=True)
-class ForceTrajectory:
-    """Inverse-dynamics results at N samples (see the module docstring for frames and signs).
-
-    Arrays: t (N,) [s]; config (N,); p (N, 3) slider heights [m]; Fd (N, 3) [N]; rod_force (N, 3)
-    [N, compression > 0]; rod_lateral (N, 3) [N] (the force component normal to the rod, zero
-    for massless rods); F4_Q (N, 3) = (Fu, Fv, Fw) [N] in {Q}; M4_Q (N, 3) [N m] about Q in {Q};
-    F_spring (N,) [N] (in configuration 1 the preload held inside the locked slide); F_ext (N,) [N];
-    cond (N,) condition number of the platform's wrench matrix (:mod:`pus3sp.dynamics.wrench`);
-    dynamics_residual (N,) [N]; loop_residual (N, 3): closure residuals at position, velocity and
-    acceleration level [m, m/s, m/s^2] (reference engine: the cut-point gaps max |phi|, |J v|,
-    |J a + gamma|; batched engine: the rod-length closures | |A_i - U_i| - l1 | and their rates);
-    singular (N,) "", "removable", "parallel" or "unresolved" (see :mod:`pus3sp.dynamics.singularities`).
-    singularities: the instants found, refined in time.
-    """
-
-    t: np.ndarray
-    config: np.ndarray
-    p: np.ndarray
-    Fd: np.ndarray
-    rod_force: np.ndarray
-    rod_lateral: np.ndarray
-    F4_Q: np.ndarray
-    M4_Q: np.ndarray
-    F_spring: np.ndarray
-    F_ext: np.ndarray
-    cond: np.ndarray
-    dynamics_residual: np.ndarray
-    loop_residual: np.ndarray
-    singular: np.ndarray
-    singularities: tuple[SingularInstant, ...]
+ENGINE = "reference"
+Progress = Callable[[int, int], None]
 
 
 def _tau_known(mech: Mechanism, config: int, d: float) -> np.ndarray:
     tau = np.zeros(mech.chain.model.nv)
     if config == 2:
-        tau[mech.i_slide] = mech.params.spring_force(d)
+        tau[mech.i_slide] = mech.slide_law.spring_force(d)
     return tau
 
 
 def force_system(mech: Mechanism, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, config: int,
                  d: float) -> tuple[np.ndarray, np.ndarray]:
-    """A = [S^T J^T] (13 x 13) and b = RNEA(q, v, a) - tau_spring of one sample."""
-    model = mech.chain.model
-    J = constraint_jacobian(mech.chain, ws, q)
-    b = pin.rnea(model, ws.data, q, v, a) - _tau_known(mech, config, d)
-    return np.hstack([selection_matrix(model.nv, mech.i_unknown).T, J.T]), b
+    """A = [S^T J^T] (13 x 13) and b = RNEA(q, v, a) - tau_spring of one consistent state (q, v, a)."""
+    from pus3sp.closedchain.state import chain_state
+
+    system = chain_force_system(chain_state(mech.chain, ws, q, v), a, mech.i_unknown,
+                                tau_known=_tau_known(mech, config, d))
+    return system.A, system.b
 
 
-def _system_at(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: np.ndarray
-               ) -> list[tuple[np.ndarray, np.ndarray]]:
-    mo = motion_fn(np.asarray(t, dtype=float))
-    q, _, pk = tree_configurations(mech, mo)
-    out = []
-    for n in range(len(mo)):
-        v, a = tree_state(mech, ws, q[n], pk.omega[n], pk.alpha[n], pk.dQ[n], pk.ddQ[n])
-        out.append(force_system(mech, ws, q[n], v, a, int(mo.config[n]), float(mo.d[n])))
-    return out
+class _Systems:
+    """The per-sample force systems of a motion: A (N, 13, 13), b (N, 13), the slide wrench map
+    (base (N, 6), cut (N, 6, 9)), the closure residuals (N, 3)."""
+
+    def __init__(self, mech: Mechanism, ws: Workspace, motion: PlatformMotion, progress: Progress | None = None,
+                 tol: Tolerances = DEFAULT_TOLERANCES) -> None:
+        q, legs, pk = tree_configurations(mech, motion)
+        self.q, self.legs, self.pk = q, legs, pk
+        n, nv, nc = len(motion), mech.chain.model.nv, mech.chain.nc
+        self.A = np.empty((n, nv, nv))
+        self.b = np.empty((n, nv))
+        self.base = np.empty((n, 6))
+        self.cut = np.empty((n, 6, nc))
+        self.loop = np.empty((n, 3))
+        slide = mech.slide_joint_id
+        for k in range(n):
+            state, a = platform_tree_state(mech, ws, q[k], pk.omega[k], pk.alpha[k], pk.dQ[k], pk.ddQ[k])
+            system = chain_force_system(state, a, mech.i_unknown, wrench_joints=(slide,),
+                                        tau_known=_tau_known(mech, int(motion.config[k]), float(motion.d[k])))
+            assert state.v is not None and state.gamma is not None
+            self.A[k], self.b[k] = system.A, system.b
+            self.base[k], self.cut[k] = system.wrench_base[slide], system.wrench_cut[slide]
+            self.loop[k] = (np.max(np.abs(state.loop_residual)), np.max(np.abs(state.J @ state.v)),
+                            np.max(np.abs(state.J @ a + state.gamma)))
+            if np.max(self.loop[k]) > tol.loop:
+                raise ClosureError(
+                    f"the state at t = {float(motion.t[k])!r} s is off the loop closure (|phi| = {self.loop[k, 0]:.2e} "
+                    f"m, |J v| = {self.loop[k, 1]:.2e}, |J a + gamma| = {self.loop[k, 2]:.2e}): does the "
+                    "model match the parameters?")
+            if progress is not None and (k % 250 == 0 or k == n - 1):
+                progress(k + 1, n)
 
 
-def derivative_stencil(motion_fn: MotionFunction, t: float, config: int, t_range: tuple[float, float]
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """Times and weights of a finite-difference d/dt at t that stays in one configuration and in t_range.
-
-    Fourth-order central differences (step FD_STEP_S) where both sides qualify, else the fourth-order
-    one-sided stencil towards the side in the same configuration (step 10 FD_STEP_S: it amplifies
-    round-off more, a larger step balances it). Returns (times (5,), weights (5,)).
-    """
-    h = FD_STEP_S
-    probe = motion_fn(np.array([t - 2 * h, t + 2 * h])).config
-    if t - 2 * h >= t_range[0] and t + 2 * h <= t_range[1] and np.all(probe == config):
-        return t + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0]), np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
-    h = 10.0 * FD_STEP_S
-    for side in (1.0, -1.0):
-        end = t + side * 4 * h
-        if t_range[0] <= end <= t_range[1] and np.all(motion_fn(np.array([t + side * h, end])).config == config):
-            return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
-    raise SingularityError(f"cannot take the limit at the singular sample t = {t!r} s: no side of it stays in "
-                           f"configuration {config} within the run {t_range} s for a finite difference")
+def _systems_at(mech: Mechanism, ws: Workspace, law: MotionLaw, t: np.ndarray, config: np.ndarray | int
+                ) -> _Systems:
+    mo = law(np.asarray(t, dtype=float))
+    cfg = np.broadcast_to(np.asarray(config), mo.t.shape)
+    if np.any(mo.config != cfg):
+        mo = PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, mo.d, mo.dd, mo.ddd, np.array(cfg))
+    return _Systems(mech, ws, mo)
 
 
-def _time_derivative(mech: Mechanism, ws: Workspace, motion_fn: MotionFunction, t: float, config: int,
-                     t_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """d(A, b)/dt at t (see :func:`derivative_stencil`)."""
-    times, w = derivative_stencil(motion_fn, t, config, t_range)
-    s = _system_at(mech, ws, motion_fn, times[w != 0.0])
-    w = w[w != 0.0]
-    dA = sum(wk * sk[0] for wk, sk in zip(w, s))
-    db = sum(wk * sk[1] for wk, sk in zip(w, s))
-    return dA, db
+def _as_samples(motion: MotionLaw | PlatformMotion, t: np.ndarray | None) -> tuple[MotionLaw | None, PlatformMotion]:
+    if isinstance(motion, MotionLaw):
+        return motion, motion.sample(t)
+    if t is not None:
+        raise TypeError("t is for a MotionLaw; a PlatformMotion is already sampled")
+    return None, motion
 
 
-def inverse_dynamics_trajectory(mech: Mechanism, motion: PlatformMotion,
-                                motion_fn: MotionFunction | None = None, *,
-                                rcond: float = DEFAULT_RCOND, progress: Callable[[int, int], None] | None = None,
-                                t_range: tuple[float, float] | None = None) -> ForceTrajectory:
+def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, *,
+                     tol: Tolerances = DEFAULT_TOLERANCES, progress: Progress | None = None) -> ForceTrajectory:
     """Driving, rod, middle-leg, spring and external forces along a prescribed motion.
 
     Args:
-        motion: the samples.
-        motion_fn: the motion as a function of time, used to take the limit at removable
-            singular samples and to refine singular instants; without it a singular sample raises
-            :class:`SingularityError` and instants are located to the sample spacing only.
+        mech: the mechanism (rods may carry mass).
+        motion: a :class:`MotionLaw` (sampled at ``t``, default its own sample times; evaluated
+            between samples to take continuous limits and to locate singular instants), or a
+            :class:`PlatformMotion` alone (then a sample exactly on a removable singularity raises
+            :class:`SingularityError` and a sign change between samples is ``unresolved``).
+        t: sample times [s], shape (N,), for a law.
+        tol: the thresholds (the same in both engines).
         progress: called as progress(done, total) every few hundred samples.
-        t_range: the time span of the whole run (default: the samples' span, or unbounded for a
-            single sample); derivatives at removable singular samples stay inside it.
 
     Raises:
-        UnreachablePoseError, MotionError, SingularityError.
+        UnreachablePoseError, MotionError, ClosureError, SingularityError.
     """
-    check_locked_slide(motion, mech.params.d0)
+    law, samples = _as_samples(motion, t)
+    check_locked_slide(samples, mech.params.d0)
     ws = Workspace.for_chain(mech.chain)
-    N = len(motion)
-    q, legs, pk = tree_configurations(mech, motion)
-    v, a = np.zeros_like(q), np.zeros_like(q)
-    for n in range(N):
-        v[n], a[n] = tree_state(mech, ws, q[n], pk.omega[n], pk.alpha[n], pk.dQ[n], pk.ddQ[n])
-    if t_range is None:
-        t_range = (float(motion.t[0]), float(motion.t[-1])) if N > 1 else (-np.inf, np.inf)
-    out = {k: np.zeros((N, 3)) for k in ("Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "loop_residual")}
-    F_spring, F_ext, resid = (np.zeros(N) for _ in range(3))
-    cond = wrench_condition(wrench_matrix(mech.params, pk, legs))
-    det_sign = np.zeros(N)
+    N = len(samples)
+    systems = _Systems(mech, ws, samples, progress, tol)
+    legs, pk = systems.legs, systems.pk
+    W = wrench_matrix(mech.params, pk, legs)
+    cond = wrench_condition(W)
+    A, b = systems.A, systems.b
+    x, _, _ = solve_rank_revealing(A, b, tol.rcond)
+    det_sign = np.linalg.slogdet(A)[0]
     singular = np.full(N, "", dtype=object)
     instants: list[SingularInstant] = []
-    for n in range(N):
-        cfg, d = int(motion.config[n]), float(motion.d[n])
-        tk = _tau_known(mech, cfg, d)
-        sol = inverse_dynamics(mech.chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tk, rcond=rcond)
-        A, b = sol.A, sol.rhs
-        if max(sol.loop_position, sol.loop_velocity, sol.loop_acceleration) > LOOP_TOL:
-            raise ClosureError(
-                f"the state at t = {float(motion.t[n])!r} s is off the loop closure (|phi| = {sol.loop_position:.2e} "
-                f"m, |J v| = {sol.loop_velocity:.2e}, |J a + gamma| = {sol.loop_acceleration:.2e}): does the "
-                "model match the parameters?")
-        det_sign[n] = np.linalg.slogdet(A)[0]
-        x = np.concatenate([sol.u, sol.lam])
-        if sol.cond > COND_SINGULAR:
-            incons = inconsistency(A, b, rcond)
-            kind = kind_of(incons)
-            instants.append(SingularInstant(float(motion.t[n]), kind, cfg, incons))
-            singular[n] = kind
-            if kind == PARALLEL:
-                x = np.full_like(x, np.nan)  # no finite force exists; flagged, never silent
-            elif motion_fn is None:
-                raise SingularityError(
-                    f"sample {n} (t = {float(motion.t[n])!r} s) is singular (cond = {sol.cond:.3e}); "
-                    "pass motion_fn to take the continuous limit")
+    null_dir = np.full((N, 6), np.nan)
+    for n in np.flatnonzero(cond > tol.singular_cond):
+        cfg = int(samples.config[n])
+        incons = inconsistency(A[n], b[n], tol.rcond)
+        kind = kind_of(incons, tol)
+        if kind is SingularKind.REMOVABLE and law is None:
+            raise SingularityError(
+                f"sample {n} (t = {float(samples.t[n])!r} s) is singular (cond = {cond[n]:.3e}); "
+                "pass the motion as a MotionLaw to take the continuous limit")
+        if kind is SingularKind.REMOVABLE:
+            assert law is not None
+            times, weights = derivative_stencil(law, float(samples.t[n]), cfg, tol)
+            use = weights != 0.0
+            around = _systems_at(mech, ws, law, times[use], cfg)
+            around_cond = wrench_condition(wrench_matrix(mech.params, around.pk, around.legs))
+            limit = None
+            if not np.all(around_cond > tol.singular_cond):  # singular at an instant, not over an interval
+                dA = np.einsum("k,kij->ij", weights[use], around.A)
+                db = np.einsum("k,ki->i", weights[use], around.b)
+                try:
+                    limit = removable_limit(A[n], b[n], dA, db, tol.rcond)
+                except np.linalg.LinAlgError:  # not crossed at first order: the limit is not determined
+                    limit = None
+            if limit is None:
+                kind = SingularKind.INDETERMINATE
+                null_dir[n] = _platform_null_direction(W[n])
             else:
-                dA, db = _time_derivative(mech, ws, motion_fn, float(motion.t[n]), cfg, t_range)
-                x = removable_limit(A, b, dA, db, rcond)
-        resid[n] = float(np.max(np.abs(A @ x - b))) if np.all(np.isfinite(x)) else np.inf
-        u, lam = x[:4], x[4:].reshape(3, 3)
-        out["Fd"][n] = u[:3]
-        F_spring[n] = mech.params.spring_force(d)
-        F_ext[n] = u[3] if cfg == 2 else 0.0
-        e = legs.e[n]
-        f = -np.einsum("ki,ki->k", e, lam)  # rod pushes the platform with f e = -lam
-        out["rod_force"][n] = f
-        out["rod_lateral"][n] = np.linalg.norm(-lam - f[:, None] * e, axis=1)
-        out["loop_residual"][n] = (sol.loop_position, sol.loop_velocity, sol.loop_acceleration)
-        if np.all(np.isfinite(x)):
-            w = pk.R[n][:, 2]
-            wrench = {PLATFORM_FRAME: ExternalWrench(tuple(F_ext[n] * w))} if cfg == 2 else None
-            W = joint_wrenches(mech.chain, ws, q[n], v[n], a[n], x[4:], wrenches=wrench)[mech.i_slide + 1]
-            out["F4_Q"][n], out["M4_Q"][n] = W[:3], W[3:]
-        else:
-            out["F4_Q"][n] = out["M4_Q"][n] = np.nan
-        if progress is not None and (n % 250 == 0 or n == N - 1):
-            progress(n + 1, N)
-
-    instants += _sign_change_instants(mech, ws, motion, motion_fn, det_sign, singular, rcond)
-    instants = dedupe_instants(instants, motion.t)
-    flag_parallel_bands(instants, motion.t, cond, singular)
-    return ForceTrajectory(t=motion.t.copy(), config=motion.config.copy(), p=legs.p, F_spring=F_spring,
-                           F_ext=F_ext, cond=cond, dynamics_residual=resid, singular=singular.astype(str),
-                           singularities=tuple(sorted(instants, key=lambda s: s.t_s)), **out)
+                x[n] = limit
+        if kind is not SingularKind.INDETERMINATE:
+            instants.append(SingularInstant(float(samples.t[n]), kind, cfg, incons))
+        singular[n] = kind.value
+        if kind is not SingularKind.REMOVABLE:
+            x[n] = np.nan  # no finite or no determined force: flagged, never a number
+    instants += group_indeterminate(samples.t, samples.config, singular)
+    instants += _sign_change_instants(mech, ws, samples, law, det_sign, singular, tol)
+    instants = dedupe_instants(instants, samples.t)
+    flag_parallel_bands(instants, samples.t, cond, singular, tol.band_cond)
+    return _trajectory(mech, samples, systems, x, cond, singular, instants, null_dir)
 
 
-def _sign_change_instants(mech: Mechanism, ws: Workspace, motion: PlatformMotion, motion_fn: MotionFunction | None,
-                          det_sign: np.ndarray, singular: np.ndarray, rcond: float) -> list[SingularInstant]:
+def _platform_null_direction(W: np.ndarray) -> np.ndarray:
+    """Unit right null vector of the platform's wrench matrix (f1, f2, f3, Fu, Fv, F_w-line), shape (6,)."""
+    v = np.linalg.svd(W)[2][-1]
+    return v * np.sign(v[np.argmax(np.abs(v))])
+
+
+def _trajectory(mech: Mechanism, samples: PlatformMotion, systems: _Systems, x: np.ndarray, cond: np.ndarray,
+                singular: np.ndarray, instants: list[SingularInstant], null_dir: np.ndarray) -> ForceTrajectory:
+    """Forces from the solutions x (N, 13) = (u (4), lambda (9))."""
+    N = len(samples)
+    legs: LegKinematics = systems.legs
+    cfg2 = samples.config == 2
+    u, lam = x[:, :4], x[:, 4:]
+    lam3 = lam.reshape(N, 3, 3)
+    F_ext = np.where(cfg2, u[:, 3], 0.0)
+    f = -np.einsum("nki,nki->nk", legs.e, lam3)  # rod pushes the platform with f e = -lam
+    lateral = np.linalg.norm(-lam3 - f[..., None] * legs.e, axis=2)
+    wrench = systems.base - np.einsum("nij,nj->ni", systems.cut, lam)
+    wrench[:, 2] -= F_ext  # F_ext acts along w at Q: the slide joint's local z axis and origin
+    finite = np.all(np.isfinite(x), axis=1)
+    resid = np.full(N, np.inf)
+    resid[finite] = np.max(np.abs(np.einsum("nij,nj->ni", systems.A[finite], x[finite]) - systems.b[finite]), axis=1)
+    has_null = np.any(np.isfinite(null_dir))
+    return ForceTrajectory(
+        t=samples.t.copy(), config=samples.config.copy(), p=legs.p, Fd=u[:, :3].copy(), rod_force=f,
+        rod_lateral=lateral, F4_Q=wrench[:, :3], M4_Q=wrench[:, 3:],
+        F_spring=np.asarray(mech.slide_law.spring_force(samples.d), dtype=float), F_ext=F_ext, cond=cond,
+        dynamics_residual=resid, closure_residual=systems.loop, closure_measure=ClosureMeasure.CUT_GAP,
+        singular=singular.astype(str), singularities=tuple(sorted(instants, key=lambda s: s.t_s)),
+        engine=ENGINE, null_direction=null_dir if has_null else None)
+
+
+def _sign_change_instants(mech: Mechanism, ws: Workspace, samples: PlatformMotion, law: MotionLaw | None,
+                          det_sign: np.ndarray, singular: np.ndarray, tol: Tolerances) -> list[SingularInstant]:
     """Instants where det A changes sign between two regular samples (a rank loss in between)."""
     found = []
-    for k in sign_change_brackets(det_sign, singular, motion.config):
-        t_lo, t_hi = float(motion.t[k]), float(motion.t[k + 1])
-        cfg = int(motion.config[k])
-        if motion_fn is None:  # neither located nor classified: a neighbour's system says nothing reliable
-            found.append(SingularInstant(0.5 * (t_lo + t_hi), UNRESOLVED, cfg, float("nan")))
+    for k in sign_change_brackets(det_sign, singular, samples.config):
+        t_lo, t_hi = float(samples.t[k]), float(samples.t[k + 1])
+        cfg = int(samples.config[k])
+        if law is None:  # neither located nor classified: a neighbour's system says nothing reliable
+            found.append(SingularInstant(0.5 * (t_lo + t_hi), SingularKind.UNRESOLVED, cfg, float("nan")))
             continue
 
-        def sign_at(t: float) -> float:
-            (A, _b), = _system_at(mech, ws, motion_fn, np.array([t]))
-            return float(np.linalg.slogdet(A)[0])
+        def sign_at(t: float, law: MotionLaw = law, cfg: int = cfg) -> float:
+            return float(np.linalg.slogdet(_systems_at(mech, ws, law, np.array([t]), cfg).A[0])[0])
 
-        t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=1e-10)
-        (A1, b1), = _system_at(mech, ws, motion_fn, np.array([t_s]))
-        incons = inconsistency(A1, b1, rcond)
-        found.append(SingularInstant(t_s, kind_of(incons), cfg, incons))
+        t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=tol.instant_s)
+        at = _systems_at(mech, ws, law, np.array([t_s]), cfg)
+        incons = inconsistency(at.A[0], at.b[0], tol.rcond)
+        found.append(SingularInstant(t_s, kind_of(incons, tol), cfg, incons))
     return found
-

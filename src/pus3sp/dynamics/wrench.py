@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pus3sp.dynamics.kinematics import LegKinematics
-from pus3sp.motion.samples import PlatformKinematics
+from pus3sp.dynamics.kinematics import LegKinematics, PlatformKinematics
 from pus3sp.params import MechanismParams
 from pus3sp.vectors import cross
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.loops import URDFError
 from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.errors import URDFError
 from pus3sp.model.geometry import LEGS
+from pus3sp.model.slide_law import SlideLaw
 from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.params import MechanismParams
 
@@ -42,6 +43,16 @@ class Mechanism:
     @property
     def i_unknown(self) -> np.ndarray:
         return np.concatenate([self.i_p, [self.i_slide]])
+
+    @property
+    def slide_law(self) -> SlideLaw:
+        """The middle slide's spring and end-stop law (paper Fig. 2)."""
+        return SlideLaw.from_params(self.params)
+
+    @property
+    def slide_joint_id(self) -> int:
+        """Pinocchio joint id of the slide (its transmitted wrench is the middle leg's force on the platform)."""
+        return self.chain.joint_id(SLIDE_JOINT)
 
     @property
     def i_platform_pose(self) -> np.ndarray:

@@ -1,8 +1,8 @@
-"""Platform motion: Z-Y-Z Euler angles and the slide length, their derivatives, and the paper's law.
+"""Sampled platform motion: Z-Y-Z Euler angles and the slide length with their derivatives.
 
-All functions are vectorised over samples: angles ``phi`` have shape (N, 3) [rad], rates (N, 3)
-[rad/s, rad/s^2]; outputs are in {O} axes. R = Rz(phi1) Ry(phi2) Rz(phi3) maps {Q} to {O};
-its columns are u, v, w. The platform centre is Q = S + d w.
+Arrays have one row per sample: ``phi`` (N, 3) [rad], rates (N, 3) [rad/s, rad/s^2] (the angles of
+:mod:`pus3sp.motion.euler`), the slide length d = |SQ| [m] and its derivatives, and the
+configuration (1: slide locked at d0, 2: slide free). The platform centre is Q = S + d w.
 """
 
 from __future__ import annotations
@@ -11,12 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.params import CaseStudy, MechanismParams
-from pus3sp.vectors import cross
-
-
-class MotionError(ValueError):
-    """A prescribed motion is malformed (shapes, non-finite values, non-physical slide length)."""
+from pus3sp.errors import MotionError
 
 
 @dataclass(frozen=True)
@@ -87,115 +82,3 @@ def check_locked_slide(motion: PlatformMotion, d0: float, tol: float = 1e-12) ->
             k = int(np.argmax(bad))
             raise MotionError(f"configuration 1 (slide locked) needs {name} = {target!r} but sample {k} "
                               f"(t = {float(motion.t[k])!r} s) has {name} = {float(values[k])!r}")
-
-
-def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None,
-                      force_config: int | None = None) -> PlatformMotion:
-    """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).
-
-    Configuration 2 holds for t >= t_switch, with d = d0 - depth sin^2(pi (t - t_switch));
-    d'' jumps from 0 to -2 pi^2 depth at the switch (docs/model.md section 6, erratum 8). ``force_config``
-    applies one configuration's law at every t (e.g. 1 to take the left limit at the switch).
-    """
-    if t is None:
-        n = round(cs.t_end / cs.dt)
-        t = np.arange(n + 1) * cs.dt
-    t = np.asarray(t, dtype=float)
-    pi = np.pi
-    amp = np.array([cs.A1, cs.A2, cs.A3])
-    freq = np.array([pi, 2 * pi, 2 * pi])
-    ph = np.outer(t, freq)
-    phi = amp * np.sin(ph)
-    dphi = amp * freq * np.cos(ph)
-    ddphi = -amp * freq**2 * np.sin(ph)
-    config = np.where(t >= cs.t_switch, 2, 1) if force_config is None else np.full(t.shape, int(force_config))
-    x = pi * (t - cs.t_switch)
-    on = config == 2
-    # d = d0 - depth sin^2 x = d0 - depth (1 - cos 2x)/2
-    d = np.where(on, mech.d0 - cs.depth * np.sin(x) ** 2, mech.d0)
-    dd = np.where(on, -cs.depth * pi * np.sin(2 * x), 0.0)
-    ddd = np.where(on, -2.0 * cs.depth * pi**2 * np.cos(2 * x), 0.0)
-    return PlatformMotion(t, phi, dphi, ddphi, d, dd, ddd, config)
-
-
-def rotation_zyz(phi: np.ndarray) -> np.ndarray:
-    """R = Rz(phi1) Ry(phi2) Rz(phi3), shape (N, 3, 3) (paper eq. (1), entries k1..k9)."""
-    c1, c2, c3 = np.cos(phi).T
-    s1, s2, s3 = np.sin(phi).T
-    R = np.empty((phi.shape[0], 3, 3))
-    R[:, 0, 0] = c1 * c2 * c3 - s1 * s3
-    R[:, 0, 1] = -c1 * c2 * s3 - s1 * c3
-    R[:, 0, 2] = c1 * s2
-    R[:, 1, 0] = s1 * c2 * c3 + c1 * s3
-    R[:, 1, 1] = -s1 * c2 * s3 + c1 * c3
-    R[:, 1, 2] = s1 * s2
-    R[:, 2, 0] = -s2 * c3
-    R[:, 2, 1] = s2 * s3
-    R[:, 2, 2] = c2
-    return R
-
-
-def euler_rate_matrix(phi: np.ndarray) -> np.ndarray:
-    """E(phi) with omega = E dphi in {O} (paper eq. (10), matrix form), shape (N, 3, 3)."""
-    c1, c2 = np.cos(phi[:, 0]), np.cos(phi[:, 1])
-    s1, s2 = np.sin(phi[:, 0]), np.sin(phi[:, 1])
-    E = np.zeros((phi.shape[0], 3, 3))
-    E[:, 0, 1], E[:, 0, 2] = -s1, c1 * s2
-    E[:, 1, 1], E[:, 1, 2] = c1, s1 * s2
-    E[:, 2, 0], E[:, 2, 2] = 1.0, c2
-    return E
-
-
-def angular_velocity(phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
-    """Platform angular velocity omega in {O}, shape (N, 3) [rad/s] (eq. (10), corrected x row)."""
-    return np.einsum("nij,nj->ni", euler_rate_matrix(phi), dphi)
-
-
-def angular_acceleration(phi: np.ndarray, dphi: np.ndarray, ddphi: np.ndarray) -> np.ndarray:
-    """Platform angular acceleration in {O}, shape (N, 3) [rad/s^2] (eq. (11), corrected x row).
-
-    d/dt (E dphi) = E ddphi + dE/dt dphi.
-    """
-    c1, c2 = np.cos(phi[:, 0]), np.cos(phi[:, 1])
-    s1, s2 = np.sin(phi[:, 0]), np.sin(phi[:, 1])
-    d1, d2 = dphi[:, 0], dphi[:, 1]
-    dE = np.zeros((phi.shape[0], 3, 3))
-    dE[:, 0, 1] = -c1 * d1
-    dE[:, 0, 2] = -s1 * s2 * d1 + c1 * c2 * d2
-    dE[:, 1, 1] = -s1 * d1
-    dE[:, 1, 2] = c1 * s2 * d1 + s1 * c2 * d2
-    dE[:, 2, 2] = -s2 * d2
-    return np.einsum("nij,nj->ni", euler_rate_matrix(phi), ddphi) + np.einsum("nij,nj->ni", dE, dphi)
-
-
-@dataclass(frozen=True)
-class PlatformKinematics:
-    """Pose, twist and acceleration of the platform at N samples, all in {O}.
-
-    R (N, 3, 3); omega, alpha (N, 3) [rad/s, rad/s^2]; Q, dQ, ddQ (N, 3) [m, m/s, m/s^2]:
-    position, velocity and classical acceleration of the platform centre Q.
-    """
-
-    R: np.ndarray
-    omega: np.ndarray
-    alpha: np.ndarray
-    Q: np.ndarray
-    dQ: np.ndarray
-    ddQ: np.ndarray
-
-
-def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> PlatformKinematics:
-    """R, omega, alpha and Q, Q', Q'' from the Euler angles and d (eqs. (1), (10)-(14), corrected).
-
-    Q = S + d w; Q' = d' w + d omega x w; Q'' = d'' w + 2 d' omega x w + d (alpha x w + omega x (omega x w)).
-    """
-    R = rotation_zyz(motion.phi)
-    w = R[:, :, 2]
-    om = angular_velocity(motion.phi, motion.dphi)
-    al = angular_acceleration(motion.phi, motion.dphi, motion.ddphi)
-    d, dd, ddd = motion.d[:, None], motion.dd[:, None], motion.ddd[:, None]
-    om_w = cross(om, w)
-    Q = np.array([0.0, 0.0, mech.l0]) + d * w
-    dQ = dd * w + d * om_w
-    ddQ = ddd * w + 2.0 * dd * om_w + d * (cross(al, w) + cross(om, om_w))
-    return PlatformKinematics(R, om, al, Q, dQ, ddQ)

@@ -1,50 +1,82 @@
-"""Atomic file output: write to a temporary file in the target folder, then rename over the target.
+"""Output files and folders that are never half-written.
 
-A reader never sees a half-written file, and a failure leaves no partial file behind.
+* :func:`write_atomic` writes one file: into a temporary file beside it, fsync, then rename over the
+  target. A reader sees the old file or the new one, never a part.
+* :class:`OutputFolder` writes a run's whole set of files: into a hidden staging folder beside the
+  target, then swaps it in (one atomic ``renameat2(RENAME_EXCHANGE)`` on Linux), so the folder
+  always holds one run's complete set, never new files beside an older run's. A failure or an
+  interrupt removes the staging folder and leaves the previous set as it was; a killed run's
+  staging folder (named with its process id) is removed by the next run into the same place.
+
+Every OS error while writing becomes an :class:`~pus3sp.errors.OutputError` naming the path.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import errno
 import os
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from types import TracebackType
+
+from pus3sp.errors import OutputError
+
+STAGING_TAG = ".pus3sp-staging-"
+RETIRED_TAG = ".pus3sp-retired-"
+#: Every file name a pus3sp command writes into an output folder: a folder holding nothing else is a
+#: pus3sp output folder, which a new run may replace as a whole.
+OUTPUT_NAMES = frozenset({
+    "case_study.csv", "case_study_columns.json", "summary.json",
+    "fig3_driving_forces_config1.png", "fig4_driving_forces_config2.png",
+    "fig5_platform_constraint_forces_config1.png", "fig6_platform_constraint_forces_config2.png",
+    "fig7_external_and_spring_force_config2.png", "fig8_rod_forces_and_middle_leg_moment.png",
+    "simulation.csv", "simulation_columns.json", "simulation_locked.csv", "events.json", "loads.csv",
+    "law_check.csv", "shock_comparison.csv", "shock.png", "tracking.png", "regime.png",
+})
 
 
-class OutputError(OSError):
-    """An output folder or file cannot be written."""
+def output_error(path: Path | str, exc: OSError, what: str = "cannot write") -> OutputError:
+    """An OutputError naming ``path`` and the system's reason."""
+    reason = exc.strerror or str(exc)
+    return OutputError(f"{what} {str(path)!r}: {reason}")
 
 
-def prepare_output_dir(path: str | Path) -> Path:
-    """Create ``path`` if needed and check that files can be created in it."""
-    path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=path, prefix=".pus3sp-probe-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise OutputError(f"output folder {str(path)!r} cannot be written: {exc.strerror or exc}") from None
-    return path
+def _usual_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> Path:
-    """Call ``writer(tmp_path)`` to produce the file, then atomically move it to ``path``."""
+    """Call ``writer(tmp_path)`` to produce the file, then atomically move it to ``path``.
+
+    Raises:
+        OutputError: the file cannot be created or written (the message names ``path``); an error
+            of ``writer`` that is not an OSError propagates unchanged. No temporary file is left.
+    """
     path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"cannot write {str(path)!r}: it is a directory")
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
+                                   suffix=".tmp")
         os.close(fd)
     except OSError as exc:
-        raise OutputError(f"cannot create {str(path)!r}: {exc.strerror or exc}") from None
+        raise output_error(path, exc, "cannot create") from None
     tmp_path = Path(tmp)
     try:
         writer(tmp_path)
         with open(tmp_path, "rb") as fh:  # on disk before the rename, so a crash leaves old or new, never half
             os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+        os.chmod(tmp_path, _usual_mode())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp_path, path)
+    except OSError as exc:
+        tmp_path.unlink(missing_ok=True)
+        raise output_error(path, exc) from None
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
@@ -56,16 +88,158 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return write_atomic(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 
-def write_outputs(out_dir: Path, outputs: dict[str, str | bytes]) -> list[Path]:
-    """Write already rendered files (text or bytes) into ``out_dir``, each atomically.
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    return write_atomic(path, lambda p: p.write_bytes(data))
 
-    Rendering everything first means a failure while computing or drawing leaves no new file next to
-    an older run's files.
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(parent: Path, name: str) -> list[Path]:
+    """Remove staging/retired folders and temporary files of ``name`` in ``parent`` left by dead runs."""
+    removed = []
+    if not parent.is_dir():
+        return removed
+    for entry in parent.iterdir():
+        n = entry.name
+        for tag in (STAGING_TAG, RETIRED_TAG):
+            prefix = f".{name}{tag}"
+            if n.startswith(prefix):
+                pid = n[len(prefix):].split("-", 1)[0]
+                if pid.isdigit() and not _pid_alive(int(pid)):
+                    shutil.rmtree(entry, ignore_errors=True)
+                    removed.append(entry)
+    return removed
+
+
+class OutputFolder:
+    """The staging folder of one run's output set; a context manager.
+
+    ``with OutputFolder(out, known) as stage:`` write every file into ``stage`` (a Path); on a clean
+    exit the set replaces ``out`` whole (created with its parents if needed). ``known``: the file
+    names the run may write; an existing folder is replaced only if it holds nothing else (or
+    carries the marker of an earlier pus3sp run), so a folder of the user's own files is never
+    deleted: that is an OutputError before any computation. Names in :data:`OUTPUT_NAMES` count as
+    known too.
+
+    Raises:
+        OutputError: the folder cannot be created, written or replaced (naming the path).
     """
-    paths = []
-    for name, content in outputs.items():
-        if isinstance(content, str):
-            paths.append(write_text_atomic(out_dir / name, content))
+
+    def __init__(self, out: str | Path, known: Iterable[str] = ()) -> None:
+        self.out = Path(out)
+        self.known = set(known) | OUTPUT_NAMES
+        self.stage: Path | None = None
+        self._created: list[Path] = []
+
+    def __enter__(self) -> Path:
+        out = self.out
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"output folder {str(out)!r} cannot be written: it is a file")
+        if out.is_dir():
+            try:
+                foreign = sorted(p.name for p in out.iterdir() if p.name not in self.known)
+            except OSError as exc:
+                raise output_error(out, exc, "output folder cannot be read:") from None
+            if foreign:
+                raise OutputError(
+                    f"output folder {str(out)!r} holds files this run does not write ({', '.join(foreign[:5])}"
+                    f"{', ...' if len(foreign) > 5 else ''}): a run replaces its folder as a whole, so choose "
+                    "an empty or new folder")
+        parent = out.parent if str(out.parent) else Path(".")
+        missing = []
+        p = parent
+        while not p.exists():
+            missing.append(p)
+            p = p.parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            self._created = list(reversed(missing))
+            remove_stale(parent, out.name)
+            self.stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{STAGING_TAG}{os.getpid()}-"))
+            os.chmod(self.stage, 0o777 & ~(0o666 ^ _usual_mode()))
+        except OSError as exc:
+            self._cleanup()
+            raise output_error(out, exc, "output folder cannot be written:") from None
+        return self.stage
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is not None:
+            self._cleanup()
+            if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                raise output_error(self.out, exc) from None
+            return
+        try:
+            self._commit()
+        except OSError as e:
+            self._cleanup()
+            raise output_error(self.out, e, "cannot replace the output folder") from None
+
+    def _commit(self) -> None:
+        assert self.stage is not None
+        stage, out = self.stage, self.out
+        for f in stage.iterdir():
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.chmod(f, _usual_mode())
+        if out.is_dir():
+            if _exchange(stage, out):  # stage now holds the previous set
+                shutil.rmtree(stage, ignore_errors=True)
+            else:
+                retired = out.parent / f".{out.name}{RETIRED_TAG}{os.getpid()}-{os.urandom(3).hex()}"
+                os.rename(out, retired)
+                os.rename(stage, out)
+                shutil.rmtree(retired, ignore_errors=True)
         else:
-            paths.append(write_atomic(out_dir / name, lambda p, c=content: p.write_bytes(c)))
-    return paths
+            os.rename(stage, out)
+        self.stage = None
+
+    def _cleanup(self) -> None:
+        if self.stage is not None:
+            shutil.rmtree(self.stage, ignore_errors=True)
+            self.stage = None
+        for d in reversed(self._created):  # parents this run created, if still empty
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        self._created = []
+
+    def files(self) -> list[Path]:
+        """The files of the committed set, as paths in the output folder."""
+        return sorted(self.out.iterdir())
+
+
+def write_set(out: str | Path, outputs: dict[str, str | bytes]) -> list[Path]:
+    """Write already rendered files (text or bytes) as the complete set of ``out`` (see :class:`OutputFolder`)."""
+    folder = OutputFolder(out, outputs)
+    with folder as stage:
+        for name, content in outputs.items():
+            if isinstance(content, str):
+                (stage / name).write_text(content, encoding="utf-8")
+            else:
+                (stage / name).write_bytes(content)
+    return [Path(out) / name for name in outputs]

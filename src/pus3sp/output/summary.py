@@ -7,15 +7,18 @@ parallel bands are excluded: there the forces are unbounded).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
 import numpy as np
 
-from pus3sp.dynamics.reference import ForceTrajectory
-from pus3sp.dynamics.singularities import COND_BAND, band_of
+from pus3sp.dynamics.results import ForceTrajectory
+from pus3sp.dynamics.singularities import band_of
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
+from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.tolerances import DEFAULT_TOLERANCES as TOL
 
 RANGE_COLUMNS = ("Fd1_N", "Fd2_N", "Fd3_N", "f1_N", "f2_N", "f3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
                  "F_spring_N", "F_ext_N")
@@ -29,7 +32,6 @@ def _columns(f: ForceTrajectory) -> dict[str, np.ndarray]:
     return cols
 
 
-WELL_CONDITIONED = 300.0  # 1-norm cond of the wrench matrix
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -64,7 +66,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         return out
 
     ranges = ranges_of(regular)
-    ranges_calm = ranges_of(regular & (f.cond < WELL_CONDITIONED))
+    ranges_calm = ranges_of(regular & (f.cond < TOL.well_conditioned_cond))
     if result.at_switch is None:
         raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
     left, right = result.at_switch
@@ -72,7 +74,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     jumps = {name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]),
                     "jump": _round(rc[name][0] - lc[name][0])} for name in RANGE_COLUMNS}
 
-    calm = f.cond < WELL_CONDITIONED
+    calm = f.cond < TOL.well_conditioned_cond
     bands = []
     for s in f.singularities:
         entry: dict[str, Any] = {"t_s": _round(s.t_s), "kind": s.kind, "config": s.config,
@@ -158,24 +160,40 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
                 "force-triggered slide would do: it would unlock (see pus3sp simulate)",
     }
     return {
-        "inputs": {"mechanism": {k: v for k, v in vars(p).items()}, "case_study": vars(cs)},
+        **provenance(f.engine, result.config),
         "samples": int(f.t.size),
         "ranges_regular_samples": ranges,
         "ranges_well_conditioned_samples": ranges_calm,
-        "well_conditioned_cond_threshold": WELL_CONDITIONED,
+        "well_conditioned_cond_threshold": TOL.well_conditioned_cond,
         "note_on_ranges": "outside the flagged bands but near a parallel singularity the forces are finite but "
                           "large and depend on how close a sample falls: ranges_regular_samples change with dt, "
                           "ranges_well_conditioned_samples (cond < threshold) do not",
         "singularities": bands,
-        "parallel_band_cond_threshold": COND_BAND,
+        "parallel_band_cond_threshold": TOL.band_cond,
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
         "paper_claims": claims,
         "joint_law": joint_law,
         "max_dynamics_residual_N": _round(np.max(f.dynamics_residual[regular])),
-        "max_loop_residual": {"position_m": _round(np.max(f.loop_residual[:, 0])),
-                              "velocity_m_s": _round(np.max(f.loop_residual[:, 1])),
-                              "acceleration_m_s2": _round(np.max(f.loop_residual[:, 2]))},
+        "max_loop_residual": {"position_m": _round(np.max(f.closure_residual[:, 0])),
+                              "velocity_m_s": _round(np.max(f.closure_residual[:, 1])),
+                              "acceleration_m_s2": _round(np.max(f.closure_residual[:, 2]))},
     }
+
+
+def provenance(engine: str, config: RunConfig) -> dict[str, Any]:
+    """What made a run: the engine, the versions of pus3sp, Pinocchio, numpy and Python, and the full
+    parameter set (keys ``engine``, ``versions``, ``inputs``)."""
+    import platform
+
+    import pinocchio
+
+    from pus3sp import __version__
+
+    return {"engine": engine,
+            "versions": {"pus3sp": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
+                         "python": platform.python_version()},
+            "inputs": {"mechanism": dataclasses.asdict(config.mechanism),
+                       "case_study": dataclasses.asdict(config.case_study)}}
 
 
 def summary_json(summary: dict[str, Any]) -> str:

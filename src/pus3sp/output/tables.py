@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pus3sp.dynamics.results import SingularInstant
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
-from pus3sp.output.atomic import write_atomic, write_text_atomic
 from pus3sp.studies.case_study import CaseStudyResult
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
@@ -80,7 +80,7 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
     cols["regime"] = law.regime
     cols["law_consistent"] = np.where(law.consistent, "true", "false")
     cols["dynamics_residual_N"] = f.dynamics_residual
-    cols["loop_residual_m"] = f.loop_residual[:, 0]
+    cols["loop_residual_m"] = f.closure_residual[:, 0]
     assert list(cols) == list(COLUMNS)
     return cols
 
@@ -98,19 +98,31 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
 
 
 def _cells(values: np.ndarray) -> list[str]:
-    """One column as CSV cells: floats as their shortest round-trip repr, non-finite ones empty."""
+    """One column as CSV cells: floats as their shortest round-trip repr, non-finite ones empty, booleans
+    as true/false, text quoted where it holds a comma or a quote."""
     if values.dtype.kind == "f":
         return [repr(x) if x == x and abs(x) != float("inf") else "" for x in values.tolist()]
-    return [str(x) for x in values.tolist()]
+    if values.dtype.kind == "b":
+        return ["true" if x else "false" for x in values.tolist()]
+    cells = [str(x) for x in values.tolist()]
+    if values.dtype.kind in "OUS":
+        cells = [f'"{c.replace(chr(34), chr(34) * 2)}"' if ("," in c or '"' in c or "\n" in c) else c for c in cells]
+    return cells
 
 
-def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
-    """CSV text; floats exactly (shortest round-trip repr), non-finite values (flagged samples only) left
-    empty. No cell needs quoting (numbers and the fixed words of the label columns)."""
-    _check_finite(cols)
+def csv_text(cols: dict[str, np.ndarray], header: bool = True) -> str:
+    """The package's one CSV format: a header of column names, floats exactly (shortest round-trip repr),
+    non-finite values as empty cells, booleans as true/false."""
     lines = [",".join(cols)] if header else []
     lines.extend(",".join(row) for row in zip(*(_cells(np.asarray(v)) for v in cols.values())))
     return "\n".join(lines) + "\n"
+
+
+def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
+    """The case-study table as CSV (:func:`csv_text`), refusing a non-finite value on a sample that is not
+    flagged as carrying no force."""
+    _check_finite(cols)
+    return csv_text(cols, header)
 
 
 def columns_json() -> str:
@@ -124,16 +136,13 @@ def render_case_study_table(result: CaseStudyResult) -> dict[str, str]:
     return {"case_study.csv": format_csv(case_study_rows(result)), "case_study_columns.json": columns_json()}
 
 
-def stream_case_study_table(chunks: Iterable[CaseStudyResult], out_dir: Path) -> tuple[Path, Path, list]:
-    """Write ``case_study.csv`` chunk by chunk (bounded memory), atomically; returns the paths and the
-    singular instants of all chunks."""
-    instants: list = []
-
-    def writer(tmp: Path) -> None:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            for k, chunk in enumerate(chunks):
-                fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
-                instants.extend(chunk.forces.singularities)
-
-    csv_path = write_atomic(out_dir / "case_study.csv", writer)
-    return csv_path, write_text_atomic(out_dir / "case_study_columns.json", columns_json()), instants
+def stream_case_study_table(chunks: Iterable[CaseStudyResult], path: Path) -> list[SingularInstant]:
+    """Write ``case_study.csv`` to ``path`` chunk by chunk (bounded memory); returns the singular instants
+    of all chunks. Write into a staging folder (:class:`~pus3sp.output.atomic.OutputFolder`): a failure
+    leaves a partial file there, never in the output folder."""
+    instants: list[SingularInstant] = []
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        for k, chunk in enumerate(chunks):
+            fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
+            instants.extend(chunk.forces.singularities)
+    return instants

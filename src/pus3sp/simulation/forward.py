@@ -71,13 +71,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import (
-    ClosureError,
-    Workspace,
-    constraint_jacobian,
-    loop_residual,
-    solve_closure,
-)
+from pus3sp.closedchain.kinematics import constraint_jacobian, loop_residual, solve_closure
+from pus3sp.closedchain.state import Workspace
+from pus3sp.errors import ClosureError, SimulationError, StartStateError
 from pus3sp.model.mechanism import Mechanism
 from pus3sp.model.slide_law import Regime, SlideLaw
 from pus3sp.simulation.integrators import INTEGRATORS, StepControl, take_step
@@ -90,14 +86,6 @@ PROJECTION_TOL_M = 1e-12
 EVENT_TIME_TOL_S = 1e-12
 LOCK_PROBE_N = 100.0
 N_ACC = 3  # work accumulators carried in the state: W_act, W_ext, W_spring
-
-
-class SimulationError(RuntimeError):
-    """The simulation cannot start or continue (bad start state, too many events, no closure)."""
-
-
-class StartStateError(SimulationError, ValueError):
-    """The start state is not on the constraint manifold or is inconsistent with the joint law."""
 
 
 def regularised_mechanism(mech: Mechanism, armature: float = DEFAULT_ARMATURE) -> Mechanism:

@@ -19,9 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
-class LoadError(ValueError):
-    """A load profile is malformed (non-finite values, times out of order, wrong shapes)."""
+from pus3sp.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -38,31 +36,31 @@ class LoadProfile:
         Fd = np.asarray(self.Fd, dtype=float)
         Fe = np.asarray(self.F_ext, dtype=float)
         if t.ndim != 1 or t.size < 2:
-            raise LoadError(f"load profile: t must be a 1-D array of at least 2 times, got shape {t.shape}")
+            raise InputError(f"load profile: t must be a 1-D array of at least 2 times, got shape {t.shape}")
         if Fd.shape != (t.size, 3):
-            raise LoadError(f"load profile: Fd must have shape ({t.size}, 3), got {Fd.shape}")
+            raise InputError(f"load profile: Fd must have shape ({t.size}, 3), got {Fd.shape}")
         if Fe.shape != (t.size,):
-            raise LoadError(f"load profile: F_ext must have shape ({t.size},), got {Fe.shape}")
+            raise InputError(f"load profile: F_ext must have shape ({t.size},), got {Fe.shape}")
         for name, arr in (("t_s", t[:, None]), ("Fd1_N", Fd[:, :1]), ("Fd2_N", Fd[:, 1:2]),
                           ("Fd3_N", Fd[:, 2:]), ("F_ext_N", Fe[:, None])):
             bad = np.nonzero(~np.isfinite(arr[:, 0]))[0]
             if bad.size:
                 k = int(bad[0])
-                raise LoadError(f"load profile: {name} = {float(arr[k, 0])!r} is not finite at sample {k} "
+                raise InputError(f"load profile: {name} = {float(arr[k, 0])!r} is not finite at sample {k} "
                                 f"(t = {float(t[k])!r} s); {bad.size} non-finite value(s) in that column")
         dt = np.diff(t)
         if np.any(dt < 0):
             k = int(np.argmax(dt < 0))
-            raise LoadError(f"load profile: times decrease at sample {k + 1} "
+            raise InputError(f"load profile: times decrease at sample {k + 1} "
                             f"({float(t[k])!r} s -> {float(t[k + 1])!r} s)")
         rep = np.nonzero(dt == 0)[0]
         if np.any(np.diff(rep) == 1):
             k = int(rep[np.argmax(np.diff(rep) == 1)])
-            raise LoadError(f"load profile: time {float(t[k])!r} s appears more than twice")
+            raise InputError(f"load profile: time {float(t[k])!r} s appears more than twice")
         starts = np.concatenate([[0], rep + 1])
         ends = np.concatenate([rep + 1, [t.size]])
         if np.any(ends - starts < 2):
-            raise LoadError("load profile: every segment between breakpoints needs at least 2 samples")
+            raise InputError("load profile: every segment between breakpoints needs at least 2 samples")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "Fd", Fd)
         object.__setattr__(self, "F_ext", Fe)
@@ -78,10 +76,10 @@ class LoadProfile:
         return float(self.t[0]), float(self.t[-1])
 
     def evaluate(self, t: float) -> tuple[np.ndarray, float]:
-        """(Fd (3,), F_ext) at time t [s]. Raises LoadError outside the sampled span."""
+        """(Fd (3,), F_ext) at time t [s]. Raises InputError outside the sampled span."""
         t0, t1 = self.span
         if not (t0 - 1e-12 <= t <= t1 + 1e-12):
-            raise LoadError(f"load profile: t = {t!r} s is outside the sampled span [{t0}, {t1}] s")
+            raise InputError(f"load profile: t = {t!r} s is outside the sampled span [{t0}, {t1}] s")
         seg = 0
         for k, (s, _) in enumerate(self._segments):
             if t >= self.t[s]:

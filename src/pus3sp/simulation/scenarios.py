@@ -21,37 +21,25 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from pus3sp.dynamics.kinematics import tree_states
-from pus3sp.dynamics.reference import ForceTrajectory, inverse_dynamics_trajectory
+from pus3sp.dynamics.reference import inverse_dynamics
+from pus3sp.dynamics.results import ForceTrajectory
+from pus3sp.errors import InputError
 from pus3sp.model.mechanism import Mechanism, build_mechanism
 from pus3sp.model.slide_law import LawClassification, SlideLaw, classify_inverse_dynamics
-from pus3sp.motion.samples import PlatformMotion, case_study_motion
-from pus3sp.params import CaseStudy, Config
+from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.params import RunConfig
 from pus3sp.simulation.forward import SimulationResult, regularised_mechanism, simulate
 from pus3sp.simulation.loads import Drive, LoadProfile
-
-
-class ScenarioError(ValueError):
-    """A scenario cannot be set up as asked (window through a parallel singularity, bad times)."""
-
 
 # ---------------------------------------------------------------------------------------------------
 # replay
 # ---------------------------------------------------------------------------------------------------
-
-def _locked_motion(cs: CaseStudy, config: Config) -> Callable[[np.ndarray], PlatformMotion]:
-    """The configuration-1 law extended to all t (d = d0): the left limit at the switch."""
-
-    def fn(t: np.ndarray) -> PlatformMotion:
-        return case_study_motion(cs, config.mechanism, np.asarray(t, dtype=float), force_config=1)
-
-    return fn
-
 
 @dataclass(frozen=True)
 class ReplayLoads:
@@ -62,33 +50,34 @@ class ReplayLoads:
     motions: tuple[PlatformMotion, ...]
 
 
-def replay_loads(mech: Mechanism, config: Config, t0: float, t1: float, spacing: float) -> ReplayLoads:
+def replay_loads(mech: Mechanism, config: RunConfig, t0: float, t1: float, spacing: float) -> ReplayLoads:
     """Inverse-dynamics loads of the case study on [t0, t1], sampled every ``spacing`` [s].
 
     Raises:
-        ScenarioError: the window contains a parallel singularity (no finite forces exist there).
+        InputError: the window contains a parallel singularity (no finite forces exist there).
     """
     cs = config.case_study
     if not t0 < t1:
-        raise ScenarioError(f"window [t0, t1] = [{t0}, {t1}] s: t0 must be before t1")
+        raise InputError(f"window [t0, t1] = [{t0}, {t1}] s: t0 must be before t1")
     if not (0.0 <= t0 and t1 <= cs.t_end):
-        raise ScenarioError(f"window [t0, t1] = [{t0}, {t1}] s must lie inside the case study [0, {cs.t_end}] s")
+        raise InputError(f"window [t0, t1] = [{t0}, {t1}] s must lie inside the case study [0, {cs.t_end}] s")
     ts = cs.t_switch
-    pieces = []
+    law = CaseStudyLaw(cs, config.mechanism)
+    pieces: list[tuple[float, float, MotionLaw]] = []
     if t0 < ts:
-        pieces.append((t0, min(t1, ts), _locked_motion(cs, config)))
+        pieces.append((t0, min(t1, ts), law.with_config(1)))  # up to and including the switch: the left limit
     if t1 > ts:
-        pieces.append((max(t0, ts), t1, lambda t: case_study_motion(cs, config.mechanism, np.asarray(t))))
+        pieces.append((max(t0, ts), t1, law))
     ts_all, Fd_all, Fe_all, fts, mos = [], [], [], [], []
-    for a, b, fn in pieces:
+    for a, b, piece in pieces:
         n = max(2, math.ceil((b - a) / spacing - 1e-9) + 1)
         t = np.linspace(a, b, n)
-        mo = fn(t)
-        ft = inverse_dynamics_trajectory(mech, mo, fn)
+        mo = piece(t)
+        ft = inverse_dynamics(mech, piece, t)
         par = [s.t_s for s in ft.singularities if s.kind == "parallel"]
         if par or np.any(ft.singular == "parallel"):
             where = par[0] if par else float(t[np.argmax(ft.singular == "parallel")])
-            raise ScenarioError(
+            raise InputError(
                 f"window [{t0}, {t1}] s contains a parallel singularity at t = {where:.6f} s: the ideal "
                 "driving forces do not exist there; choose a window that avoids it")
         ts_all.append(t)
@@ -100,12 +89,12 @@ def replay_loads(mech: Mechanism, config: Config, t0: float, t1: float, spacing:
     return ReplayLoads(profile, tuple(fts), tuple(mos))
 
 
-def reference_motion(config: Config, t: np.ndarray) -> PlatformMotion:
+def reference_motion(config: RunConfig, t: np.ndarray) -> PlatformMotion:
     """The case study's prescribed motion at the times t (right-continuous at the switch)."""
-    return case_study_motion(config.case_study, config.mechanism, np.asarray(t, dtype=float))
+    return CaseStudyLaw(config.case_study, config.mechanism)(np.asarray(t, dtype=float))
 
 
-def case_study_state(mech: Mechanism, config: Config, t0: float) -> tuple[np.ndarray, np.ndarray]:
+def case_study_state(mech: Mechanism, config: RunConfig, t0: float) -> tuple[np.ndarray, np.ndarray]:
     """(q, v) of the tree at t0 on the case study's motion (on the constraint manifold)."""
     q, v, _ = tree_states(mech, reference_motion(config, np.array([t0])))
     return q[0], v[0]
@@ -119,10 +108,10 @@ class ReplayResult:
     loads: ReplayLoads
     law_check: tuple[LawClassification, ...]
     mech: Mechanism
-    config: Config
+    config: RunConfig
 
 
-def run_replay(config: Config | None = None, *, t0: float = 1.9, t1: float = 2.5, dt: float = 1e-3,
+def run_replay(config: RunConfig | None = None, *, t0: float = 1.9, t1: float = 2.5, dt: float = 1e-3,
                integrator: str = "rk4", profile: LoadProfile | None = None,
                start: tuple[np.ndarray, np.ndarray] | None = None, rtol: float = 1e-10,
                atol: float = 1e-12) -> ReplayResult:
@@ -134,7 +123,7 @@ def run_replay(config: Config | None = None, *, t0: float = 1.9, t1: float = 2.5
         dt: rk4 step, or the adaptive integrator's largest step [s]. The case study's loads are
             sampled every dt/2, so rk4's stage times fall on the samples.
     """
-    config = config or Config()
+    config = config or RunConfig()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     loads = replay_loads(mech, config, t0, t1, min(dt / 2, 5e-4) if integrator == "adaptive" else dt / 2)
     prof = profile or loads.profile
@@ -179,13 +168,13 @@ class ShockSpec:
         return self.amplitude_N * math.sin(math.pi * s) if 0.0 <= s <= 1.0 else 0.0
 
 
-def _static_pose(mech: Mechanism, config: Config, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+def _static_pose(mech: Mechanism, config: RunConfig, t: float) -> tuple[np.ndarray, np.ndarray, float]:
     """(q, Fd_static (3,), Fw_static) holding the case study's pose at time t at rest, slide locked."""
     cs = config.case_study
-    m = _locked_motion(cs, config)(np.array([t]))
+    m = CaseStudyLaw(cs, config.mechanism, force_config=1)(np.array([t]))
     still = PlatformMotion(m.t, m.phi, np.zeros((1, 3)), np.zeros((1, 3)), m.d, m.dd, m.ddd, m.config)
     q, _, _ = tree_states(mech, still)
-    ft = inverse_dynamics_trajectory(mech, still)
+    ft = inverse_dynamics(mech, still)
     return q[0], ft.Fd[0], float(ft.F4_Q[0, 2])
 
 
@@ -272,13 +261,13 @@ def _shock_run(label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_
 SLIDE_MODES = ("switchable", "locked")
 
 
-def shock_run(config: Config | None = None, spec: ShockSpec | None = None, *, slide: str = "switchable",
+def shock_run(config: RunConfig | None = None, spec: ShockSpec | None = None, *, slide: str = "switchable",
               integrator: str = "adaptive", dt: float = 1e-3) -> ShockRun:
     """One shock simulation; ``slide="locked"`` keeps the slide locked whatever the load
     (F_pre and F_max raised to 1e12 N, so the lock always holds)."""
     if slide not in SLIDE_MODES:
         raise ValueError(f"slide = {slide!r}; choose one of {SLIDE_MODES}")
-    config = config or Config()
+    config = config or RunConfig()
     spec = spec or ShockSpec()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     q0, Fd_static, _ = _static_pose(mech, config, spec.pose_time)
@@ -287,10 +276,10 @@ def shock_run(config: Config | None = None, spec: ShockSpec | None = None, *, sl
     return _shock_run(slide, mech, spec, q0, Fd_static, integrator, dt)
 
 
-def run_shock(config: Config | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive",
+def run_shock(config: RunConfig | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive",
               dt: float = 1e-3) -> ShockComparison:
     """The shock load with the switchable slide and with the slide permanently locked."""
-    config = config or Config()
+    config = config or RunConfig()
     spec = spec or ShockSpec()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     _, Fd_static, Fw_static = _static_pose(mech, config, spec.pose_time)

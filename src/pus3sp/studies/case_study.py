@@ -7,51 +7,55 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pus3sp.dynamics.reference import ForceTrajectory, inverse_dynamics_trajectory
+from pus3sp.dynamics.engines import inverse_dynamics
+from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.model.mechanism import Mechanism, build_mechanism
-from pus3sp.motion.samples import PlatformMotion, case_study_motion
-from pus3sp.params import Config
+from pus3sp.motion.laws import CaseStudyLaw
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.params import RunConfig
 
 
 @dataclass(frozen=True)
 class CaseStudyResult:
-    """The configuration, the model, the prescribed motion and the inverse-dynamics results.
+    """The configuration, the model, the prescribed motion (samples) and the inverse-dynamics results.
 
     ``at_switch``: the forces at t_switch under the configuration-1 and the configuration-2 law
     (:func:`forces_at_switch`), or None when not computed (chunks of a long run).
     """
 
-    config: Config
+    config: RunConfig
     mechanism: Mechanism
     motion: PlatformMotion
     forces: ForceTrajectory
     at_switch: tuple[ForceTrajectory, ForceTrajectory] | None = None
 
+    @property
+    def law(self) -> CaseStudyLaw:
+        """The motion law the samples come from."""
+        return CaseStudyLaw(self.config.case_study, self.config.mechanism)
 
-def run_case_study(config: Config | None = None, *, dt: float | None = None,
+
+def run_case_study(config: RunConfig | None = None, *, dt: float | None = None, engine: str = "reference",
                    progress: Callable[[int, int], None] | None = None) -> CaseStudyResult:
     """Inverse dynamics along the case-study motion (configuration 2 from t_switch on).
 
     Args:
         config: mechanism and case-study parameters (default: the paper's).
         dt: sample spacing [s], overriding ``config.case_study.dt``.
+        engine: ``"reference"`` or ``"fast"`` (:mod:`pus3sp.dynamics.engines`).
     """
-    config = config or Config()
+    config = config or RunConfig()
     if dt is not None:
         config = replace(config, case_study=replace(config.case_study, dt=float(dt)))
-    cs = config.case_study
     mech = build_mechanism(config.mechanism)
-    motion = case_study_motion(cs, mech.params)
-
-    def motion_fn(t: np.ndarray) -> PlatformMotion:
-        return case_study_motion(cs, mech.params, t)
-
-    forces = inverse_dynamics_trajectory(mech, motion, motion_fn, progress=progress)
+    law = CaseStudyLaw(config.case_study, mech.params)
+    motion = law.sample()
+    forces = inverse_dynamics(mech, law, motion.t, engine=engine, progress=progress)
     return with_switch_values(CaseStudyResult(config, mech, motion, forces))
 
 
 def with_switch_values(result: CaseStudyResult) -> CaseStudyResult:
-    """The result with its ``at_switch`` forces computed."""
+    """The result with its ``at_switch`` forces computed (by the engine that made the result)."""
     return replace(result, at_switch=forces_at_switch(result))
 
 
@@ -60,12 +64,7 @@ def forces_at_switch(result: CaseStudyResult) -> tuple[ForceTrajectory, ForceTra
 
     Both are exact values at t_switch (limits where the pose is singular), not neighbouring samples.
     """
-    cs, mech = result.config.case_study, result.mechanism
-    t = np.array([cs.t_switch])
-    sides = []
-    for cfg in (1, 2):
-        def motion_fn(tt: np.ndarray, cfg: int = cfg) -> PlatformMotion:
-            return case_study_motion(cs, mech.params, tt, force_config=cfg)
-
-        sides.append(inverse_dynamics_trajectory(mech, motion_fn(t), motion_fn))
-    return sides[0], sides[1]
+    t = np.array([result.config.case_study.t_switch])
+    left, right = (inverse_dynamics(result.mechanism, result.law.with_config(cfg), t, engine=result.forces.engine)
+                   for cfg in (1, 2))
+    return left, right

@@ -2,7 +2,7 @@
 
 A run of N samples is cut into chunks of ``chunk`` samples. Each chunk is computed with ``margin``
 extra samples on either side, widened until neither edge of the computed window lies in a
-high-conditioning region (cond > COND_BAND), so that singular instants near its edges and the
+high-conditioning region (cond > Tolerances.band_cond), so that singular instants near its edges and the
 flagged bands around them are seen exactly as in one piece; only the chunk's own samples are kept. Chunks are yielded in
 order, and at most ``2 * jobs`` are in flight, so memory stays bounded whatever N is. The result
 does not depend on ``jobs``: each chunk is computed by the same deterministic function.
@@ -17,13 +17,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pus3sp.dynamics.batched import fast_force_trajectory
-from pus3sp.dynamics.reference import ForceTrajectory
-from pus3sp.dynamics.singularities import COND_BAND
+from pus3sp.dynamics.batched import inverse_dynamics
+from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.model.mechanism import Mechanism, build_mechanism
-from pus3sp.motion.samples import PlatformMotion, case_study_motion
-from pus3sp.params import Config
+from pus3sp.motion.laws import CaseStudyLaw
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 DEFAULT_CHUNK = 20_000
 DEFAULT_MARGIN = 64
@@ -46,27 +47,24 @@ def chunk_specs(n: int, chunk: int = DEFAULT_CHUNK, margin: int | None = None) -
     return [ChunkSpec(k, min(k + chunk, n), n, margin) for k in range(0, n, chunk)]
 
 
-def _sample_times(config: Config, k0: int, k1: int) -> np.ndarray:
-    return np.arange(k0, k1) * config.case_study.dt
+def n_samples(config: RunConfig) -> int:
+    """Number of samples of the case study of ``config``."""
+    return CaseStudyLaw(config.case_study, config.mechanism).n_samples
 
 
-def n_samples(config: Config) -> int:
-    cs = config.case_study
-    return round(cs.t_end / cs.dt) + 1
-
-
-def compute_chunk(config: Config, spec: ChunkSpec, mech: Mechanism | None = None) -> CaseStudyResult:
+def compute_chunk(config: RunConfig, spec: ChunkSpec, mech: Mechanism | None = None,
+                  tol: Tolerances = DEFAULT_TOLERANCES) -> CaseStudyResult:
     """The case study's samples [spec.start, spec.stop) by the batched engine."""
     mech = mech or build_mechanism(config.mechanism)
     cs = config.case_study
+    law = CaseStudyLaw(cs, mech.params)
     margin = max(1, spec.margin)
     while True:
         lo, hi = max(0, spec.start - margin), min(spec.n, spec.stop + margin)
-        motion = case_study_motion(cs, mech.params, _sample_times(config, lo, hi))
-        ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t),
-                                   t_range=(0.0, (spec.n - 1) * cs.dt))
-        open_lo = lo > 0 and ft.cond[0] > COND_BAND
-        open_hi = hi < spec.n and ft.cond[-1] > COND_BAND
+        motion = law.sample(law.sample_slice(lo, hi))
+        ft = inverse_dynamics(mech, law, motion.t, tol=tol)
+        open_lo = lo > 0 and ft.cond[0] > tol.band_cond
+        open_hi = hi < spec.n and ft.cond[-1] > tol.band_cond
         if not (open_lo or open_hi):
             break
         margin *= 4  # a band may continue beyond the window: look further
@@ -74,18 +72,13 @@ def compute_chunk(config: Config, spec: ChunkSpec, mech: Mechanism | None = None
     t0 = spec.start * cs.dt
     t1 = spec.stop * cs.dt if spec.stop < spec.n else np.inf
     mine = tuple(s for s in ft.singularities if t0 - 0.5 * cs.dt <= s.t_s < t1 - 0.5 * cs.dt)
-    return CaseStudyResult(config, mech, motion.at(keep), _slice(ft, keep, mine))
-
-
-def _slice(ft: ForceTrajectory, keep: slice, singularities: tuple) -> ForceTrajectory:
-    fields = {name: getattr(ft, name)[keep] for name in ft.__dataclass_fields__ if name != "singularities"}
-    return ForceTrajectory(**fields, singularities=singularities)
+    return CaseStudyResult(config, mech, motion.at(keep), ft.select(keep, mine))
 
 
 _WORKER: dict[str, object] = {}
 
 
-def _init_worker(config: Config) -> None:
+def _init_worker(config: RunConfig) -> None:
     _WORKER["config"] = config
     _WORKER["mech"] = build_mechanism(config.mechanism)
 
@@ -95,7 +88,7 @@ def _run_in_worker(spec: ChunkSpec) -> CaseStudyResult:
     return replace(result, mechanism=None)  # the parent has its own model; do not pickle Pinocchio objects
 
 
-def iter_case_study(config: Config, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1,
+def iter_case_study(config: RunConfig, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1,
                     margin: int | None = None) -> Iterator[CaseStudyResult]:
     """Yield the case study chunk by chunk, in order (``jobs`` worker processes when > 1)."""
     if jobs < 1:
@@ -125,10 +118,7 @@ def iter_case_study(config: Config, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1
 def concatenate(chunks: list[CaseStudyResult]) -> CaseStudyResult:
     """One result from consecutive chunks (for runs that fit in memory)."""
     first = chunks[0]
-    fts = [c.forces for c in chunks]
-    fields = {name: np.concatenate([getattr(f, name) for f in fts])
-              for name in first.forces.__dataclass_fields__ if name != "singularities"}
-    forces = ForceTrajectory(**fields, singularities=tuple(s for f in fts for s in f.singularities))
+    forces = ForceTrajectory.concatenate([c.forces for c in chunks])
     mos = [c.motion for c in chunks]
     motion = PlatformMotion(*(np.concatenate([getattr(m, name) for m in mos])
                               for name in ("t", "phi", "dphi", "ddphi", "d", "dd", "ddd", "config")))

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pus3sp.dynamics.batched import fast_force_trajectory
+from pus3sp.dynamics.batched import inverse_dynamics
+from pus3sp.errors import InputError
 from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.samples import case_study_motion
-from pus3sp.params import Config
+from pus3sp.motion.laws import CaseStudyLaw
+from pus3sp.params import RunConfig
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class SweepPoint:
     parallel_s / removable_s: the singular instants [s]; min_cond / max_cond: of the wrench matrix.
     """
 
-    config: Config
+    config: RunConfig
     peak_Fd_N: float
     peak_F4_N: float
     peak_F_ext_N: float
@@ -37,12 +38,10 @@ class SweepPoint:
     max_cond: float
 
 
-def evaluate(config: Config) -> SweepPoint:
+def evaluate(config: RunConfig) -> SweepPoint:
     """The case study of one configuration by the batched engine."""
     mech = build_mechanism(config.mechanism)
-    cs = config.case_study
-    motion = case_study_motion(cs, mech.params)
-    ft = fast_force_trajectory(mech, motion, lambda t: case_study_motion(cs, mech.params, t))
+    ft = inverse_dynamics(mech, CaseStudyLaw(config.case_study, mech.params))
     ok = ft.singular != "parallel"
     return SweepPoint(
         config=config,
@@ -56,7 +55,7 @@ def evaluate(config: Config) -> SweepPoint:
     )
 
 
-def sweep(configs: Sequence[Config], jobs: int = 1) -> list[SweepPoint]:
+def sweep(configs: Sequence[RunConfig], jobs: int = 1) -> list[SweepPoint]:
     """Evaluate every configuration; ``jobs`` > 1 uses that many worker processes. Input order is kept.
 
     A configuration that fails (e.g. an unreachable pose) raises its error, naming the configuration.
@@ -69,12 +68,8 @@ def sweep(configs: Sequence[Config], jobs: int = 1) -> list[SweepPoint]:
         return pool.starmap(_evaluate_named, list(enumerate(configs)))
 
 
-class SweepError(ValueError):
-    """One point of a sweep failed; the message names the point and the cause."""
-
-
-def _evaluate_named(k: int, config: Config) -> SweepPoint:
+def _evaluate_named(k: int, config: RunConfig) -> SweepPoint:
     try:
         return evaluate(config)
     except ValueError as exc:
-        raise SweepError(f"sweep point {k} ({config.mechanism}): {type(exc).__name__}: {exc}") from None
+        raise InputError(f"sweep point {k} ({config.mechanism}): {type(exc).__name__}: {exc}") from None

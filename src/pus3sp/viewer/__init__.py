@@ -3,7 +3,7 @@
 Typical use::
 
     from pus3sp.viewer import MeshcatServer, build_scene, case_study_trajectory
-    mech, traj = case_study_trajectory(Config())
+    mech, traj = case_study_trajectory(RunConfig())
     with MeshcatServer() as server:
         build_scene(server.visualizer(), mech, traj)
         print(server.web_url)

@@ -24,10 +24,12 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from pus3sp.dynamics.kinematics import tree_configurations
-from pus3sp.dynamics.reference import MotionFunction, inverse_dynamics_trajectory
+from pus3sp.dynamics.reference import inverse_dynamics
+from pus3sp.errors import InputError
 from pus3sp.model.mechanism import SLIDE_JOINT, Mechanism, build_mechanism
-from pus3sp.motion.samples import PlatformMotion, case_study_motion
-from pus3sp.params import Config
+from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.params import RunConfig
 
 ROOT = "mechanism"  # Pinocchio's root node, under /meshcat
 VISUALS = f"{ROOT}/visuals"
@@ -99,9 +101,9 @@ class SceneOptions:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"speed = {self.speed!r} must be a positive number")
+            raise InputError(f"speed = {self.speed!r} must be a positive number")
         if not 0 < self.arrow_length_m <= self.arrow_clip_m:
-            raise ValueError("need 0 < arrow_length_m <= arrow_clip_m")
+            raise InputError("need 0 < arrow_length_m <= arrow_clip_m")
 
 
 @dataclass(frozen=True)
@@ -138,43 +140,43 @@ class SceneInfo:
     animation: Animation = field(repr=False)
 
 
-def trajectory_from_motion(mech: Mechanism, motion: PlatformMotion, motion_fn: MotionFunction | None = None,
+def trajectory_from_motion(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None,
                            forces: bool = True) -> ViewTrajectory:
     """Tree configurations and (optionally) the force arrows along a platform motion.
 
+    Args:
+        motion: a :class:`MotionLaw` (sampled at ``t``, default its sample times) or samples.
+
     Arrows: driving force Fd_i along +z_O at the U-joint centre U_i of slider i; the middle leg's
-    force on the platform R F4_Q at Q. Samples where a force is not finite (exact parallel
-    singularity) keep NaN: the arrow is hidden there.
+    force on the platform R F4_Q at Q. Samples where a force is not determined (a flagged
+    singular sample) keep NaN: the arrow is hidden there.
     """
-    q, legs, pk = tree_configurations(mech, motion)
+    samples = motion.sample(t) if isinstance(motion, MotionLaw) else motion
+    q, legs, pk = tree_configurations(mech, samples)
     series: tuple[ForceSeries, ...] = ()
-    singular = np.full(len(motion), "", dtype="<U9")
+    singular = np.full(len(samples), "", dtype="<U13")
     if forces:
-        ft = inverse_dynamics_trajectory(mech, motion, motion_fn)
-        singular = ft.singular.astype("<U9")
+        ft = inverse_dynamics(mech, motion, samples.t if isinstance(motion, MotionLaw) else None)
+        singular = ft.singular.astype("<U13")
         z = np.array([0.0, 0.0, 1.0])
         series = tuple(ForceSeries(f"Fd{i + 1}", f"Fd{i + 1}", DRIVING, legs.U[:, i].copy(),
                                    ft.Fd[:, i, None] * z) for i in range(3))
         series += (ForceSeries("F4", "F4", MIDDLE, pk.Q.copy(), np.einsum("nij,nj->ni", pk.R, ft.F4_Q)),)
-    return ViewTrajectory(motion.t.copy(), q, motion.config.copy(), singular, series)
+    return ViewTrajectory(samples.t.copy(), q, samples.config.copy(), singular, series)
 
 
-def case_study_trajectory(config: Config, dt: float = 0.01, forces: bool = True
+def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = True
                           ) -> tuple[Mechanism, ViewTrajectory]:
     """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0 to t_end."""
     if not (np.isfinite(dt) and 0 < dt <= config.case_study.t_end):
-        raise ValueError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
+        raise InputError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
     mech = build_mechanism(config.mechanism)
     cs = config.case_study
     n = round(cs.t_end / dt)
-    t = np.minimum(np.arange(n + 1) * dt, cs.t_end)
+    t = np.round(np.minimum(np.arange(n + 1) * dt, cs.t_end), 12)
     if t[-1] < cs.t_end - 1e-12:
         t = np.append(t, cs.t_end)
-
-    def motion_fn(tt: np.ndarray) -> PlatformMotion:
-        return case_study_motion(cs, mech.params, tt)
-
-    return mech, trajectory_from_motion(mech, motion_fn(t), motion_fn, forces=forces)
+    return mech, trajectory_from_motion(mech, CaseStudyLaw(cs, mech.params), t, forces=forces)
 
 
 def arrow_scales(traj: ViewTrajectory, options: SceneOptions) -> dict[str, ArrowScale]:

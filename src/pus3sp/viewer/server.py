@@ -30,14 +30,12 @@ from types import TracebackType
 
 import meshcat
 
+from pus3sp.errors import ServerError
+
 LOOPBACK = "127.0.0.1"
 PR_SET_PDEATHSIG = 1
 START_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 5.0
-
-
-class ServerError(RuntimeError):
-    """The meshcat server could not be started or died."""
 
 
 class MeshcatServer:

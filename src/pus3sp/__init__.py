@@ -1,0 +1,90 @@
+"""pus3sp: closed-chain inverse dynamics of the 3PUS-S(P) spherical metamorphic parallel mechanism.
+
+The public API, importable from ``pus3sp`` itself (loaded on first use, so ``import pus3sp`` is
+light)::
+
+    import pus3sp
+
+    mech = pus3sp.build_mechanism(pus3sp.MechanismParams(m=3.0))
+    law = pus3sp.CaseStudyLaw(pus3sp.CaseStudy(), mech.params)
+    forces = pus3sp.inverse_dynamics(mech, law)            # engine="reference" or "fast"
+    forces.Fd, forces.F4_Q, forces.singularities, forces.is_valid()
+
+Parameters: :class:`MechanismParams`, :class:`CaseStudy`, :class:`RunConfig`, :func:`load_config`.
+Model: :func:`build_mechanism`, :class:`Mechanism`, :class:`SlideLaw`, :class:`Regime`.
+Motion: :class:`MotionLaw`, :class:`CaseStudyLaw`, :class:`FunctionLaw`, :class:`PlatformMotion`.
+Dynamics: :func:`inverse_dynamics` (both engines), :class:`ForceTrajectory`, :class:`SingularInstant`,
+:class:`SingularKind`, :class:`Tolerances`. Studies: :func:`run_case_study`, :class:`CaseStudyResult`.
+The generic closed-chain core: :func:`load_closed_chain`, :class:`ClosedChain`.
+Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
+
+try:
+    __version__ = version("pus3sp")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree that is not installed
+    __version__ = "0+unknown"
+
+_EXPORTS = {
+    "MechanismParams": "params", "CaseStudy": "params", "RunConfig": "params", "load_config": "params",
+    "Mechanism": "model.mechanism", "build_mechanism": "model.mechanism",
+    "SlideLaw": "model.slide_law", "Regime": "model.slide_law",
+    "MotionLaw": "motion.laws", "CaseStudyLaw": "motion.laws", "FunctionLaw": "motion.laws",
+    "PlatformMotion": "motion.samples",
+    "inverse_dynamics": "dynamics.engines", "ENGINES": "dynamics.engines",
+    "ForceTrajectory": "dynamics.results", "SingularInstant": "dynamics.results",
+    "SingularKind": "closedchain.singular", "ClosureMeasure": "dynamics.results",
+    "Tolerances": "tolerances", "DEFAULT_TOLERANCES": "tolerances",
+    "run_case_study": "studies.case_study", "CaseStudyResult": "studies.case_study",
+    "load_closed_chain": "closedchain.model", "ClosedChain": "closedchain.model",
+    "Pus3spError": "errors", "InputError": "errors", "ParameterError": "errors", "ModelError": "errors",
+    "MotionError": "errors", "UnreachablePoseError": "errors", "ClosureError": "errors",
+    "SingularityError": "errors", "OutputError": "errors", "SimulationError": "errors",
+    "StartStateError": "errors", "ServerError": "errors",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
+    from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+    from pus3sp.closedchain.singular import SingularKind
+    from pus3sp.dynamics.engines import ENGINES, inverse_dynamics
+    from pus3sp.dynamics.results import ClosureMeasure, ForceTrajectory, SingularInstant
+    from pus3sp.errors import (
+        ClosureError,
+        InputError,
+        ModelError,
+        MotionError,
+        OutputError,
+        ParameterError,
+        Pus3spError,
+        ServerError,
+        SimulationError,
+        SingularityError,
+        StartStateError,
+        UnreachablePoseError,
+    )
+    from pus3sp.model.mechanism import Mechanism, build_mechanism
+    from pus3sp.model.slide_law import Regime, SlideLaw
+    from pus3sp.motion.laws import CaseStudyLaw, FunctionLaw, MotionLaw
+    from pus3sp.motion.samples import PlatformMotion
+    from pus3sp.params import CaseStudy, MechanismParams, RunConfig, load_config
+    from pus3sp.studies.case_study import CaseStudyResult, run_case_study
+    from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

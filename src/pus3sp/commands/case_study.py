@@ -1,0 +1,91 @@
+"""``pus3sp case-study``: the paper's case study into an output folder (see the README for the files)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pus3sp.commands.common import progress_bar, run_config
+from pus3sp.errors import ParameterError
+from pus3sp.output.atomic import OutputFolder
+from pus3sp.params import RunConfig
+
+if TYPE_CHECKING:
+    from pus3sp.studies.case_study import CaseStudyResult
+
+CSV, COLUMNS, SUMMARY = "case_study.csv", "case_study_columns.json", "summary.json"
+
+
+def run_case_study_command(args: argparse.Namespace) -> int:
+    config = run_config(args.config)
+    if args.dt is not None:
+        config = replace(config, case_study=replace(config.case_study, dt=float(args.dt)))
+    if args.jobs < 1:
+        raise ParameterError(f"--jobs {args.jobs}: must be >= 1")
+    if args.engine == "reference" and (args.jobs > 1 or args.stream):
+        raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
+    if args.engine == "fast" and config.mechanism.m_rod != 0.0:
+        raise ParameterError(f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; "
+                             "use --engine reference")
+    from pus3sp.output.figures import FIGURES
+
+    folder = OutputFolder(args.out, (CSV, COLUMNS, SUMMARY, *FIGURES))
+    t0 = time.perf_counter()
+    with folder as stage:
+        if args.stream:
+            n = _stream(config, stage, args.jobs)
+        else:
+            result, summary, names = _full(config, args.engine, args.jobs, stage)
+    elapsed = time.perf_counter() - t0
+    if args.stream:
+        print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
+        for name in (CSV, COLUMNS, SUMMARY):
+            print(f"  {Path(args.out) / name}")
+        return 0
+    from pus3sp.output.report import print_report
+
+    print_report(result, summary, [Path(args.out) / name for name in names], elapsed)
+    return 0
+
+
+def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
+    """Compute, render everything, then write it into the staging folder; returns the result, the summary
+    and the file names."""
+    from pus3sp.output.figures import render_figures
+    from pus3sp.output.summary import build_summary, summary_json
+    from pus3sp.output.tables import render_case_study_table
+    from pus3sp.studies.case_study import run_case_study, with_switch_values
+
+    if engine == "fast":
+        from pus3sp.studies.long_run import concatenate, iter_case_study
+
+        result = with_switch_values(concatenate(list(iter_case_study(config, jobs=jobs))))
+    else:
+        result = run_case_study(config, progress=progress_bar)
+    summary = build_summary(result)
+    rendered = {**render_case_study_table(result), SUMMARY: summary_json(summary), **render_figures(result)}
+    for name, content in rendered.items():
+        if isinstance(content, str):
+            (stage / name).write_text(content, encoding="utf-8")
+        else:
+            (stage / name).write_bytes(content)
+    return result, summary, list(rendered)
+
+
+def _stream(config: RunConfig, stage: Path, jobs: int) -> int:
+    """Write the long run's table chunk by chunk, its column dictionary and a summary; returns the sample count."""
+    from pus3sp.output.summary import provenance, summary_json
+    from pus3sp.output.tables import columns_json, stream_case_study_table
+    from pus3sp.studies.long_run import iter_case_study, n_samples
+
+    instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / CSV)
+    (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
+    summary = {"samples": n_samples(config), "engine": "fast", "jobs": jobs,
+               "singularities": [{"t_s": s.t_s, "kind": str(s.kind), "config": s.config,
+                                  "inconsistency": s.inconsistency} for s in instants],
+               **provenance("fast", config)}
+    (stage / SUMMARY).write_text(summary_json(summary), encoding="utf-8")
+    return int(summary["samples"])

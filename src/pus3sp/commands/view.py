@@ -1,0 +1,61 @@
+"""``pus3sp view``: the case study in meshcat, live (loopback server) or as an offline HTML page."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from pus3sp.errors import OutputError, ServerError
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.params import RunConfig, load_config
+from pus3sp.viewer.html_export import recording_visualizer, write_html
+from pus3sp.viewer.scene import SceneOptions, ViewTrajectory, build_scene, case_study_trajectory
+from pus3sp.viewer.server import MeshcatServer
+
+
+def _check_writable(path: Path) -> str | None:
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        return f"--html {str(path)!r} is a directory"
+    if not parent.is_dir():
+        return f"--html {str(path)!r}: directory {str(parent)!r} does not exist"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"--html {str(path)!r}: directory {str(parent)!r} is not writable"
+    return None
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """Run ``pus3sp view`` (the URL on stdout, messages on stderr); errors are raised."""
+    config = load_config(args.config) if args.config is not None else RunConfig()
+    options = SceneOptions(forces=args.forces, speed=args.speed)
+    if args.html is not None:
+        problem = _check_writable(args.html)
+        if problem:
+            raise OutputError(problem)
+    mech, traj = case_study_trajectory(config, dt=args.dt, forces=args.forces)
+    if args.html is not None:
+        return _export(args.html, mech, traj, options)
+    return _serve(mech, traj, options)
+
+
+def _export(path: Path, mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
+    vis, window = recording_visualizer()
+    build_scene(vis, mech, traj, options)
+    write_html(path, window, title="pus3sp: 3PUS-S(P) case study")
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
+    return 0
+
+
+def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
+    try:
+        with MeshcatServer() as server:  # SIGTERM arrives as KeyboardInterrupt (pus3sp.cli.main)
+            build_scene(server.visualizer(), mech, traj, options)
+            print(f"meshcat viewer (this machine only): {server.web_url}", flush=True)
+            print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
+            code = server.wait()
+        raise ServerError(f"the meshcat server exited unexpectedly (code {code})")
+    except KeyboardInterrupt:  # the server has been stopped by the context manager: a normal end
+        print("stopped", file=sys.stderr)
+        return 0

@@ -1,0 +1,41 @@
+"""The two inverse-dynamics engines behind one entry point.
+
+``reference`` (:mod:`pus3sp.dynamics.reference`): the generic closed-chain path on Pinocchio, sample
+by sample; rods may carry mass. ``fast`` (:mod:`pus3sp.dynamics.batched`): the platform's
+Newton-Euler equations batched over samples with numpy; exact for massless rods and middle-leg
+links (the paper's model). Both take the same arguments, use the same tolerances and return the
+same :class:`~pus3sp.dynamics.results.ForceTrajectory` (its ``engine`` says which made it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from pus3sp.dynamics import batched, reference
+from pus3sp.dynamics.results import ForceTrajectory
+from pus3sp.errors import InputError
+from pus3sp.model.mechanism import Mechanism
+from pus3sp.motion.laws import MotionLaw
+from pus3sp.motion.samples import PlatformMotion
+from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+ENGINES: dict[str, Callable[..., ForceTrajectory]] = {
+    reference.ENGINE: reference.inverse_dynamics,
+    batched.ENGINE: batched.inverse_dynamics,
+}
+
+
+def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, *,
+                     engine: str = reference.ENGINE, tol: Tolerances = DEFAULT_TOLERANCES,
+                     progress: Callable[[int, int], None] | None = None) -> ForceTrajectory:
+    """Forces along a motion (a :class:`MotionLaw`, sampled at ``t`` or its own times, or samples)
+    by the engine ``"reference"`` or ``"fast"``; see :func:`pus3sp.dynamics.reference.inverse_dynamics`.
+
+    Raises:
+        InputError: an unknown engine, or ``fast`` with rods of mass; and the engines' own errors.
+    """
+    if engine not in ENGINES:
+        raise InputError(f"engine = {engine!r}: choose one of {sorted(ENGINES)}")
+    return ENGINES[engine](mech, motion, t, tol=tol, progress=progress)
