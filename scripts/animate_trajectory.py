@@ -88,8 +88,12 @@ def my_samples(mech: MechanismParams) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--source", choices=("function", "samples"), default="function",
-                    help="animate my_motion (a function of time) or my_samples (sampled arrays)")
+    ap.add_argument(
+        "--source",
+        choices=("function", "samples"),
+        default="function",
+        help="animate my_motion (a function of time) or my_samples (sampled arrays)",
+    )
     ap.add_argument("--config", type=Path, help="TOML configuration for the mechanism parameters")
     ap.add_argument("--html", type=Path, help="write an offline HTML page instead of serving")
     ap.add_argument("--forces", action=argparse.BooleanOptionalAction, default=True)

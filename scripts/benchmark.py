@@ -75,8 +75,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="skip the 1e6-sample runs")
     parser.add_argument("--repeat", type=int, default=7, help="repetitions for the medians (default 7)")
-    parser.add_argument("--jobs", type=int, nargs="*", default=None,
-                        help="worker counts for the scaling table (default: 1 .. cores)")
+    parser.add_argument(
+        "--jobs", type=int, nargs="*", default=None, help="worker counts for the scaling table (default: 1 .. cores)"
+    )
     args = parser.parse_args()
     cores = os.cpu_count() or 1
     jobs_list = args.jobs or list(range(1, cores + 1))
@@ -105,8 +106,10 @@ def main() -> int:
     reference.inverse_dynamics(mech, law)
     reference_us = (time.perf_counter() - t0) / n * 1e6
 
-    print(f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
-          f"  numpy {np.__version__}  {platform.machine()}  {cores} cores")
+    print(
+        f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
+        f"  numpy {np.__version__}  {platform.machine()}  {cores} cores"
+    )
     print(f"{'quantity':<58} {'value':>14}")
     print(f"{'pin.rnea, one call (median) [us]':<58} {rnea_us:14.3f}")
     print(f"{'batched engine, per case-study sample (median) [us]':<58} {per_sample_us:14.3f}")

@@ -40,14 +40,23 @@ def main() -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     header = [args.key, "peak_Fd_N", "peak_F4_N", "peak_F_ext_N", "parallel_singularities_s", "max_cond"]
-    rows = [[v, f"{pt.peak_Fd_N:.3f}", f"{pt.peak_F4_N:.3f}", f"{pt.peak_F_ext_N:.3f}",
-             " ".join(f"{t:.6f}" for t in pt.parallel_s), f"{pt.max_cond:.1f}"]
-            for v, pt in zip(args.values, points)]
+    rows = [
+        [
+            v,
+            f"{pt.peak_Fd_N:.3f}",
+            f"{pt.peak_F4_N:.3f}",
+            f"{pt.peak_F_ext_N:.3f}",
+            " ".join(f"{t:.6f}" for t in pt.parallel_s),
+            f"{pt.max_cond:.1f}",
+        ]
+        for v, pt in zip(args.values, points)
+    ]
     print("  ".join(f"{h:>14}" for h in header[:4]) + "  parallel singularities [s]")
     for r in rows:
         print("  ".join(f"{float(x):14.4f}" for x in r[:4]) + "  " + r[4])
     print("(peaks over regular samples: the flagged bands around parallel singularities are excluded)")
     if args.csv:
+
         def writer(tmp):
             with open(tmp, "w", newline="") as fh:
                 w = csv.writer(fh)

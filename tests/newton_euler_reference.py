@@ -159,8 +159,9 @@ class Forces:
         return np.concatenate([self.Fd, self.f, self.F4_Q, self.M4_Q, [self.F_ext]])
 
 
-def platform_system(params: MechanismParams, s: Sample, kin: Kinematics, variant: str = CORRECT
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def platform_system(
+    params: MechanismParams, s: Sample, kin: Kinematics, variant: str = CORRECT
+) -> tuple[np.ndarray, np.ndarray]:
     """The 6x6 system A x = b of the platform: rows (force, moment about Q); x = (f, Fu, Fv, Fw or F_ext)."""
     if variant not in (CORRECT, PRINTED_EQ17):
         raise ValueError(f"unknown variant {variant!r}")
@@ -175,8 +176,7 @@ def platform_system(params: MechanismParams, s: Sample, kin: Kinematics, variant
         A[:3, 3 + j] = axis
         A[3:, 3 + j] = lever * np.cross(SQ, axis) if j < 2 else 0.0
     I_w = kin.R @ np.asarray(params.inertia_matrix) @ kin.R.T
-    b = np.concatenate([params.m * (kin.ddQ + params.g * EZ),
-                        I_w @ kin.alpha + np.cross(kin.omega, I_w @ kin.omega)])
+    b = np.concatenate([params.m * (kin.ddQ + params.g * EZ), I_w @ kin.alpha + np.cross(kin.omega, I_w @ kin.omega)])
     if s.config == 2:
         b[:3] -= (params.F_pre + params.K * (params.d0 - s.d)) * w
     return A, b

@@ -10,8 +10,23 @@ import pytest
 
 from pus3sp import cli
 
-REQUIRED = ["t_s", "config", "p1_m", "p2_m", "p3_m", "Fd1_N", "Fd2_N", "Fd3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
-            "F_spring_N", "F_ext_N", "cond", "singular"]
+REQUIRED = [
+    "t_s",
+    "config",
+    "p1_m",
+    "p2_m",
+    "p3_m",
+    "Fd1_N",
+    "Fd2_N",
+    "Fd3_N",
+    "Fu_N_Q",
+    "Fv_N_Q",
+    "Fw_N_Q",
+    "F_spring_N",
+    "F_ext_N",
+    "cond",
+    "singular",
+]
 
 
 @pytest.fixture(scope="module")
@@ -23,11 +38,18 @@ def run_dir(tmp_path_factory):
 
 def test_case_study_writes_table_dictionary_summary_and_five_figures(run_dir):
     names = sorted(p.name for p in run_dir.iterdir())
-    assert names == sorted(["case_study.csv", "case_study_columns.json", "summary.json",
-                            "fig3_driving_forces_config1.png", "fig4_driving_forces_config2.png",
-                            "fig5_platform_constraint_forces_config1.png",
-                            "fig6_platform_constraint_forces_config2.png",
-                            "fig7_external_and_spring_force_config2.png"])
+    assert names == sorted(
+        [
+            "case_study.csv",
+            "case_study_columns.json",
+            "summary.json",
+            "fig3_driving_forces_config1.png",
+            "fig4_driving_forces_config2.png",
+            "fig5_platform_constraint_forces_config1.png",
+            "fig6_platform_constraint_forces_config2.png",
+            "fig7_external_and_spring_force_config2.png",
+        ]
+    )
     assert all((run_dir / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names if n.endswith(".png"))
 
 

@@ -67,9 +67,16 @@ def test_external_force_applied_at_Q_leaves_the_spring_alone_on_the_slide(mech, 
     ft = reference.inverse_dynamics(mech, _law(mech), mo.t)
     q, v, a = tree_states(mech, mo, ws)
     w = tree_configurations(mech, mo)[2].R[0][:, 2]
-    sol = inverse_dynamics(mech.chain, ws, q[0], v[0], a[0], mech.i_p,
-                           wrenches={"platform": ExternalWrench(tuple(ft.F_ext[0] * w))},
-                           tau_known=np.eye(13)[mech.i_slide] * ft.F_spring[0])
+    sol = inverse_dynamics(
+        mech.chain,
+        ws,
+        q[0],
+        v[0],
+        a[0],
+        mech.i_p,
+        wrenches={"platform": ExternalWrench(tuple(ft.F_ext[0] * w))},
+        tau_known=np.eye(13)[mech.i_slide] * ft.F_spring[0],
+    )
     # with the slide's force known, the remaining unknowns (P1..P3 + loops) still balance exactly
     assert sol.unique and sol.dynamics_residual <= 1e-10
     np.testing.assert_allclose(sol.u, ft.Fd[0], atol=1e-9)

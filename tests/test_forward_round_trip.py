@@ -59,8 +59,9 @@ def round_trips(request):
             tau_known[mech.i_slide] = params.F_pre + params.K * (params.d0 - motion.d[n])
         sol = inverse_dynamics(chain, ws, q[n], v[n], a[n], mech.i_unknown, tau_known=tau_known)
         assert sol.unique and sol.cond < 1e3
-        ddq = pin.constraintDynamics(model, data, q[n], v[n], S.T @ sol.u + tau_known, cms, cds,
-                                     pin.ProximalSettings(*PROXIMAL))
+        ddq = pin.constraintDynamics(
+            model, data, q[n], v[n], S.T @ sol.u + tau_known, cms, cds, pin.ProximalSettings(*PROXIMAL)
+        )
         out.append((int(motion.config[n]), a[n], sol.lam, ddq.copy(), data.lambda_c.copy()))
     return out, mech.i_slide
 

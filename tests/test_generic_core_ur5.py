@@ -52,8 +52,10 @@ def closed_ur5():
     held = (data.oMf[tree.getFrameId("tool0")] * pin.SE3(np.eye(3), TOOL_OFFSET)).translation
     xyz = " ".join(f"{x:.17g}" for x in TOOL_OFFSET)
     world = " ".join(f"{x:.17g}" for x in held)
-    extra = (f'<loop_joint name="tool_hold" type="spherical"><link1 link="tool0" xyz="{xyz}" rpy="0 0 0"/>'
-             f'<link2 link="world" xyz="{world}" rpy="0 0 0"/></loop_joint>\n')
+    extra = (
+        f'<loop_joint name="tool_hold" type="spherical"><link1 link="tool0" xyz="{xyz}" rpy="0 0 0"/>'
+        f'<link2 link="world" xyz="{world}" rpy="0 0 0"/></loop_joint>\n'
+    )
     extra += "".join(f'<transmission name="{j}_trans"><joint name="{j}"/></transmission>\n' for j in ACTUATED)
     return load_closed_chain(text.replace("</robot>", extra + "</robot>"), reference_q=Q_REF)
 

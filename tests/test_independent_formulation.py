@@ -78,7 +78,8 @@ def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory):
     errors = np.array(errors)
     assert np.max(errors) <= FORCE_TOL_N, (
         f"max |package - Newton-Euler| = {np.max(errors):.3e} N at t = "
-        f"{ft.t[np.nonzero(regular)[0][np.argmax(np.max(errors, axis=1))]]} s")
+        f"{ft.t[np.nonzero(regular)[0][np.argmax(np.max(errors, axis=1))]]} s"
+    )
 
 
 def test_both_configurations_are_compared(trajectory):
@@ -139,8 +140,10 @@ def test_printed_eq17_breaks_the_power_balance(case):
         right = solve(params, s)
         if right.cond > COND_MAX:
             continue
-        dE = (energy(params, case_study_sample(cs, params, tt + h))
-              - energy(params, case_study_sample(cs, params, tt - h))) / (2 * h)
+        dE = (
+            energy(params, case_study_sample(cs, params, tt + h))
+            - energy(params, case_study_sample(cs, params, tt - h))
+        ) / (2 * h)
         res_ok.append(input_power(params, s, right) - dE)
         res_printed.append(input_power(params, s, solve(params, s, PRINTED_EQ17)) - dE)
     assert len(res_ok) > 500

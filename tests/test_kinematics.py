@@ -115,6 +115,7 @@ def test_constraint_jacobian_matches_finite_differences_of_the_residual(mech, ws
 
 # --- errata of DESIGN.md section 3: the printed formula disagrees with physics, the corrected one agrees ---
 
+
 def test_erratum_1_eq3_printed_k_i1_misplaces_the_legs(mech, motion):
     sub = motion.at(slice(50, 1900, 97))
     _, legs, _ = tree_configurations(mech, sub)
@@ -161,6 +162,7 @@ def test_erratum_8_slide_acceleration_jumps_at_the_switch(mech):
 
 # --- the paper's velocity Jacobians (eqs. (4)-(7)) ---
 
+
 def test_configuration_1_jacobian_maps_slider_rates_to_euler_rates(mech, motion):
     for n in (130, 610, 1370, 1930):
         J1, _ = velocity_jacobians(mech, motion, n)
@@ -172,11 +174,13 @@ def test_configuration_2_jacobian_maps_actuated_rates_to_euler_rates_and_slide(m
     for n in (2210, 2870, 3550):
         _, J2 = velocity_jacobians(mech, motion, n)
         _, legs, _ = tree_configurations(mech, motion.at(n))
-        np.testing.assert_allclose(J2 @ np.append(legs.dp[0], motion.dd[n]),
-                                   np.append(motion.dphi[n], motion.dd[n]), atol=1e-10)
+        np.testing.assert_allclose(
+            J2 @ np.append(legs.dp[0], motion.dd[n]), np.append(motion.dphi[n], motion.dd[n]), atol=1e-10
+        )
 
 
 # --- forward kinematics ---
+
 
 def _random_reachable_poses(mech, rng, n):
     t = rng.uniform(0.0, 4.0, n)

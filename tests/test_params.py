@@ -14,8 +14,17 @@ from pus3sp.params import CaseStudy, MechanismParams, config_from_dict, load_con
 
 def test_defaults_are_the_papers_prototype():
     p = MechanismParams()
-    assert (p.a, p.b, p.l1, p.l0, p.d0, p.m, p.m_d, p.K, p.F_pre) == (0.2, 0.25, 0.28, 0.55, 0.15, 2.0, 0.5, 600.0,
-                                                                       40.0)
+    assert (p.a, p.b, p.l1, p.l0, p.d0, p.m, p.m_d, p.K, p.F_pre) == (
+        0.2,
+        0.25,
+        0.28,
+        0.55,
+        0.15,
+        2.0,
+        0.5,
+        600.0,
+        40.0,
+    )
     np.testing.assert_array_equal(p.inertia_matrix, np.diag([0.01, 0.01, 0.02]))
     assert p.m_rod == 0.0
 
@@ -76,8 +85,9 @@ def test_case_study_end_must_follow_the_switch():
 
 def test_toml_file_overrides_some_keys_and_keeps_the_rest(tmp_path):
     f = tmp_path / "c.toml"
-    f.write_text("[mechanism]\nm = 3.5\ninertia = [[0.02, 0, 0], [0, 0.02, 0], [0, 0, 0.03]]\n"
-                 "[case_study]\ndt = 0.01\n")
+    f.write_text(
+        "[mechanism]\nm = 3.5\ninertia = [[0.02, 0, 0], [0, 0.02, 0], [0, 0, 0.03]]\n[case_study]\ndt = 0.01\n"
+    )
     cfg = load_config(f)
     assert cfg.mechanism.m == 3.5 and cfg.mechanism.a == 0.2
     assert cfg.mechanism.inertia[2][2] == 0.03

@@ -34,8 +34,12 @@ COND_MAX = 1e6
 def _energy(mech, ws, motion) -> np.ndarray:
     q, v, _ = tree_states(mech, motion, ws)
     model, data = mech.chain.model, ws.data
-    return np.array([pin.computeKineticEnergy(model, data, q[n], v[n])
-                     + pin.computePotentialEnergy(model, data, q[n]) for n in range(len(q))])
+    return np.array(
+        [
+            pin.computeKineticEnergy(model, data, q[n], v[n]) + pin.computePotentialEnergy(model, data, q[n])
+            for n in range(len(q))
+        ]
+    )
 
 
 @pytest.fixture(scope="module")

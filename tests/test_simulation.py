@@ -42,8 +42,7 @@ def replay():
 @pytest.fixture(scope="module")
 def hard_shock():
     """A 500 N pulse: unlock, end stop, release, relock, in 0.45 s."""
-    return shock_run(CFG, ShockSpec(amplitude_N=500.0, t_end=0.45), slide="switchable",
-                     integrator="adaptive", dt=2e-3)
+    return shock_run(CFG, ShockSpec(amplitude_N=500.0, t_end=0.45), slide="switchable", integrator="adaptive", dt=2e-3)
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +51,7 @@ def mech():
 
 
 # -- joint law ------------------------------------------------------------------------------------
+
 
 def test_law_characteristic_and_energy():
     assert LAW.d_end_stop == pytest.approx(0.15 - 80.0 / 600.0)
@@ -91,6 +91,7 @@ def test_case_study_inverse_dynamics_is_consistent_with_the_law(mech):
 
 # -- replay round trip ----------------------------------------------------------------------------
 
+
 def test_replay_round_trip_recovers_the_prescribed_motion(replay):
     sim = replay.sim
     ref = reference_motion(CFG, sim.t)
@@ -121,6 +122,7 @@ def test_replay_adaptive_integrator_agrees():
 
 
 # -- events from a shock --------------------------------------------------------------------------
+
 
 def test_shock_events_end_stop_release_relock(hard_shock):
     kinds = [e.kind for e in hard_shock.sim.events]
@@ -182,6 +184,7 @@ def test_locked_slide_takes_the_whole_axial_load():
 
 # -- bad input ------------------------------------------------------------------------------------
 
+
 def test_non_finite_load_profile_is_rejected():
     t = np.linspace(0.0, 1.0, 5)
     Fd = np.zeros((5, 3))
@@ -223,8 +226,19 @@ def test_cli_replay_writes_outputs(tmp_path):
     assert _cli(["simulate", "--out", str(out), "--t0", "1.98", "--t1", "2.04", "--dt", "2e-3"]) == 0
     with open(out / "simulation.csv") as fh:
         rows = list(csv.DictReader(fh))
-    need = ["t_s", "config", "d_m", "d_ref_m", "phi1_rad", "phi2_rad", "phi3_rad", "phi1_ref_rad",
-            "phi2_ref_rad", "phi3_ref_rad", "loop_residual_m"]
+    need = [
+        "t_s",
+        "config",
+        "d_m",
+        "d_ref_m",
+        "phi1_rad",
+        "phi2_rad",
+        "phi3_rad",
+        "phi1_ref_rad",
+        "phi2_ref_rad",
+        "phi3_ref_rad",
+        "loop_residual_m",
+    ]
     assert all(c in rows[0] for c in need)
     assert {r["config"] for r in rows if float(r["t_s"]) < 2.0} == {"1"}
     assert {r["config"] for r in rows if float(r["t_s"]) > 2.0} == {"2"}

@@ -35,7 +35,8 @@ def test_link_and_joint_names_never_collide():
 def test_three_spherical_cuts_pair_each_rod_tip_with_its_platform_point():
     loops = read_loop_joints(mechanism_urdf(MechanismParams()))
     assert [(lj.name, lj.type, lj.side1.link, lj.side2.link) for lj in loops] == [
-        (f"S_A{i}", "spherical", f"rod{i}_tip", f"platform_A{i}") for i in (1, 2, 3)]
+        (f"S_A{i}", "spherical", f"rod{i}_tip", f"platform_A{i}") for i in (1, 2, 3)
+    ]
 
 
 def test_transmissions_declare_the_three_prismatic_actuators():
@@ -68,8 +69,11 @@ def test_yourdfpy_and_pinocchio_agree_on_forward_kinematics(mech, rng):
         for link in links:
             T = u.get_transform(frame_to=link, frame_from="base")
             oMf = data.oMf[model.getFrameId(link, pin.BODY)]
-            worst = max(worst, float(np.max(np.abs(T[:3, :3] - oMf.rotation))),
-                        float(np.max(np.abs(T[:3, 3] - oMf.translation))))
+            worst = max(
+                worst,
+                float(np.max(np.abs(T[:3, :3] - oMf.rotation))),
+                float(np.max(np.abs(T[:3, 3] - oMf.translation))),
+            )
     assert worst <= 1e-12
 
 

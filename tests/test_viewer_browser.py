@@ -30,8 +30,15 @@ pytestmark = [
 ]
 
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
 ]
 TIMEOUT_MS = 20_000
 TEST_TIMEOUT_S = 45
@@ -140,8 +147,9 @@ def check_page(pg, log: PageLog, mech, traj, info) -> None:
     for t, colour in zip(SEEK_T, (LOCKED_COLOUR, FREE_COLOUR)):
         k = int(np.argmin(np.abs(traj.t - t)))
         assert traj.t[k] == pytest.approx(t) and traj.singular[k] == ""
-        state = pg.evaluate(JS_STATE_AT, [float(traj.t[k] - traj.t[0]), [f"{VISUALS}/{b}" for b in BODIES],
-                                          slide, arrows])
+        state = pg.evaluate(
+            JS_STATE_AT, [float(traj.t[k] - traj.t[0]), [f"{VISUALS}/{b}" for b in BODIES], slide, arrows]
+        )
         want = [pinocchio_position(mech, traj.q[k], b) for b in BODIES]
         np.testing.assert_allclose(state["pos"], want, atol=1e-5)
         np.testing.assert_allclose(state["colour"], colour, atol=2e-3)

@@ -101,8 +101,7 @@ def test_body_poses_match_pinocchio(case):
         assert times[k] == pytest.approx(traj.t[k])
         np.testing.assert_allclose(pos[k], gdata.oMg[gid].translation, atol=1e-12)
         x, y, z, w = quat[k]
-        np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), gdata.oMg[gid].rotation,
-                                   atol=1e-9)
+        np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), gdata.oMg[gid].rotation, atol=1e-9)
 
 
 def test_arrows_match_computed_forces(case):
@@ -111,8 +110,9 @@ def test_arrows_match_computed_forces(case):
     motion = case_study_motion(cs, mech.params, traj.t)
     ft = inverse_dynamics(mech, CaseStudyLaw(cs, mech.params), traj.t)
     _, legs, pk = tree_configurations(mech, motion)
-    expected = {f"Fd{i + 1}": (legs.U[:, i], ft.Fd[:, i, None] * np.array([0.0, 0.0, 1.0]), "driving")
-                for i in range(3)}
+    expected = {
+        f"Fd{i + 1}": (legs.U[:, i], ft.Fd[:, i, None] * np.array([0.0, 0.0, 1.0]), "driving") for i in range(3)
+    }
     expected["F4"] = (pk.Q, np.einsum("nij,nj->ni", pk.R, ft.F4_Q), "middle")
     n_clipped = n_checked = 0
     for key, (origin, force, kind) in expected.items():
@@ -165,6 +165,7 @@ def test_cut_joint_markers_follow_the_closure(case):
 
 # --- server -------------------------------------------------------------------------------------
 
+
 def listening_sockets(pid: int) -> set[tuple[str, int]]:
     """(address, port) of the TCP sockets in LISTEN state owned by process ``pid`` (from /proc)."""
     inodes = set()
@@ -190,8 +191,8 @@ def all_listening() -> list[tuple[tuple[str, int], str]]:
             addr_hex, port_hex = f[1].split(":")
             if v6:
                 raw = bytes.fromhex(addr_hex)
-                words = [raw[i:i + 4][::-1] for i in range(0, 16, 4)]
-                addr = ":".join(b"".join(words)[i:i + 2].hex() for i in range(0, 16, 2))
+                words = [raw[i : i + 4][::-1] for i in range(0, 16, 4)]
+                addr = ":".join(b"".join(words)[i : i + 2].hex() for i in range(0, 16, 2))
             else:
                 addr = ".".join(str(b) for b in bytes.fromhex(addr_hex)[::-1])
             out.append(((addr, int(port_hex, 16)), f[9]))
@@ -255,12 +256,13 @@ def test_server_dies_with_its_parent(tmp_path):
 
 # --- HTML export and the command -----------------------------------------------------------------
 
+
 def test_html_export_is_self_contained_and_atomic(case, tmp_path):
     *_, window = case
     out = write_html(tmp_path / "scene.html", window)
     text = out.read_text()
     assert "window.__scene_ready = true" in text and "MeshCat.Viewer" in text
-    assert "http://" not in text.split("<script id=\"scene-commands\"")[1]
+    assert "http://" not in text.split('<script id="scene-commands"')[1]
     assert os.listdir(tmp_path) == ["scene.html"]
     with pytest.raises(OSError):
         write_text_atomic(tmp_path / "missing" / "x.html", "x")
@@ -300,8 +302,11 @@ def test_view_command_serves_on_loopback_until_interrupted():
         line = proc.stdout.readline()
         assert "http://127.0.0.1:" in line, line + proc.stderr.read()
         port = int(line.rsplit(":", 1)[1].split("/")[0])
-        servers = [int(p) for p in os.listdir("/proc") if p.isdigit()
-                   and Path(f"/proc/{p}/stat").exists() and _ppid(int(p)) == proc.pid]
+        servers = [
+            int(p)
+            for p in os.listdir("/proc")
+            if p.isdigit() and Path(f"/proc/{p}/stat").exists() and _ppid(int(p)) == proc.pid
+        ]
         assert len(servers) == 1
         socks = listening_sockets(servers[0])
         assert port in {p for _, p in socks} and {a for a, _ in socks} == {"127.0.0.1"}

@@ -63,47 +63,79 @@ def _handler(target: str) -> Callable[[argparse.Namespace], int]:
 
 
 def _add_case_study(sub: argparse._SubParsersAction) -> None:
-    cs = sub.add_parser("case-study", help="the paper's case study: forces in both configurations",
-                        description="Inverse dynamics along the paper's case-study motion (configuration 1 "
-                                    "before t_switch = 2 s, configuration 2 after). Writes case_study.csv, "
-                                    "case_study_columns.json, summary.json and the Figs. 3-7 PNGs.")
+    cs = sub.add_parser(
+        "case-study",
+        help="the paper's case study: forces in both configurations",
+        description="Inverse dynamics along the paper's case-study motion (configuration 1 "
+        "before t_switch = 2 s, configuration 2 after). Writes case_study.csv, "
+        "case_study_columns.json, summary.json and the Figs. 3-7 PNGs.",
+    )
     cs.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
     cs.add_argument("--out", metavar="DIR", default="out/case_study", help="output folder (default: %(default)s)")
-    cs.add_argument("--dt", type=_positive_float, default=None,
-                    help="sample spacing [s]; must divide t_switch and t_end (default 1e-3, or the config's)")
-    cs.add_argument("--engine", choices=("reference", "fast"), default="reference",
-                    help="reference: Pinocchio RNEA + loop closures (any rod mass); fast: batched numpy "
-                         "Newton-Euler of the platform, massless rods, same results (default: %(default)s)")
+    cs.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=None,
+        help="sample spacing [s]; must divide t_switch and t_end (default 1e-3, or the config's)",
+    )
+    cs.add_argument(
+        "--engine",
+        choices=("reference", "fast"),
+        default="reference",
+        help="reference: Pinocchio RNEA + loop closures (any rod mass); fast: batched numpy "
+        "Newton-Euler of the platform, massless rods, same results (default: %(default)s)",
+    )
     cs.add_argument("--jobs", type=int, default=1, help="worker processes for --engine fast (default: 1)")
-    cs.add_argument("--stream", action="store_true",
-                    help="long runs: stream the CSV chunk by chunk with bounded memory (no figures; "
-                         "summary.json lists the singular instants only)")
+    cs.add_argument(
+        "--stream",
+        action="store_true",
+        help="long runs: stream the CSV chunk by chunk with bounded memory (no figures; "
+        "summary.json lists the singular instants only)",
+    )
     cs.set_defaults(func=_handler("pus3sp.commands.case_study:run_case_study_command"))
 
 
 def _add_urdf(sub: argparse._SubParsersAction) -> None:
-    ur = sub.add_parser("urdf", help="write the URDF of a parameter set",
-                        description="Write the mechanism of a parameter set as a URDF tree with <loop_joint> cuts "
-                                    "and <transmission> actuators (the file the model is built from).")
-    ur.add_argument("--config", metavar="FILE", help="TOML file whose [mechanism] table sets the parameters "
-                                                     "(default: the paper's prototype)")
-    ur.add_argument("-o", "--output", default="-", metavar="FILE",
-                    help="the URDF file to write, or - for standard output (default: -)")
+    ur = sub.add_parser(
+        "urdf",
+        help="write the URDF of a parameter set",
+        description="Write the mechanism of a parameter set as a URDF tree with <loop_joint> cuts "
+        "and <transmission> actuators (the file the model is built from).",
+    )
+    ur.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML file whose [mechanism] table sets the parameters (default: the paper's prototype)",
+    )
+    ur.add_argument(
+        "-o",
+        "--output",
+        default="-",
+        metavar="FILE",
+        help="the URDF file to write, or - for standard output (default: -)",
+    )
     ur.set_defaults(func=_handler("pus3sp.commands.urdf:run_urdf_command"))
 
 
 def _add_view(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "view", help="show the case-study motion in meshcat (browser) or export it to HTML",
+        "view",
+        help="show the case-study motion in meshcat (browser) or export it to HTML",
         description="Animate the case study in meshcat: both configurations, force arrows, cut joints. "
-                    "Without --html: serve on 127.0.0.1 until Ctrl-C. With --html: write an offline page.")
+        "Without --html: serve on 127.0.0.1 until Ctrl-C. With --html: write an offline page.",
+    )
     p.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained HTML page and exit")
     p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration (default: the paper's values)")
-    p.add_argument("--forces", action=argparse.BooleanOptionalAction, default=True,
-                   help="draw the driving and middle-leg force arrows (default: yes)")
+    p.add_argument(
+        "--forces",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="draw the driving and middle-leg force arrows (default: yes)",
+    )
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
-    p.add_argument("--dt", type=_positive_float, default=0.01,
-                   help="time step of the animation samples [s] (default 0.01)")
+    p.add_argument(
+        "--dt", type=_positive_float, default=0.01, help="time step of the animation samples [s] (default 0.01)"
+    )
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 
 
@@ -127,19 +159,28 @@ velocity jumps to zero with the momentum-consistent impulse; the kinetic energy 
 
 
 def _add_simulate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="forward simulation with the force-triggered slide",
-                       description=SIMULATE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "simulate",
+        help="forward simulation with the force-triggered slide",
+        description=SIMULATE_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", type=Path, default=Path("out/simulation"), help="output folder (default: %(default)s)")
     p.add_argument("--config", type=Path, default=None, help="TOML configuration (mechanism, case study)")
     p.add_argument("--scenario", choices=("replay", "shock"), default="replay", help="default: %(default)s")
     p.add_argument("--t0", type=_finite_float, default=None, help="start time [s] (replay: 1.9; shock: 0)")
     p.add_argument("--t1", type=_finite_float, default=None, help="end time [s] (replay: 2.5; shock: 0.6)")
-    p.add_argument("--dt", type=_positive_float, default=1e-3,
-                   help="rk4 step / largest adaptive step [s] (default: %(default)s)")
-    p.add_argument("--integrator", choices=("rk4", "adaptive"), default=None,
-                   help="rk4: fixed step --dt; adaptive: Dormand-Prince 5(4) with error control, largest step "
-                        "--dt (default: rk4 for replay, adaptive for shock, whose stiff servos and impacts "
-                        "need step control)")
+    p.add_argument(
+        "--dt", type=_positive_float, default=1e-3, help="rk4 step / largest adaptive step [s] (default: %(default)s)"
+    )
+    p.add_argument(
+        "--integrator",
+        choices=("rk4", "adaptive"),
+        default=None,
+        help="rk4: fixed step --dt; adaptive: Dormand-Prince 5(4) with error control, largest step "
+        "--dt (default: rk4 for replay, adaptive for shock, whose stiff servos and impacts "
+        "need step control)",
+    )
     p.add_argument("--loads", type=Path, default=None, help="replay: CSV load profile to apply instead")
     p.add_argument("--start-state", type=Path, default=None, help="replay: JSON start state {q, v}")
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
@@ -148,9 +189,11 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (imports nothing heavy)."""
     parser = argparse.ArgumentParser(
-        prog="pus3sp", description="Closed-chain inverse dynamics of the 3PUS-S(P) metamorphic parallel mechanism.",
+        prog="pus3sp",
+        description="Closed-chain inverse dynamics of the 3PUS-S(P) metamorphic parallel mechanism.",
         epilog="exit codes: 0 success, 1 simulation or server failure, 2 bad input, 3 output not writable, "
-               "130 interrupted")
+        "130 interrupted",
+    )
     parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
@@ -161,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 @contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
     """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so both unwind and clean up alike."""
+
     def handler(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 

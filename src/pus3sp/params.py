@@ -79,9 +79,7 @@ class MechanismParams:
             raise ParameterError(f"inertia = {inertia.tolist()} is not symmetric")
         eig = np.linalg.eigvalsh(inertia)
         if eig.min() <= 0.0:
-            raise ParameterError(
-                f"inertia = {inertia.tolist()} is not positive definite (eigenvalues {eig.tolist()})"
-            )
+            raise ParameterError(f"inertia = {inertia.tolist()} is not positive definite (eigenvalues {eig.tolist()})")
         if eig.max() > eig.sum() - eig.max() + 1e-12 * eig.max():
             raise ParameterError(
                 f"inertia = {inertia.tolist()} violates the triangle inequality of principal moments "
@@ -132,8 +130,10 @@ class CaseStudy:
             _require_finite(name, getattr(self, name))
         _require_positive("dt", self.dt)
         if self.t_switch < self.dt:
-            raise ParameterError(f"t_switch = {self.t_switch} s must be at least one sample (dt = {self.dt} s) "
-                                 "after t = 0: the case study runs configuration 1, then configuration 2")
+            raise ParameterError(
+                f"t_switch = {self.t_switch} s must be at least one sample (dt = {self.dt} s) "
+                "after t = 0: the case study runs configuration 1, then configuration 2"
+            )
         if not self.t_end > self.t_switch:
             raise ParameterError(f"t_end = {self.t_end} s must be after t_switch = {self.t_switch} s")
         if self.dt > self.t_end:
@@ -160,9 +160,7 @@ def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> RunConfig:
     """
     unknown = sorted(set(data) - set(_SECTIONS))
     if unknown:
-        raise ParameterError(
-            f"{source}: unknown section(s) {unknown}; valid sections are {sorted(_SECTIONS)}"
-        )
+        raise ParameterError(f"{source}: unknown section(s) {unknown}; valid sections are {sorted(_SECTIONS)}")
     parts = {}
     for section, cls in _SECTIONS.items():
         values = data.get(section, {})
@@ -197,9 +195,7 @@ def _build(cls: type, values: dict[str, Any], where: str) -> Any:
             kwargs[key] = value
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(
-                f"{where}: {key} = {value!r} has type {type(value).__name__}; a number is expected"
-            )
+            raise ParameterError(f"{where}: {key} = {value!r} has type {type(value).__name__}; a number is expected")
         kwargs[key] = float(value)
     try:
         return cls(**kwargs)

@@ -84,8 +84,13 @@ class InverseDynamicsSolution:
 
     def is_valid(self, force_tol: float = 1e-8, loop_tol: float = 1e-9) -> bool:
         """True when the solution is unique and every residual is below its tolerance."""
-        return bool(self.unique and self.dynamics_residual <= force_tol and self.loop_position <= loop_tol
-                    and self.loop_velocity <= loop_tol and self.loop_acceleration <= loop_tol)
+        return bool(
+            self.unique
+            and self.dynamics_residual <= force_tol
+            and self.loop_position <= loop_tol
+            and self.loop_velocity <= loop_tol
+            and self.loop_acceleration <= loop_tol
+        )
 
 
 def external_forces(state: ChainState, wrenches: Mapping[str, ExternalWrench] | None) -> pin.StdVec_Force:
@@ -116,8 +121,9 @@ def selection_matrix(nv: int, idx: np.ndarray) -> np.ndarray:
     return S
 
 
-def solve_rank_revealing(A: np.ndarray, b: np.ndarray, rcond: float = DEFAULT_RCOND
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve_rank_revealing(
+    A: np.ndarray, b: np.ndarray, rcond: float = DEFAULT_RCOND
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Minimum-norm least-squares x of A x = b by SVD, batched over leading axes.
 
     Args:
@@ -154,9 +160,15 @@ class ForceSystem:
     wrench_cut: Mapping[int, np.ndarray]
 
 
-def force_system(state: ChainState, a: np.ndarray, unknown_idx: np.ndarray, *,
-                 wrenches: Mapping[str, ExternalWrench] | None = None, tau_known: np.ndarray | None = None,
-                 wrench_joints: Sequence[int] = ()) -> ForceSystem:
+def force_system(
+    state: ChainState,
+    a: np.ndarray,
+    unknown_idx: np.ndarray,
+    *,
+    wrenches: Mapping[str, ExternalWrench] | None = None,
+    tau_known: np.ndarray | None = None,
+    wrench_joints: Sequence[int] = (),
+) -> ForceSystem:
     """The force balance at ``state`` with acceleration a (one RNEA pass).
 
     Args:
@@ -198,15 +210,23 @@ def _cut_force_map(state: ChainState, data: pin.Data, joint: int) -> np.ndarray:
             if body != 0 and joint in model.supports[body]:
                 r = point - o
                 skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-                C[:3, 3 * k: 3 * k + 3] += sign * Rt
-                C[3:, 3 * k: 3 * k + 3] += sign * Rt @ skew
+                C[:3, 3 * k : 3 * k + 3] += sign * Rt
+                C[3:, 3 * k : 3 * k + 3] += sign * Rt @ skew
     return C
 
 
-def inverse_dynamics(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                     unknown_idx: np.ndarray, *, wrenches: Mapping[str, ExternalWrench] | None = None,
-                     tau_known: np.ndarray | None = None, rcond: float = DEFAULT_RCOND
-                     ) -> InverseDynamicsSolution:
+def inverse_dynamics(
+    chain: ClosedChain,
+    ws: Workspace,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    unknown_idx: np.ndarray,
+    *,
+    wrenches: Mapping[str, ExternalWrench] | None = None,
+    tau_known: np.ndarray | None = None,
+    rcond: float = DEFAULT_RCOND,
+) -> InverseDynamicsSolution:
     """Generalized forces of the coordinates ``unknown_idx`` and the cut forces for a motion (q, v, a).
 
     Args:
@@ -220,9 +240,15 @@ def inverse_dynamics(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.nda
     return solve_at(state, a, unknown_idx, wrenches=wrenches, tau_known=tau_known, rcond=rcond)
 
 
-def solve_at(state: ChainState, a: np.ndarray, unknown_idx: np.ndarray, *,
-             wrenches: Mapping[str, ExternalWrench] | None = None, tau_known: np.ndarray | None = None,
-             rcond: float = DEFAULT_RCOND) -> InverseDynamicsSolution:
+def solve_at(
+    state: ChainState,
+    a: np.ndarray,
+    unknown_idx: np.ndarray,
+    *,
+    wrenches: Mapping[str, ExternalWrench] | None = None,
+    tau_known: np.ndarray | None = None,
+    rcond: float = DEFAULT_RCOND,
+) -> InverseDynamicsSolution:
     """:func:`inverse_dynamics` at a computed state (with its velocity) and an acceleration a (nv,)."""
     system = force_system(state, a, unknown_idx, wrenches=wrenches, tau_known=tau_known)
     A, rhs = system.A, system.b
@@ -230,17 +256,30 @@ def solve_at(state: ChainState, a: np.ndarray, unknown_idx: np.ndarray, *,
     na = len(unknown_idx)
     assert state.v is not None and state.gamma is not None
     return InverseDynamicsSolution(
-        u=x[:na], lam=x[na:], tau_tree=system.tau_tree, singular_values=s, rank=int(rank),
+        u=x[:na],
+        lam=x[na:],
+        tau_tree=system.tau_tree,
+        singular_values=s,
+        rank=int(rank),
         dynamics_residual=float(np.max(np.abs(A @ x - rhs))),
         loop_position=float(np.max(np.abs(state.loop_residual))),
         loop_velocity=float(np.max(np.abs(state.J @ state.v))),
         loop_acceleration=float(np.max(np.abs(state.J @ a + state.gamma))),
-        A=A, rhs=rhs,
+        A=A,
+        rhs=rhs,
     )
 
 
-def joint_wrenches(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                   lam: np.ndarray, *, wrenches: Mapping[str, ExternalWrench] | None = None) -> np.ndarray:
+def joint_wrenches(
+    chain: ClosedChain,
+    ws: Workspace,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    lam: np.ndarray,
+    *,
+    wrenches: Mapping[str, ExternalWrench] | None = None,
+) -> np.ndarray:
     """Wrench transmitted through every tree joint, with the cut forces ``lam`` (nc,) applied.
 
     Returns:

@@ -53,8 +53,7 @@ def dependent_velocity(J: np.ndarray, v_given: np.ndarray, given_idx: np.ndarray
     return v
 
 
-def dependent_acceleration(J: np.ndarray, gamma: np.ndarray, a_given: np.ndarray, given_idx: np.ndarray
-                           ) -> np.ndarray:
+def dependent_acceleration(J: np.ndarray, gamma: np.ndarray, a_given: np.ndarray, given_idx: np.ndarray) -> np.ndarray:
     """Full a with J a + gamma = 0 from a[given_idx] = a_given, shape (nv,) (gamma: the drift at (q, v)).
 
     Raises:
@@ -68,8 +67,14 @@ def dependent_acceleration(J: np.ndarray, gamma: np.ndarray, a_given: np.ndarray
     return a
 
 
-def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given: np.ndarray,
-                      given_idx: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
+def complete_velocity(
+    chain: ClosedChain,
+    ws: Workspace,
+    q: np.ndarray,
+    v_given: np.ndarray,
+    given_idx: np.ndarray,
+    J: np.ndarray | None = None,
+) -> np.ndarray:
     """Full v satisfying J v = 0 at q, from the velocities of the coordinates ``given_idx``.
 
     Args:
@@ -81,8 +86,9 @@ def complete_velocity(chain: ClosedChain, ws: Workspace, q: np.ndarray, v_given:
     return dependent_velocity(J, v_given, given_idx)
 
 
-def complete_acceleration(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray,
-                          a_given: np.ndarray, given_idx: np.ndarray) -> np.ndarray:
+def complete_acceleration(
+    chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray, a_given: np.ndarray, given_idx: np.ndarray
+) -> np.ndarray:
     """Full a satisfying J a + gamma = 0 at (q, v), from the accelerations of the coordinates ``given_idx``."""
     state = chain_state(chain, ws, q, v)
     assert state.gamma is not None
@@ -99,8 +105,9 @@ def _solve_dependent(Jd: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
     return np.linalg.solve(Jd, rhs)
 
 
-def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: np.ndarray, *,
-                  tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:
+def solve_closure(
+    chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50
+) -> np.ndarray:
     """Newton-Raphson on the closure: adjust the coordinates not in ``fixed_idx`` until phi(q) = 0.
 
     Args:
@@ -135,9 +142,9 @@ def solve_closure(chain: ClosedChain, ws: Workspace, q0: np.ndarray, fixed_idx: 
                 break
             step *= 0.5
             if step < 1e-4:
-                raise ClosureError(f"loop closure stagnates at max |p1 - p2| = {res:.3e} m: no Newton step "
-                                   "reduces it (unreachable, or a singular configuration)")
+                raise ClosureError(
+                    f"loop closure stagnates at max |p1 - p2| = {res:.3e} m: no Newton step "
+                    "reduces it (unreachable, or a singular configuration)"
+                )
         q = q_try
-    raise ClosureError(
-        f"loop closure did not converge in {max_iter} Newton iterations: max |p1 - p2| = {res:.3e} m"
-    )
+    raise ClosureError(f"loop closure did not converge in {max_iter} Newton iterations: max |p1 - p2| = {res:.3e} m")

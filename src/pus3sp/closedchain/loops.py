@@ -51,7 +51,7 @@ def _triple(elem: ET.Element, attr: str, where: str) -> tuple[float, float, floa
         raise URDFError(f"{where}: {attr}={text!r} is not three numbers") from None
     if len(vals) != 3 or not np.all(np.isfinite(vals)):
         raise URDFError(f"{where}: {attr}={text!r} must be three finite numbers")
-    return vals  # type: ignore[return-value]
+    return vals[0], vals[1], vals[2]
 
 
 def _parse_root(urdf_text: str) -> ET.Element:
@@ -87,7 +87,7 @@ def read_loop_joints(urdf_text: str) -> tuple[LoopJoint, ...]:
             side = elem.find(tag)
             if side is None or not side.get("link"):
                 raise URDFError(f"{where}: missing <{tag} link=...>")
-            link = side.get("link")
+            link = str(side.get("link"))
             if link not in links:
                 raise URDFError(f"{where}: <{tag}> names link {link!r}, which is not in the URDF")
             sides.append(CutSide(link, _triple(side, "xyz", where), _triple(side, "rpy", where)))
@@ -106,7 +106,7 @@ def read_actuated_joints(urdf_text: str) -> tuple[str, ...]:
     names: list[str] = []
     for tr in root.findall("transmission"):
         for j in tr.findall("joint"):
-            name = j.get("name")
+            name = str(j.get("name"))
             if name not in joints:
                 raise URDFError(f"<transmission name={tr.get('name')!r}> names joint {name!r}, not in the URDF")
             if name not in names:

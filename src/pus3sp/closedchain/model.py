@@ -83,8 +83,9 @@ def _cut_placement(model: pin.Model, side, loop_name: str) -> tuple[int, pin.SE3
     return int(frame.parentJoint), frame.placement * offset
 
 
-def load_closed_chain(urdf: str | Path, *, reference_q: np.ndarray | None = None,
-                      tolerance: float = CLOSURE_TOLERANCE_M) -> ClosedChain:
+def load_closed_chain(
+    urdf: str | Path, *, reference_q: np.ndarray | None = None, tolerance: float = CLOSURE_TOLERANCE_M
+) -> ClosedChain:
     """Load a URDF (a path, or the URDF text itself) with its loop closures.
 
     Args:
@@ -118,8 +119,9 @@ def load_closed_chain(urdf: str | Path, *, reference_q: np.ndarray | None = None
     for lj in loops:
         j1, m1 = _cut_placement(model, lj.side1, lj.name)
         j2, m2 = _cut_placement(model, lj.side2, lj.name)
-        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, j1, m1, j2, m2,
-                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        cm = pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D, model, j1, m1, j2, m2, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
         cm.name = lj.name
         constraints.append(cm)
 
@@ -129,7 +131,8 @@ def load_closed_chain(urdf: str | Path, *, reference_q: np.ndarray | None = None
     pin.forwardKinematics(model, data, q_ref)
     for lj, cm in zip(loops, constraints):
         gap = (data.oMi[cm.joint1_id] * cm.joint1_placement).translation - (
-            data.oMi[cm.joint2_id] * cm.joint2_placement).translation
+            data.oMi[cm.joint2_id] * cm.joint2_placement
+        ).translation
         if np.linalg.norm(gap) > tolerance:
             raise URDFError(
                 f"<loop_joint name={lj.name!r}>: the cut frames on {lj.side1.link!r} and {lj.side2.link!r} "

@@ -56,8 +56,9 @@ def inconsistency(A: np.ndarray, b: np.ndarray, rcond: float, min_nullity: int =
     return float(np.linalg.norm(U[:, rank:].T @ b) / nb) if nb > 0 else 0.0
 
 
-def removable_limit(A0: np.ndarray, b0: np.ndarray, dA: np.ndarray, db: np.ndarray, rcond: float,
-                    min_nullity: int = 1) -> np.ndarray:
+def removable_limit(
+    A0: np.ndarray, b0: np.ndarray, dA: np.ndarray, db: np.ndarray, rcond: float, min_nullity: int = 1
+) -> np.ndarray:
     """Limit of x(t) = A(t)^-1 b(t) at a removable singularity t_s.
 
     Args:
@@ -86,8 +87,9 @@ def removable_limit(A0: np.ndarray, b0: np.ndarray, dA: np.ndarray, db: np.ndarr
     return x_p + N @ c
 
 
-def refine_sign_change(sign_at: Callable[[float], float], t_lo: float, t_hi: float, tol: float = 1e-9,
-                       max_iter: int = 100) -> float:
+def refine_sign_change(
+    sign_at: Callable[[float], float], t_lo: float, t_hi: float, tol: float = 1e-9, max_iter: int = 100
+) -> float:
     """Bisection on a scalar whose sign differs at t_lo and t_hi (e.g. det A(t)); returns the midpoint of
     the final bracket, within tol of the sign change."""
     s_lo = np.sign(sign_at(t_lo))

@@ -96,8 +96,9 @@ class ChainState:
         Frame Jacobians of this state are kept; ``frames`` adds frames whose drift is wanted
         (those of this state's Jacobians are always included).
         """
-        return chain_state(self.chain, self.workspace, self.q, v, frames=(*self.frame_jacobians, *frames),
-                           _position=self)
+        return chain_state(
+            self.chain, self.workspace, self.q, v, frames=(*self.frame_jacobians, *frames), _position=self
+        )
 
 
 def cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
@@ -108,8 +109,15 @@ def cut_points(chain: ClosedChain, data: pin.Data) -> tuple[np.ndarray, np.ndarr
     return p1, p2
 
 
-def chain_state(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray | None = None,
-                frames: Iterable[int] = (), *, _position: ChainState | None = None) -> ChainState:
+def chain_state(
+    chain: ClosedChain,
+    ws: Workspace,
+    q: np.ndarray,
+    v: np.ndarray | None = None,
+    frames: Iterable[int] = (),
+    *,
+    _position: ChainState | None = None,
+) -> ChainState:
     """Compute the state of ``chain`` at (q, v) into ``ws`` (see the module docstring).
 
     Args:
@@ -143,7 +151,7 @@ def chain_state(chain: ClosedChain, ws: Workspace, q: np.ndarray, v: np.ndarray 
         for k, c in enumerate(chain.constraints):
             a1 = pin.getFrameClassicalAcceleration(model, data, c.joint1_id, c.joint1_placement, LWA).linear
             a2 = pin.getFrameClassicalAcceleration(model, data, c.joint2_id, c.joint2_placement, LWA).linear
-            gamma[3 * k: 3 * k + 3] = a1 - a2
+            gamma[3 * k : 3 * k + 3] = a1 - a2
         for f in frames:
             fr = model.frames[f]
             drifts[f] = pin.getFrameClassicalAcceleration(model, data, fr.parentJoint, fr.placement, LWA).vector.copy()

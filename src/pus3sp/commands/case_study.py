@@ -28,8 +28,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     if args.engine == "reference" and (args.jobs > 1 or args.stream):
         raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
     if args.engine == "fast" and config.mechanism.m_rod != 0.0:
-        raise ParameterError(f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; "
-                             "use --engine reference")
+        raise ParameterError(
+            f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; use --engine reference"
+        )
     from pus3sp.output.figures import FIGURES
 
     folder = OutputFolder(args.out, (CSV, COLUMNS, SUMMARY, *FIGURES))
@@ -66,7 +67,11 @@ def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseS
     else:
         result = run_case_study(config, progress=progress_bar)
     summary = build_summary(result)
-    rendered = {**render_case_study_table(result), SUMMARY: summary_json(summary), **render_figures(result)}
+    rendered: dict[str, str | bytes] = {
+        **render_case_study_table(result),
+        SUMMARY: summary_json(summary),
+        **render_figures(result),
+    }
     for name, content in rendered.items():
         if isinstance(content, str):
             (stage / name).write_text(content, encoding="utf-8")
@@ -83,9 +88,14 @@ def _stream(config: RunConfig, stage: Path, jobs: int) -> int:
 
     instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / CSV)
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
-    summary = {"samples": n_samples(config), "engine": "fast", "jobs": jobs,
-               "singularities": [{"t_s": s.t_s, "kind": str(s.kind), "config": s.config,
-                                  "inconsistency": s.inconsistency} for s in instants],
-               **provenance("fast", config)}
+    summary = {
+        "samples": n_samples(config),
+        "engine": "fast",
+        "jobs": jobs,
+        "singularities": [
+            {"t_s": s.t_s, "kind": str(s.kind), "config": s.config, "inconsistency": s.inconsistency} for s in instants
+        ],
+        **provenance("fast", config),
+    }
     (stage / SUMMARY).write_text(summary_json(summary), encoding="utf-8")
     return int(summary["samples"])

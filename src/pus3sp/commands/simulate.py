@@ -60,8 +60,7 @@ def read_start_state(path: Path) -> tuple[np.ndarray, np.ndarray]:
     except OSError as exc:
         raise InputError(f"cannot read start state {str(path)!r}: {exc.strerror}") from None
     except (ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"{path}: start state must be JSON {{\"q\": [...], \"v\": [...]}} of numbers ({exc})") \
-            from None
+        raise InputError(f'{path}: start state must be JSON {{"q": [...], "v": [...]}} of numbers ({exc})') from None
     return q, v
 
 
@@ -81,13 +80,25 @@ def _replay(args: argparse.Namespace, config: RunConfig) -> dict[str, str | byte
     cols = simulation_table(r.mech, sim, reference_motion(config, sim.t))
     law = SlideLaw.from_params(config.mechanism)
     prof = profile or r.loads.profile
-    loads = {"t_s": prof.t, "Fd1_N": prof.Fd[:, 0], "Fd2_N": prof.Fd[:, 1], "Fd3_N": prof.Fd[:, 2],
-             "F_ext_N": prof.F_ext}
-    check = {k: np.concatenate([getattr(c, a) for c in r.law_check]) for k, a in (
-        ("t_s", "t"), ("regime", "regime"), ("consistent", "consistent"), ("margin_N", "margin_N"),
-        ("reason", "reason"))}
+    loads = {
+        "t_s": prof.t,
+        "Fd1_N": prof.Fd[:, 0],
+        "Fd2_N": prof.Fd[:, 1],
+        "Fd3_N": prof.Fd[:, 2],
+        "F_ext_N": prof.F_ext,
+    }
+    check = {
+        k: np.concatenate([getattr(c, a) for c in r.law_check])
+        for k, a in (
+            ("t_s", "t"),
+            ("regime", "regime"),
+            ("consistent", "consistent"),
+            ("margin_N", "margin_N"),
+            ("reason", "reason"),
+        )
+    }
     title = f"replay {t0}-{t1} s, {integrator}, dt = {args.dt} s"
-    files = {
+    files: dict[str, str | bytes] = {
         "simulation.csv": csv_text(cols),
         "events.json": events_json(sim.events),
         "loads.csv": csv_text(loads),
@@ -97,9 +108,11 @@ def _replay(args: argparse.Namespace, config: RunConfig) -> dict[str, str | byte
     }
     err_d = float(np.max(np.abs(cols["d_m"] - cols["d_ref_m"])))
     err_rot = float(np.max(cols["rot_err_rad"]))
-    print(f"replay: {sim.steps_accepted} steps ({sim.steps_rejected} rejected) in {sim.wall_time_s:.2f} s; "
-          f"max |d - d_ref| = {err_d:.2e} m, max rotation error (angle of R_ref^T R) = {err_rot:.2e} rad, "
-          f"max loop residual = {sim.max_loop_residual:.2e} m")
+    print(
+        f"replay: {sim.steps_accepted} steps ({sim.steps_rejected} rejected) in {sim.wall_time_s:.2f} s; "
+        f"max |d - d_ref| = {err_d:.2e} m, max rotation error (angle of R_ref^T R) = {err_rot:.2e} rad, "
+        f"max loop residual = {sim.max_loop_residual:.2e} m"
+    )
     for e in sim.events:
         print(f"  event {e.kind} at t = {e.t_s:.9f} s ({e.regime_before} -> {e.regime_after})")
     return files
@@ -121,22 +134,35 @@ def _shock(args: argparse.Namespace, config: RunConfig) -> dict[str, str | bytes
         sim = run.sim
         n = sim.t.size
         pose = reference_motion(config, np.full(n, spec.pose_time))
-        held = PlatformMotion(sim.t, pose.phi, np.zeros((n, 3)), np.zeros((n, 3)),
-                              np.full(n, config.mechanism.d0), np.zeros(n), np.zeros(n), np.ones(n, dtype=int))
+        held = PlatformMotion(
+            sim.t,
+            pose.phi,
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.full(n, config.mechanism.d0),
+            np.zeros(n),
+            np.zeros(n),
+            np.ones(n, dtype=int),
+        )
         tabs[run.label] = simulation_table(mech, sim, held)
     rows = c.table()
-    table = {"quantity": np.array([r["quantity"] for r in rows]),
-             "switchable": np.array([r["switchable"] for r in rows]),
-             "locked": np.array([r["locked"] for r in rows])}
+    table = {
+        "quantity": np.array([r["quantity"] for r in rows]),
+        "switchable": np.array([r["switchable"] for r in rows]),
+        "locked": np.array([r["locked"] for r in rows]),
+    }
     title = f"shock {spec.amplitude_N:g} N, {1e3 * spec.duration:g} ms at r_Q = {spec.point_Q}"
     sw = c.switchable.sim
-    files = {
+    files: dict[str, str | bytes] = {
         "simulation.csv": csv_text(tabs["switchable"]),
         "simulation_locked.csv": csv_text(tabs["locked"]),
         "events.json": events_json(sw.events),
         "shock_comparison.csv": csv_text(table),
-        "shock.png": render_shock([("switchable", sw), ("locked", c.locked.sim)], title,
-                                          window=(spec.t_start - spec.duration, spec.t_start + 3 * spec.duration)),
+        "shock.png": render_shock(
+            [("switchable", sw), ("locked", c.locked.sim)],
+            title,
+            window=(spec.t_start - spec.duration, spec.t_start + 3 * spec.duration),
+        ),
         "tracking.png": render_tracking(tabs["switchable"], f"Held pose: {title}"),
         "regime.png": render_regime(tabs["switchable"], law, sw.events, f"Slide regime: {title}"),
     }
@@ -164,8 +190,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         except StartStateError:
             raise
         except SimulationError as exc:
-            hint = (" (a fixed step too large for the dynamics diverges: try --integrator adaptive or a smaller --dt)"
-                    if args.integrator == "rk4" else "")
+            hint = (
+                " (a fixed step too large for the dynamics diverges: try --integrator adaptive or a smaller --dt)"
+                if args.integrator == "rk4"
+                else ""
+            )
             raise SimulationError(f"simulation failed: {exc}{hint}") from None
         for name, content in files.items():
             if isinstance(content, str):

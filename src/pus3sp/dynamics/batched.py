@@ -82,9 +82,9 @@ def _systems_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarr
     return _system(mech, _with_config(law(np.asarray(t, dtype=float)), np.asarray(config)))
 
 
-def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, idx: np.ndarray,
-                      law: MotionLaw | None, tol: Tolerances
-                      ) -> tuple[np.ndarray, list[SingularKind], list[float], np.ndarray]:
+def _singular_samples(
+    mech: Mechanism, motion: PlatformMotion, sys_: _System, idx: np.ndarray, law: MotionLaw | None, tol: Tolerances
+) -> tuple[np.ndarray, list[SingularKind], list[float], np.ndarray]:
     """Solutions at exactly singular samples: the limit where removable, NaN otherwise.
 
     Returns (x (n, 6), kinds, inconsistencies, null directions (n, 6), NaN but where indeterminate).
@@ -96,8 +96,10 @@ def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, id
     rem = [j for j, k in enumerate(kinds) if k is SingularKind.REMOVABLE]
     if rem and law is None:
         n = idx[rem[0]]
-        raise SingularityError(f"sample {n} (t = {float(motion.t[n])!r} s) is singular "
-                               "; pass the motion as a MotionLaw to take the continuous limit")
+        raise SingularityError(
+            f"sample {n} (t = {float(motion.t[n])!r} s) is singular "
+            "; pass the motion as a MotionLaw to take the continuous limit"
+        )
     if rem:
         assert law is not None
         pairs = [derivative_stencil(law, float(motion.t[idx[j]]), int(motion.config[idx[j]]), tol) for j in rem]
@@ -121,8 +123,17 @@ def _singular_samples(mech: Mechanism, motion: PlatformMotion, sys_: _System, id
     return x, kinds, incons, null
 
 
-def _refine(mech: Mechanism, law: MotionLaw, t_lo: np.ndarray, t_hi: np.ndarray, f_lo: np.ndarray,
-            f_hi: np.ndarray, config: np.ndarray, tol: float = 1e-12, max_iter: int = 60) -> np.ndarray:
+def _refine(
+    mech: Mechanism,
+    law: MotionLaw,
+    t_lo: np.ndarray,
+    t_hi: np.ndarray,
+    f_lo: np.ndarray,
+    f_hi: np.ndarray,
+    config: np.ndarray,
+    tol: float = 1e-12,
+    max_iter: int = 60,
+) -> np.ndarray:
     """Zeros of det W(t) in brackets [t_lo, t_hi] with det values f_lo, f_hi of opposite signs, shape (n,) [s].
 
     The Illinois variant of regula falsi, all brackets at once: each iteration evaluates the new points
@@ -152,9 +163,14 @@ def _refine(mech: Mechanism, law: MotionLaw, t_lo: np.ndarray, t_hi: np.ndarray,
     return t
 
 
-def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, *,
-                     tol: Tolerances = DEFAULT_TOLERANCES, progress: Callable[[int, int], None] | None = None
-                     ) -> ForceTrajectory:
+def inverse_dynamics(
+    mech: Mechanism,
+    motion: MotionLaw | PlatformMotion,
+    t: np.ndarray | None = None,
+    *,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    progress: Callable[[int, int], None] | None = None,
+) -> ForceTrajectory:
     """The result of :func:`pus3sp.dynamics.reference.inverse_dynamics`, batched over samples (massless
     rods only).
 
@@ -168,8 +184,9 @@ def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.
     """
     p = mech.params
     if p.m_rod != 0.0:
-        raise InputError(f"the batched engine assumes massless rods, but m_rod = {p.m_rod} kg; "
-                         "use the reference engine")
+        raise InputError(
+            f"the batched engine assumes massless rods, but m_rod = {p.m_rod} kg; use the reference engine"
+        )
     if isinstance(motion, MotionLaw):
         law: MotionLaw | None = motion
         samples = motion.sample(t)
@@ -190,19 +207,37 @@ def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.
         idx = np.flatnonzero(exact)
         x[idx], kinds, incons, null_dir[idx] = _singular_samples(mech, samples, sys_, idx, law, tol)
         singular[idx] = [k.value for k in kinds]
-        instants += [SingularInstant(float(samples.t[n]), k, int(samples.config[n]), c)
-                     for n, k, c in zip(idx, kinds, incons) if k is not SingularKind.INDETERMINATE]
+        instants += [
+            SingularInstant(float(samples.t[n]), k, int(samples.config[n]), c)
+            for n, k, c in zip(idx, kinds, incons)
+            if k is not SingularKind.INDETERMINATE
+        ]
         instants += group_indeterminate(samples.t, samples.config, singular)
     det = np.linalg.det(W)
     brackets = np.array(sign_change_brackets(np.sign(det), singular, samples.config), dtype=int)
     if brackets.size and law is None:  # neither located nor classified: a neighbour's system says nothing
-        instants += [SingularInstant(0.5 * float(samples.t[k] + samples.t[k + 1]), SingularKind.UNRESOLVED,
-                                     int(samples.config[k]), float("nan")) for k in brackets]
+        instants += [
+            SingularInstant(
+                0.5 * float(samples.t[k] + samples.t[k + 1]),
+                SingularKind.UNRESOLVED,
+                int(samples.config[k]),
+                float("nan"),
+            )
+            for k in brackets
+        ]
     elif brackets.size:
         assert law is not None
         cfg = samples.config[brackets]
-        t_s = _refine(mech, law, samples.t[brackets], samples.t[brackets + 1], det[brackets],
-                      det[brackets + 1], cfg, tol=tol.instant_s)
+        t_s = _refine(
+            mech,
+            law,
+            samples.t[brackets],
+            samples.t[brackets + 1],
+            det[brackets],
+            det[brackets + 1],
+            cfg,
+            tol=tol.instant_s,
+        )
         at = _systems_at(mech, law, t_s, cfg)
         for j in range(brackets.size):
             c = inconsistency(at.W[j], at.b[j], tol.rcond)
@@ -220,11 +255,22 @@ def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.
     if progress is not None:
         progress(N, N)
     return ForceTrajectory(
-        t=samples.t.copy(), config=samples.config.copy(), p=legs.p,
-        Fd=p.m_d * (legs.ddp + p.g) + f * legs.e[..., 2], rod_force=f,
+        t=samples.t.copy(),
+        config=samples.config.copy(),
+        p=legs.p,
+        Fd=p.m_d * (legs.ddp + p.g) + f * legs.e[..., 2],
+        rod_force=f,
         rod_lateral=np.where(np.isfinite(f), 0.0, np.nan),
-        F4_Q=F4, M4_Q=np.stack([d * F4[:, 1], -d * F4[:, 0], np.where(np.isfinite(F4[:, 2]), 0.0, np.nan)], axis=1),
-        F_spring=sys_.F_spring, F_ext=np.where(cfg2, x[:, 5], 0.0), cond=cond, dynamics_residual=resid,
-        closure_residual=legs.rod_length_residuals(p.l1), closure_measure=ClosureMeasure.ROD_LENGTH,
-        singular=singular.astype(str), singularities=tuple(sorted(instants, key=lambda s: s.t_s)), engine=ENGINE,
-        null_direction=null_dir if np.any(np.isfinite(null_dir)) else None)
+        F4_Q=F4,
+        M4_Q=np.stack([d * F4[:, 1], -d * F4[:, 0], np.where(np.isfinite(F4[:, 2]), 0.0, np.nan)], axis=1),
+        F_spring=sys_.F_spring,
+        F_ext=np.where(cfg2, x[:, 5], 0.0),
+        cond=cond,
+        dynamics_residual=resid,
+        closure_residual=legs.rod_length_residuals(p.l1),
+        closure_measure=ClosureMeasure.ROD_LENGTH,
+        singular=singular.astype(str),
+        singularities=tuple(sorted(instants, key=lambda s: s.t_s)),
+        engine=ENGINE,
+        null_direction=null_dir if np.any(np.isfinite(null_dir)) else None,
+    )

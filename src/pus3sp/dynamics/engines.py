@@ -27,9 +27,15 @@ ENGINES: dict[str, Callable[..., ForceTrajectory]] = {
 }
 
 
-def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, *,
-                     engine: str = reference.ENGINE, tol: Tolerances = DEFAULT_TOLERANCES,
-                     progress: Callable[[int, int], None] | None = None) -> ForceTrajectory:
+def inverse_dynamics(
+    mech: Mechanism,
+    motion: MotionLaw | PlatformMotion,
+    t: np.ndarray | None = None,
+    *,
+    engine: str = reference.ENGINE,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    progress: Callable[[int, int], None] | None = None,
+) -> ForceTrajectory:
     """Forces along a motion (a :class:`MotionLaw`, sampled at ``t`` or its own times, or samples)
     by the engine ``"reference"`` or ``"fast"``; see :func:`pus3sp.dynamics.reference.inverse_dynamics`.
 

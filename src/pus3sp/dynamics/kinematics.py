@@ -57,7 +57,6 @@ def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> Platfo
     return PlatformKinematics(R, om, al, Q, dQ, ddQ)
 
 
-
 @dataclass(frozen=True)
 class LegKinematics:
     """Actuator motion and rod geometry of the three PUS legs at N samples ({O} axes).
@@ -116,8 +115,11 @@ def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> Le
     U = B[None] + p[..., None] * np.array([0.0, 0.0, 1.0])
     AU = A - U
     dA = pk.dQ[:, None, :] + cross(pk.omega[:, None, :], r)
-    ddA = pk.ddQ[:, None, :] + cross(pk.alpha[:, None, :], r) + cross(
-        pk.omega[:, None, :], cross(pk.omega[:, None, :], r))
+    ddA = (
+        pk.ddQ[:, None, :]
+        + cross(pk.alpha[:, None, :], r)
+        + cross(pk.omega[:, None, :], cross(pk.omega[:, None, :], r))
+    )
     dp = np.einsum("nki,nki->nk", AU, dA) / h
     dAU = dA.copy()
     dAU[..., 2] -= dp
@@ -144,8 +146,9 @@ def u_joint_angles(mech: Mechanism, e: np.ndarray) -> np.ndarray:
     return np.stack([alpha, beta], axis=-1)
 
 
-def tree_configurations(mech: Mechanism, motion: PlatformMotion) -> tuple[np.ndarray, LegKinematics,
-                                                                            PlatformKinematics]:
+def tree_configurations(
+    mech: Mechanism, motion: PlatformMotion
+) -> tuple[np.ndarray, LegKinematics, PlatformKinematics]:
     """Tree configurations q (N, nq) on the closure, with the leg and platform kinematics."""
     p_ = mech.params
     pk = platform_kinematics(motion, p_)
@@ -158,8 +161,9 @@ def tree_configurations(mech: Mechanism, motion: PlatformMotion) -> tuple[np.nda
     return q, legs, pk
 
 
-def platform_tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
-                        dQ: np.ndarray, ddQ: np.ndarray) -> tuple[ChainState, np.ndarray]:
+def platform_tree_state(
+    mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray, dQ: np.ndarray, ddQ: np.ndarray
+) -> tuple[ChainState, np.ndarray]:
     """The tree's state at q with its velocity, and its acceleration a (nv,), from the platform's motion.
 
     The middle leg's rates solve [Q'; omega] = J_Q v_mid (J_Q: the platform frame's 6x4
@@ -180,8 +184,9 @@ def platform_tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np
     return state, dependent_acceleration(state.J, state.gamma, a_mid, ip)
 
 
-def tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
-               dQ: np.ndarray, ddQ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tree_state(
+    mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray, alpha: np.ndarray, dQ: np.ndarray, ddQ: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(v, a) of all tree joints for one sample from the platform's twist and acceleration
     (see :func:`platform_tree_state`)."""
     state, a = platform_tree_state(mech, ws, q, omega, alpha, dQ, ddQ)
@@ -189,8 +194,9 @@ def tree_state(mech: Mechanism, ws: Workspace, q: np.ndarray, omega: np.ndarray,
     return state.v, a
 
 
-def tree_states(mech: Mechanism, motion: PlatformMotion, ws: Workspace | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def tree_states(
+    mech: Mechanism, motion: PlatformMotion, ws: Workspace | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Consistent (q, v, a) of the whole tree at every sample, each shape (N, nv)."""
     ws = ws or Workspace.for_chain(mech.chain)
     q, _, pk = tree_configurations(mech, motion)
@@ -211,9 +217,15 @@ class ForwardKinematicsResult:
     residual: float
 
 
-def forward_kinematics(mech: Mechanism, p: np.ndarray, d: float | None = None, q_guess: np.ndarray | None = None,
-                       ws: Workspace | None = None, tol: float = 1e-13, max_iter: int = 50
-                       ) -> ForwardKinematicsResult:
+def forward_kinematics(
+    mech: Mechanism,
+    p: np.ndarray,
+    d: float | None = None,
+    q_guess: np.ndarray | None = None,
+    ws: Workspace | None = None,
+    tol: float = 1e-13,
+    max_iter: int = 50,
+) -> ForwardKinematicsResult:
     """Platform pose from the slider heights p (3,) [m] and the slide length d [m] (default d0).
 
     Newton-Raphson on the loop closure (generic :func:`solve_closure`) from ``q_guess`` (default: the

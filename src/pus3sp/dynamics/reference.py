@@ -58,13 +58,15 @@ def _tau_known(mech: Mechanism, config: int, d: float) -> np.ndarray:
     return tau
 
 
-def force_system(mech: Mechanism, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, config: int,
-                 d: float) -> tuple[np.ndarray, np.ndarray]:
+def force_system(
+    mech: Mechanism, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, config: int, d: float
+) -> tuple[np.ndarray, np.ndarray]:
     """A = [S^T J^T] (13 x 13) and b = RNEA(q, v, a) - tau_spring of one consistent state (q, v, a)."""
     from pus3sp.closedchain.state import chain_state
 
-    system = chain_force_system(chain_state(mech.chain, ws, q, v), a, mech.i_unknown,
-                                tau_known=_tau_known(mech, config, d))
+    system = chain_force_system(
+        chain_state(mech.chain, ws, q, v), a, mech.i_unknown, tau_known=_tau_known(mech, config, d)
+    )
     return system.A, system.b
 
 
@@ -72,8 +74,14 @@ class _Systems:
     """The per-sample force systems of a motion: A (N, 13, 13), b (N, 13), the slide wrench map
     (base (N, 6), cut (N, 6, 9)), the closure residuals (N, 3)."""
 
-    def __init__(self, mech: Mechanism, ws: Workspace, motion: PlatformMotion, progress: Progress | None = None,
-                 tol: Tolerances = DEFAULT_TOLERANCES) -> None:
+    def __init__(
+        self,
+        mech: Mechanism,
+        ws: Workspace,
+        motion: PlatformMotion,
+        progress: Progress | None = None,
+        tol: Tolerances = DEFAULT_TOLERANCES,
+    ) -> None:
         q, legs, pk = tree_configurations(mech, motion)
         self.q, self.legs, self.pk = q, legs, pk
         n, nv, nc = len(motion), mech.chain.model.nv, mech.chain.nc
@@ -85,24 +93,32 @@ class _Systems:
         slide = mech.slide_joint_id
         for k in range(n):
             state, a = platform_tree_state(mech, ws, q[k], pk.omega[k], pk.alpha[k], pk.dQ[k], pk.ddQ[k])
-            system = chain_force_system(state, a, mech.i_unknown, wrench_joints=(slide,),
-                                        tau_known=_tau_known(mech, int(motion.config[k]), float(motion.d[k])))
+            system = chain_force_system(
+                state,
+                a,
+                mech.i_unknown,
+                wrench_joints=(slide,),
+                tau_known=_tau_known(mech, int(motion.config[k]), float(motion.d[k])),
+            )
             assert state.v is not None and state.gamma is not None
             self.A[k], self.b[k] = system.A, system.b
             self.base[k], self.cut[k] = system.wrench_base[slide], system.wrench_cut[slide]
-            self.loop[k] = (np.max(np.abs(state.loop_residual)), np.max(np.abs(state.J @ state.v)),
-                            np.max(np.abs(state.J @ a + state.gamma)))
+            self.loop[k] = (
+                np.max(np.abs(state.loop_residual)),
+                np.max(np.abs(state.J @ state.v)),
+                np.max(np.abs(state.J @ a + state.gamma)),
+            )
             if np.max(self.loop[k]) > tol.loop:
                 raise ClosureError(
                     f"the state at t = {float(motion.t[k])!r} s is off the loop closure (|phi| = {self.loop[k, 0]:.2e} "
                     f"m, |J v| = {self.loop[k, 1]:.2e}, |J a + gamma| = {self.loop[k, 2]:.2e}): does the "
-                    "model match the parameters?")
+                    "model match the parameters?"
+                )
             if progress is not None and (k % 250 == 0 or k == n - 1):
                 progress(k + 1, n)
 
 
-def _systems_at(mech: Mechanism, ws: Workspace, law: MotionLaw, t: np.ndarray, config: np.ndarray | int
-                ) -> _Systems:
+def _systems_at(mech: Mechanism, ws: Workspace, law: MotionLaw, t: np.ndarray, config: np.ndarray | int) -> _Systems:
     mo = law(np.asarray(t, dtype=float))
     cfg = np.broadcast_to(np.asarray(config), mo.t.shape)
     if np.any(mo.config != cfg):
@@ -118,8 +134,14 @@ def _as_samples(motion: MotionLaw | PlatformMotion, t: np.ndarray | None) -> tup
     return None, motion
 
 
-def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, *,
-                     tol: Tolerances = DEFAULT_TOLERANCES, progress: Progress | None = None) -> ForceTrajectory:
+def inverse_dynamics(
+    mech: Mechanism,
+    motion: MotionLaw | PlatformMotion,
+    t: np.ndarray | None = None,
+    *,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    progress: Progress | None = None,
+) -> ForceTrajectory:
     """Driving, rod, middle-leg, spring and external forces along a prescribed motion.
 
     Args:
@@ -156,7 +178,8 @@ def inverse_dynamics(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.
         if kind is SingularKind.REMOVABLE and law is None:
             raise SingularityError(
                 f"sample {n} (t = {float(samples.t[n])!r} s) is singular (cond = {cond[n]:.3e}); "
-                "pass the motion as a MotionLaw to take the continuous limit")
+                "pass the motion as a MotionLaw to take the continuous limit"
+            )
         if kind is SingularKind.REMOVABLE:
             assert law is not None
             times, weights = derivative_stencil(law, float(samples.t[n]), cfg, tol)
@@ -194,8 +217,16 @@ def _platform_null_direction(W: np.ndarray) -> np.ndarray:
     return v * np.sign(v[np.argmax(np.abs(v))])
 
 
-def _trajectory(mech: Mechanism, samples: PlatformMotion, systems: _Systems, x: np.ndarray, cond: np.ndarray,
-                singular: np.ndarray, instants: list[SingularInstant], null_dir: np.ndarray) -> ForceTrajectory:
+def _trajectory(
+    mech: Mechanism,
+    samples: PlatformMotion,
+    systems: _Systems,
+    x: np.ndarray,
+    cond: np.ndarray,
+    singular: np.ndarray,
+    instants: list[SingularInstant],
+    null_dir: np.ndarray,
+) -> ForceTrajectory:
     """Forces from the solutions x (N, 13) = (u (4), lambda (9))."""
     N = len(samples)
     legs: LegKinematics = systems.legs
@@ -212,16 +243,36 @@ def _trajectory(mech: Mechanism, samples: PlatformMotion, systems: _Systems, x: 
     resid[finite] = np.max(np.abs(np.einsum("nij,nj->ni", systems.A[finite], x[finite]) - systems.b[finite]), axis=1)
     has_null = np.any(np.isfinite(null_dir))
     return ForceTrajectory(
-        t=samples.t.copy(), config=samples.config.copy(), p=legs.p, Fd=u[:, :3].copy(), rod_force=f,
-        rod_lateral=lateral, F4_Q=wrench[:, :3], M4_Q=wrench[:, 3:],
-        F_spring=np.asarray(mech.slide_law.spring_force(samples.d), dtype=float), F_ext=F_ext, cond=cond,
-        dynamics_residual=resid, closure_residual=systems.loop, closure_measure=ClosureMeasure.CUT_GAP,
-        singular=singular.astype(str), singularities=tuple(sorted(instants, key=lambda s: s.t_s)),
-        engine=ENGINE, null_direction=null_dir if has_null else None)
+        t=samples.t.copy(),
+        config=samples.config.copy(),
+        p=legs.p,
+        Fd=u[:, :3].copy(),
+        rod_force=f,
+        rod_lateral=lateral,
+        F4_Q=wrench[:, :3],
+        M4_Q=wrench[:, 3:],
+        F_spring=np.asarray(mech.slide_law.spring_force(samples.d), dtype=float),
+        F_ext=F_ext,
+        cond=cond,
+        dynamics_residual=resid,
+        closure_residual=systems.loop,
+        closure_measure=ClosureMeasure.CUT_GAP,
+        singular=singular.astype(str),
+        singularities=tuple(sorted(instants, key=lambda s: s.t_s)),
+        engine=ENGINE,
+        null_direction=null_dir if has_null else None,
+    )
 
 
-def _sign_change_instants(mech: Mechanism, ws: Workspace, samples: PlatformMotion, law: MotionLaw | None,
-                          det_sign: np.ndarray, singular: np.ndarray, tol: Tolerances) -> list[SingularInstant]:
+def _sign_change_instants(
+    mech: Mechanism,
+    ws: Workspace,
+    samples: PlatformMotion,
+    law: MotionLaw | None,
+    det_sign: np.ndarray,
+    singular: np.ndarray,
+    tol: Tolerances,
+) -> list[SingularInstant]:
     """Instants where det A changes sign between two regular samples (a rank loss in between)."""
     found = []
     for k in sign_change_brackets(det_sign, singular, samples.config):

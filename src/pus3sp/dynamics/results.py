@@ -110,15 +110,31 @@ class ForceTrajectory:
         if not np.all(np.isfinite(forces)):
             return False
         scale = np.maximum(1.0, np.max(np.abs(forces), axis=1)) if forces.size else np.ones(0)
-        return bool(np.all(self.dynamics_residual[det] <= tol.force * scale)
-                    and np.all(self.closure_residual[det] <= tol.loop))
+        return bool(
+            np.all(self.dynamics_residual[det] <= tol.force * scale) and np.all(self.closure_residual[det] <= tol.loop)
+        )
 
-    def select(self, keep: slice | np.ndarray, singularities: tuple[SingularInstant, ...] | None = None
-               ) -> ForceTrajectory:
+    def select(
+        self, keep: slice | np.ndarray, singularities: tuple[SingularInstant, ...] | None = None
+    ) -> ForceTrajectory:
         """The samples ``keep`` (and the given instants, default all) as a trajectory of their own."""
         fields = {name: getattr(self, name) for name in self.__dataclass_fields__}
-        for name in ("t", "config", "p", "Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "F_spring", "F_ext",
-                     "cond", "dynamics_residual", "closure_residual", "singular"):
+        for name in (
+            "t",
+            "config",
+            "p",
+            "Fd",
+            "rod_force",
+            "rod_lateral",
+            "F4_Q",
+            "M4_Q",
+            "F_spring",
+            "F_ext",
+            "cond",
+            "dynamics_residual",
+            "closure_residual",
+            "singular",
+        ):
             fields[name] = fields[name][keep]
         if self.null_direction is not None:
             fields["null_direction"] = self.null_direction[keep]
@@ -130,10 +146,24 @@ class ForceTrajectory:
         """Consecutive pieces of one run as one trajectory (same engine and closure measure)."""
         first = parts[0]
         fields = {name: getattr(first, name) for name in first.__dataclass_fields__}
-        for name in ("t", "config", "p", "Fd", "rod_force", "rod_lateral", "F4_Q", "M4_Q", "F_spring", "F_ext",
-                     "cond", "dynamics_residual", "closure_residual", "singular"):
+        for name in (
+            "t",
+            "config",
+            "p",
+            "Fd",
+            "rod_force",
+            "rod_lateral",
+            "F4_Q",
+            "M4_Q",
+            "F_spring",
+            "F_ext",
+            "cond",
+            "dynamics_residual",
+            "closure_residual",
+            "singular",
+        ):
             fields[name] = np.concatenate([getattr(p, name) for p in parts])
         if first.null_direction is not None:
-            fields["null_direction"] = np.concatenate([p.null_direction for p in parts])  # type: ignore[misc]
+            fields["null_direction"] = np.concatenate([p.null_direction for p in parts])
         fields["singularities"] = tuple(s for p in parts for s in p.singularities)
         return ForceTrajectory(**fields)

@@ -22,8 +22,11 @@ def kind_of(inconsistency: float, tol: Tolerances = DEFAULT_TOLERANCES) -> Singu
 
 def sign_change_brackets(det_sign: np.ndarray, singular: np.ndarray, config: np.ndarray) -> list[int]:
     """Samples k with a sign change of det between k and k + 1, both regular and in one configuration."""
-    return [int(k) for k in np.flatnonzero(det_sign[:-1] * det_sign[1:] < 0)
-            if not singular[k] and not singular[k + 1] and config[k] == config[k + 1]]
+    return [
+        int(k)
+        for k in np.flatnonzero(det_sign[:-1] * det_sign[1:] < 0)
+        if not singular[k] and not singular[k + 1] and config[k] == config[k + 1]
+    ]
 
 
 def dedupe_instants(instants: list[SingularInstant], t: np.ndarray) -> list[SingularInstant]:
@@ -37,8 +40,13 @@ def dedupe_instants(instants: list[SingularInstant], t: np.ndarray) -> list[Sing
     return kept
 
 
-def flag_parallel_bands(instants: list[SingularInstant], t: np.ndarray, cond: np.ndarray,
-                        singular: np.ndarray, threshold: float = DEFAULT_TOLERANCES.band_cond) -> None:
+def flag_parallel_bands(
+    instants: list[SingularInstant],
+    t: np.ndarray,
+    cond: np.ndarray,
+    singular: np.ndarray,
+    threshold: float = DEFAULT_TOLERANCES.band_cond,
+) -> None:
     """Label, in place, the contiguous samples with cond > threshold around each parallel (or unresolved)
     instant with that instant's kind."""
     for s in instants:
@@ -76,8 +84,9 @@ def band_of(instant: SingularInstant, t: np.ndarray, singular: np.ndarray) -> tu
     return float(t[lo]), float(t[hi])
 
 
-def derivative_stencil(law: MotionLaw, t: float, config: int, tol: Tolerances = DEFAULT_TOLERANCES
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def derivative_stencil(
+    law: MotionLaw, t: float, config: int, tol: Tolerances = DEFAULT_TOLERANCES
+) -> tuple[np.ndarray, np.ndarray]:
     """Times and weights of a finite-difference d/dt at t that stays in one configuration and in the
     law's time span.
 
@@ -98,8 +107,10 @@ def derivative_stencil(law: MotionLaw, t: float, config: int, tol: Tolerances = 
         end = t + side * 4 * h
         if lo <= end <= hi and np.all(law(np.array([t + side * h, end])).config == config):
             return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
-    raise SingularityError(f"cannot take the limit at the singular sample t = {t!r} s: no side of it stays in "
-                           f"configuration {config} within the motion's span {law.t_span} s for a finite difference")
+    raise SingularityError(
+        f"cannot take the limit at the singular sample t = {t!r} s: no side of it stays in "
+        f"configuration {config} within the motion's span {law.t_span} s for a finite difference"
+    )
 
 
 def group_indeterminate(t: np.ndarray, config: np.ndarray, singular: np.ndarray) -> list[SingularInstant]:

@@ -69,8 +69,10 @@ def _check_matches(chain: ClosedChain, expected: ClosedChain, source: str, tol: 
         gap = np.max(np.abs(m.jointPlacements[j].homogeneous - e.jointPlacements[j].homogeneous))
         dm = np.max(np.abs(m.inertias[j].toDynamicParameters() - e.inertias[j].toDynamicParameters()))
         if gap > tol or dm > tol:
-            raise URDFError(f"{source}: joint {m.names[j]!r} does not match the parameters (placement differs "
-                            f"by {gap:.3e}, inertia parameters by {dm:.3e}): regenerate the URDF from them")
+            raise URDFError(
+                f"{source}: joint {m.names[j]!r} does not match the parameters (placement differs "
+                f"by {gap:.3e}, inertia parameters by {dm:.3e}): regenerate the URDF from them"
+            )
 
 
 def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | None = None) -> Mechanism:

@@ -152,9 +152,18 @@ class LawClassification:
         return float(self.t[bad[0]]) if bad.size else None
 
 
-def classify_samples(law: SlideLaw, t: np.ndarray, d: np.ndarray, dd: np.ndarray, ddd: np.ndarray,
-                     Fw: np.ndarray, *, force_tol: float = FORCE_TOL_N, length_tol: float = LENGTH_TOL_M,
-                     rate_tol: float = RATE_TOL) -> LawClassification:
+def classify_samples(
+    law: SlideLaw,
+    t: np.ndarray,
+    d: np.ndarray,
+    dd: np.ndarray,
+    ddd: np.ndarray,
+    Fw: np.ndarray,
+    *,
+    force_tol: float = FORCE_TOL_N,
+    length_tol: float = LENGTH_TOL_M,
+    rate_tol: float = RATE_TOL,
+) -> LawClassification:
     """Check a prescribed slide motion d(t) and the middle-leg force Fw(t) against the law.
 
     Rules, per sample:
@@ -197,8 +206,11 @@ def classify_samples(law: SlideLaw, t: np.ndarray, d: np.ndarray, dd: np.ndarray
             err = abs(Fw[k] - law.F_pre)
             margin[k] = np.inf if err <= force_tol else -err
             consistent[k] = err <= force_tol
-            reason[k] = ("leaving d0: locking force would exceed F_pre (unlock)" if consistent[k]
-                         else "leaving d0 but Fw != F_pre")
+            reason[k] = (
+                "leaving d0: locking force would exceed F_pre (unlock)"
+                if consistent[k]
+                else "leaving d0 but Fw != F_pre"
+            )
         elif at_stop:
             regime[k] = Regime.END_STOP.value
             margin[k] = Fw[k] - law.F_max

@@ -72,10 +72,20 @@ def _link(name: str, body: str = "") -> str:
     return f'  <link name="{name}">\n{body}  </link>\n'
 
 
-def _joint(name: str, kind: str, parent: str, child: str, xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0),
-           axis: tuple[float, float, float] | None = None, limit: tuple[float, float] | None = None) -> str:
-    s = (f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/><child link="{child}"/>\n'
-         f'    <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n')
+def _joint(
+    name: str,
+    kind: str,
+    parent: str,
+    child: str,
+    xyz=(0.0, 0.0, 0.0),
+    rpy=(0.0, 0.0, 0.0),
+    axis: tuple[float, float, float] | None = None,
+    limit: tuple[float, float] | None = None,
+) -> str:
+    s = (
+        f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/><child link="{child}"/>\n'
+        f'    <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n'
+    )
     if axis is not None:
         s += f'    <axis xyz="{_vec(axis)}"/>\n'
     if limit is not None:
@@ -95,13 +105,16 @@ def mechanism_urdf(p: MechanismParams, name: str = "pus3sp") -> str:
 
     # Base: disk, three rails, the column carrying S.
     rail_h = p_home + 0.6 * p.l1
-    base_vis = _visual("base_disk", f'<cylinder radius="{_f(1.2 * p.b)}" length="0.01"/>',
-                       (0.0, 0.0, -0.005), colour="base")
+    base_vis = _visual(
+        "base_disk", f'<cylinder radius="{_f(1.2 * p.b)}" length="0.01"/>', (0.0, 0.0, -0.005), colour="base"
+    )
     for i, (bx, by, _) in zip(LEGS, B):
-        base_vis += _visual(f"rail{i}", f'<box size="0.012 0.012 {_f(rail_h)}"/>',
-                            (1.06 * bx, 1.06 * by, 0.5 * rail_h), colour="rail")
-    base_vis += _visual("column", f'<cylinder radius="0.012" length="{_f(p.l0)}"/>',
-                        (0.0, 0.0, 0.5 * p.l0), colour="middle")
+        base_vis += _visual(
+            f"rail{i}", f'<box size="0.012 0.012 {_f(rail_h)}"/>', (1.06 * bx, 1.06 * by, 0.5 * rail_h), colour="rail"
+        )
+    base_vis += _visual(
+        "column", f'<cylinder radius="0.012" length="{_f(p.l0)}"/>', (0.0, 0.0, 0.5 * p.l0), colour="middle"
+    )
     out.append(_link("base", base_vis))
 
     # Middle S(P) leg: three revolute joints at S, then the slide along w.
@@ -112,16 +125,22 @@ def mechanism_urdf(p: MechanismParams, name: str = "pus3sp") -> str:
     out.append(_link("mid_y"))
     out.append(_joint("S_rz", "revolute", "mid_y", "mid_sleeve", axis=(0, 0, 1), limit=big))
     sleeve = 0.6 * p.d0
-    out.append(_link("mid_sleeve",
-                     _visual("S_ball", '<sphere radius="0.02"/>', colour="middle")
-                     + _visual("sleeve", f'<cylinder radius="0.014" length="{_f(sleeve)}"/>',
-                               (0.0, 0.0, 0.5 * sleeve), colour="middle")))
-    out.append(_joint("slide", "prismatic", "mid_sleeve", "platform", (0.0, 0.0, p.d0), axis=(0, 0, 1),
-                      limit=(-p.d0, p.d0)))
+    out.append(
+        _link(
+            "mid_sleeve",
+            _visual("S_ball", '<sphere radius="0.02"/>', colour="middle")
+            + _visual(
+                "sleeve", f'<cylinder radius="0.014" length="{_f(sleeve)}"/>', (0.0, 0.0, 0.5 * sleeve), colour="middle"
+            ),
+        )
+    )
+    out.append(
+        _joint("slide", "prismatic", "mid_sleeve", "platform", (0.0, 0.0, p.d0), axis=(0, 0, 1), limit=(-p.d0, p.d0))
+    )
     plunger = 0.5 * p.d0
-    plat_vis = (_visual("platform_disk", f'<cylinder radius="{_f(p.a)}" length="0.008"/>', colour="platform")
-                + _visual("plunger", f'<cylinder radius="0.008" length="{_f(plunger)}"/>',
-                          (0.0, 0.0, -0.5 * plunger), colour="middle"))
+    plat_vis = _visual("platform_disk", f'<cylinder radius="{_f(p.a)}" length="0.008"/>', colour="platform") + _visual(
+        "plunger", f'<cylinder radius="0.008" length="{_f(plunger)}"/>', (0.0, 0.0, -0.5 * plunger), colour="middle"
+    )
     for i, ai in zip(LEGS, A):
         plat_vis += _visual(f"A{i}_ball", '<sphere radius="0.012"/>', tuple(ai), colour="joint")
     out.append(_link("platform", _inertial(p.m, (0.0, 0.0, 0.0), p.inertia_matrix) + plat_vis))
@@ -133,17 +152,32 @@ def mechanism_urdf(p: MechanismParams, name: str = "pus3sp") -> str:
     rod_inertia = np.diag([p.m_rod * p.l1**2 / 12.0, p.m_rod * p.l1**2 / 12.0, 0.0])
     for k, i in enumerate(LEGS):
         bx, by, _ = B[k]
-        out.append(_joint(f"P{i}", "prismatic", "base", f"slider{i}", (bx, by, p_home), axis=(0, 0, 1),
-                          limit=(-p_home, p.l0 + p.d0)))
-        out.append(_link(f"slider{i}", _inertial(p.m_d, (0.0, 0.0, 0.0), np.zeros((3, 3)))
-                         + _visual(f"slider{i}_box", '<box size="0.04 0.04 0.03"/>',
-                                   rpy=(0.0, 0.0, float(sigma()[k])), colour="slider")))
-        out.append(_joint(f"U{i}_a", "revolute", f"slider{i}", f"cross{i}", rpy=_rpy(R0[k]),
-                          axis=(0, 1, 0), limit=big))
+        out.append(
+            _joint(
+                f"P{i}",
+                "prismatic",
+                "base",
+                f"slider{i}",
+                (bx, by, p_home),
+                axis=(0, 0, 1),
+                limit=(-p_home, p.l0 + p.d0),
+            )
+        )
+        out.append(
+            _link(
+                f"slider{i}",
+                _inertial(p.m_d, (0.0, 0.0, 0.0), np.zeros((3, 3)))
+                + _visual(
+                    f"slider{i}_box", '<box size="0.04 0.04 0.03"/>', rpy=(0.0, 0.0, float(sigma()[k])), colour="slider"
+                ),
+            )
+        )
+        out.append(_joint(f"U{i}_a", "revolute", f"slider{i}", f"cross{i}", rpy=_rpy(R0[k]), axis=(0, 1, 0), limit=big))
         out.append(_link(f"cross{i}", _visual(f"U{i}_ball", '<sphere radius="0.012"/>', colour="joint")))
         out.append(_joint(f"U{i}_b", "revolute", f"cross{i}", f"rod{i}", axis=(1, 0, 0), limit=big))
-        rod_body = _visual(f"rod{i}_cyl", f'<cylinder radius="0.006" length="{_f(p.l1)}"/>',
-                           (0.0, 0.0, 0.5 * p.l1), colour="rod")
+        rod_body = _visual(
+            f"rod{i}_cyl", f'<cylinder radius="0.006" length="{_f(p.l1)}"/>', (0.0, 0.0, 0.5 * p.l1), colour="rod"
+        )
         if p.m_rod > 0.0:
             rod_body = _inertial(p.m_rod, (0.0, 0.0, 0.5 * p.l1), rod_inertia) + rod_body
         out.append(_link(f"rod{i}", rod_body))
@@ -152,15 +186,19 @@ def mechanism_urdf(p: MechanismParams, name: str = "pus3sp") -> str:
 
     # Cut spherical joints and actuators.
     for i in LEGS:
-        out.append(f'  <loop_joint name="S_A{i}" type="spherical">\n'
-                   f'    <link1 link="rod{i}_tip" xyz="0 0 0" rpy="0 0 0"/>\n'
-                   f'    <link2 link="platform_A{i}" xyz="0 0 0" rpy="0 0 0"/>\n'
-                   f'  </loop_joint>\n')
+        out.append(
+            f'  <loop_joint name="S_A{i}" type="spherical">\n'
+            f'    <link1 link="rod{i}_tip" xyz="0 0 0" rpy="0 0 0"/>\n'
+            f'    <link2 link="platform_A{i}" xyz="0 0 0" rpy="0 0 0"/>\n'
+            f"  </loop_joint>\n"
+        )
     for i in LEGS:
-        out.append(f'  <transmission name="P{i}_transmission">\n'
-                   f'    <type>transmission_interface/SimpleTransmission</type>\n'
-                   f'    <joint name="P{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>\n'
-                   f'    <actuator name="P{i}_motor"><mechanicalReduction>1</mechanicalReduction></actuator>\n'
-                   f'  </transmission>\n')
+        out.append(
+            f'  <transmission name="P{i}_transmission">\n'
+            f"    <type>transmission_interface/SimpleTransmission</type>\n"
+            f'    <joint name="P{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>\n'
+            f'    <actuator name="P{i}_motor"><mechanicalReduction>1</mechanicalReduction></actuator>\n'
+            f"  </transmission>\n"
+        )
     out.append("</robot>\n")
     return "".join(out)

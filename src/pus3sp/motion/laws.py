@@ -21,8 +21,9 @@ from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import CaseStudy, MechanismParams
 
 
-def case_study_motion(cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None,
-                      force_config: int | None = None) -> PlatformMotion:
+def case_study_motion(
+    cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None, force_config: int | None = None
+) -> PlatformMotion:
     """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).
 
     Configuration 2 holds for t >= t_switch, with d = d0 - depth sin^2(pi (t - t_switch));
@@ -64,7 +65,8 @@ def grid(t0: float, t1: float, dt: float, *, must_include: tuple[float, ...] = (
         if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
             raise MotionError(
                 f"dt = {dt!r} s does not divide {t - t0!r} s: the samples would miss {name} t = {t!r} s "
-                f"(choose dt = {(t - t0) / max(1, math.ceil(k)):.6g} s or another divisor)")
+                f"(choose dt = {(t - t0) / max(1, math.ceil(k)):.6g} s or another divisor)"
+            )
     return grid_points(t0, dt, 0, n + 1)
 
 

@@ -65,8 +65,16 @@ class PlatformMotion:
     def at(self, k: int | slice | np.ndarray) -> PlatformMotion:
         """The samples ``k`` as a motion of their own."""
         sl = np.atleast_1d(np.arange(len(self))[k])
-        return PlatformMotion(self.t[sl], self.phi[sl], self.dphi[sl], self.ddphi[sl], self.d[sl],
-                              self.dd[sl], self.ddd[sl], self.config[sl])
+        return PlatformMotion(
+            self.t[sl],
+            self.phi[sl],
+            self.dphi[sl],
+            self.ddphi[sl],
+            self.d[sl],
+            self.dd[sl],
+            self.ddd[sl],
+            self.config[sl],
+        )
 
 
 def check_locked_slide(motion: PlatformMotion, d0: float, tol: float = 1e-12) -> None:
@@ -80,5 +88,7 @@ def check_locked_slide(motion: PlatformMotion, d0: float, tol: float = 1e-12) ->
         bad = locked & (np.abs(values - target) > tol * max(1.0, abs(target)))
         if bad.any():
             k = int(np.argmax(bad))
-            raise MotionError(f"configuration 1 (slide locked) needs {name} = {target!r} but sample {k} "
-                              f"(t = {float(motion.t[k])!r} s) has {name} = {float(values[k])!r}")
+            raise MotionError(
+                f"configuration 1 (slide locked) needs {name} = {target!r} but sample {k} "
+                f"(t = {float(motion.t[k])!r} s) has {name} = {float(values[k])!r}"
+            )

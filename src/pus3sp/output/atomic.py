@@ -29,14 +29,29 @@ STAGING_TAG = ".pus3sp-staging-"
 RETIRED_TAG = ".pus3sp-retired-"
 #: Every file name a pus3sp command writes into an output folder: a folder holding nothing else is a
 #: pus3sp output folder, which a new run may replace as a whole.
-OUTPUT_NAMES = frozenset({
-    "case_study.csv", "case_study_columns.json", "summary.json",
-    "fig3_driving_forces_config1.png", "fig4_driving_forces_config2.png",
-    "fig5_platform_constraint_forces_config1.png", "fig6_platform_constraint_forces_config2.png",
-    "fig7_external_and_spring_force_config2.png", "fig8_rod_forces_and_middle_leg_moment.png",
-    "simulation.csv", "simulation_columns.json", "simulation_locked.csv", "events.json", "loads.csv",
-    "law_check.csv", "shock_comparison.csv", "shock.png", "tracking.png", "regime.png",
-})
+OUTPUT_NAMES = frozenset(
+    {
+        "case_study.csv",
+        "case_study_columns.json",
+        "summary.json",
+        "fig3_driving_forces_config1.png",
+        "fig4_driving_forces_config2.png",
+        "fig5_platform_constraint_forces_config1.png",
+        "fig6_platform_constraint_forces_config2.png",
+        "fig7_external_and_spring_force_config2.png",
+        "fig8_rod_forces_and_middle_leg_moment.png",
+        "simulation.csv",
+        "simulation_columns.json",
+        "simulation_locked.csv",
+        "events.json",
+        "loads.csv",
+        "law_check.csv",
+        "shock_comparison.csv",
+        "shock.png",
+        "tracking.png",
+        "regime.png",
+    }
+)
 
 
 def output_error(path: Path | str, exc: OSError, what: str = "cannot write") -> OutputError:
@@ -51,7 +66,7 @@ def _usual_mode() -> int:
     return 0o666 & ~umask
 
 
-def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> Path:
+def write_atomic(path: str | Path, writer: Callable[[Path], object]) -> Path:
     """Call ``writer(tmp_path)`` to produce the file, then atomically move it to ``path``.
 
     Raises:
@@ -62,8 +77,7 @@ def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> Path:
     if path.is_dir():
         raise OutputError(f"cannot write {str(path)!r}: it is a directory")
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
-                                   suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
         os.close(fd)
     except OSError as exc:
         raise output_error(path, exc, "cannot create") from None
@@ -121,7 +135,7 @@ def _pid_alive(pid: int) -> bool:
 
 def remove_stale(parent: Path, name: str) -> list[Path]:
     """Remove staging/retired folders and temporary files of ``name`` in ``parent`` left by dead runs."""
-    removed = []
+    removed: list[Path] = []
     if not parent.is_dir():
         return removed
     for entry in parent.iterdir():
@@ -129,7 +143,7 @@ def remove_stale(parent: Path, name: str) -> list[Path]:
         for tag in (STAGING_TAG, RETIRED_TAG):
             prefix = f".{name}{tag}"
             if n.startswith(prefix):
-                pid = n[len(prefix):].split("-", 1)[0]
+                pid = n[len(prefix) :].split("-", 1)[0]
                 if pid.isdigit() and not _pid_alive(int(pid)):
                     shutil.rmtree(entry, ignore_errors=True)
                     removed.append(entry)
@@ -169,7 +183,8 @@ class OutputFolder:
                 raise OutputError(
                     f"output folder {str(out)!r} holds files this run does not write ({', '.join(foreign[:5])}"
                     f"{', ...' if len(foreign) > 5 else ''}): a run replaces its folder as a whole, so choose "
-                    "an empty or new folder")
+                    "an empty or new folder"
+                )
         parent = out.parent if str(out.parent) else Path(".")
         missing = []
         p = parent
@@ -187,8 +202,9 @@ class OutputFolder:
             raise output_error(out, exc, "output folder cannot be written:") from None
         return self.stage
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is not None:
             self._cleanup()
             if isinstance(exc, OSError) and not isinstance(exc, OutputError):

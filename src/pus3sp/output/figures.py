@@ -26,12 +26,21 @@ from pus3sp.studies.case_study import CaseStudyResult
 FIGURES = {
     "fig3_driving_forces_config1.png": ("Fig. 3  Driving forces, configuration 1", 1, "Fd"),
     "fig4_driving_forces_config2.png": ("Fig. 4  Driving forces, configuration 2", 2, "Fd"),
-    "fig5_platform_constraint_forces_config1.png": ("Fig. 5  Middle-leg force on the platform {Q}, configuration 1",
-                                                    1, "F4"),
-    "fig6_platform_constraint_forces_config2.png": ("Fig. 6  Middle-leg force on the platform {Q}, configuration 2",
-                                                    2, "F4"),
-    "fig7_external_and_spring_force_config2.png": ("Fig. 7  External force and spring force, configuration 2",
-                                                   2, "ext"),
+    "fig5_platform_constraint_forces_config1.png": (
+        "Fig. 5  Middle-leg force on the platform {Q}, configuration 1",
+        1,
+        "F4",
+    ),
+    "fig6_platform_constraint_forces_config2.png": (
+        "Fig. 6  Middle-leg force on the platform {Q}, configuration 2",
+        2,
+        "F4",
+    ),
+    "fig7_external_and_spring_force_config2.png": (
+        "Fig. 7  External force and spring force, configuration 2",
+        2,
+        "ext",
+    ),
 }
 
 
@@ -57,8 +66,10 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
         curves = {f"$F_{a}$": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
         curves["$F_{pre}$"] = np.full(t.shape, result.config.mechanism.F_pre)
     else:
-        curves = {"$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
-                  "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel]}
+        curves = {
+            "$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
+            "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel],
+        }
     fig, ax = plt.subplots(figsize=(8.0, 4.5), dpi=110)
     for label, y in curves.items():
         style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == "$F_{pre}$" else {"lw": 1.4}
@@ -73,8 +84,13 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
         if s.kind == "parallel":
             lo, hi = band_of(s, f.t, f.singular) or (s.t_s, s.t_s)
             pad = max(0.0, 0.004 * (t[-1] - t[0]) - 0.5 * (hi - lo))  # widened to be visible at this scale
-            ax.axvspan(lo - pad, hi + pad, color="tab:red", alpha=0.18,
-                       label="parallel singularity: flagged band, not drawn" if first_band else None)
+            ax.axvspan(
+                lo - pad,
+                hi + pad,
+                color="tab:red",
+                alpha=0.18,
+                label="parallel singularity: flagged band, not drawn" if first_band else None,
+            )
             ax.axvline(s.t_s, color="tab:red", lw=0.8)
             first_band = False
         else:
@@ -86,8 +102,9 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     if clipped:
-        ax.text(0.01, 0.02, "curves clipped near the singular bands", transform=ax.transAxes, fontsize=8,
-                color="tab:red")
+        ax.text(
+            0.01, 0.02, "curves clipped near the singular bands", transform=ax.transAxes, fontsize=8, color="tab:red"
+        )
     ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
     fig.tight_layout()
     return fig
@@ -115,6 +132,7 @@ def render_figures(result: CaseStudyResult) -> dict[str, bytes]:
 
 # --- forward simulation ----------------------------------------------------------------------
 
+
 def render_tracking(cols: dict[str, np.ndarray], title: str) -> bytes:
     """d and the Euler angles against the reference, and the tracking errors."""
     fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
@@ -139,8 +157,7 @@ def render_tracking(cols: dict[str, np.ndarray], title: str) -> bytes:
     return _png(fig)
 
 
-def render_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[SimulationEvent],
-                title: str) -> bytes:
+def render_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[SimulationEvent], title: str) -> bytes:
     """The slide's regime, its force Fw against F_pre and F_max, and d, over time."""
     order = [Regime.LOCKED.value, Regime.SPRING.value, Regime.END_STOP.value]
     t = cols["t_s"]
@@ -168,8 +185,9 @@ def render_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[S
     return _png(fig)
 
 
-def render_shock(runs: Sequence[tuple[str, SimulationResult]], title: str,
-               window: tuple[float, float] | None = None) -> bytes:
+def render_shock(
+    runs: Sequence[tuple[str, SimulationResult]], title: str, window: tuple[float, float] | None = None
+) -> bytes:
     """Actuator forces, middle-leg force and spring energy of several shock runs.
 
     Left: the whole run (its peaks include the relock impact); right, when ``window`` is given: the
@@ -180,7 +198,9 @@ def render_shock(runs: Sequence[tuple[str, SimulationResult]], title: str,
     for c in range(ncol):
         ax = axes[:, c]
         for label, sim in runs:
-            sel = np.ones(sim.t.shape, bool) if c == 0 else (sim.t >= window[0]) & (sim.t <= window[1])
+            sel = (
+                np.ones(sim.t.shape, bool) if window is None or c == 0 else (sim.t >= window[0]) & (sim.t <= window[1])
+            )
             ax[0].plot(sim.t[sel], np.max(np.abs(sim.Fd[sel]), axis=1), label=f"{label}: max_i |Fd_i|")
             ax[1].plot(sim.t[sel], sim.Fw[sel], label=f"{label}: Fw (middle leg on platform, +w)")
             ax[2].plot(sim.t[sel], sim.E_spring[sel], label=f"{label}: spring energy")

@@ -10,8 +10,10 @@ from pus3sp.studies.case_study import CaseStudyResult
 
 def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:
     f = result.forces
-    print(f"pus3sp case study: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
-          f"switch at {result.config.case_study.t_switch:g} s (computed in {elapsed_s:.1f} s)")
+    print(
+        f"pus3sp case study: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
+        f"switch at {result.config.case_study.t_switch:g} s (computed in {elapsed_s:.1f} s)"
+    )
     print()
     print(f"{'quantity [N]':<12} {'config 1 min':>13} {'config 1 max':>13} {'config 2 min':>13} {'config 2 max':>13}")
     ranges = summary["ranges_well_conditioned_samples"]
@@ -21,9 +23,11 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
             lo, hi = ranges.get(cfg, {}).get(name, (float("nan"), float("nan")))
             row += f" {lo:13.4f} {hi:13.4f}"
         print(row)
-    print(f"(ranges over the well-conditioned samples, cond < {summary['well_conditioned_cond_threshold']:g}: "
-          "closer to the parallel singularities the forces grow without bound, so ranges taken there would "
-          "only reflect the sampling; summary.json also has the ranges over all samples outside the flagged bands)")
+    print(
+        f"(ranges over the well-conditioned samples, cond < {summary['well_conditioned_cond_threshold']:g}: "
+        "closer to the parallel singularities the forces grow without bound, so ranges taken there would "
+        "only reflect the sampling; summary.json also has the ranges over all samples outside the flagged bands)"
+    )
     print()
     print("singular instants:")
     for s in summary["singularities"]:
@@ -34,8 +38,10 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
     for c in summary["paper_claims"]:
         print(f"  [{'true ' if c['holds'] else 'false'}] {c['claim']}")
     print()
-    print(f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "
-          f"{summary['max_loop_residual']['position_m']:.2e} m")
+    print(
+        f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "
+        f"{summary['max_loop_residual']['position_m']:.2e} m"
+    )
     print("files:")
     for p in files:
         print(f"  {p}")

@@ -20,8 +20,19 @@ from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
 from pus3sp.tolerances import DEFAULT_TOLERANCES as TOL
 
-RANGE_COLUMNS = ("Fd1_N", "Fd2_N", "Fd3_N", "f1_N", "f2_N", "f3_N", "Fu_N_Q", "Fv_N_Q", "Fw_N_Q",
-                 "F_spring_N", "F_ext_N")
+RANGE_COLUMNS = (
+    "Fd1_N",
+    "Fd2_N",
+    "Fd3_N",
+    "f1_N",
+    "f2_N",
+    "f3_N",
+    "Fu_N_Q",
+    "Fv_N_Q",
+    "Fw_N_Q",
+    "F_spring_N",
+    "F_ext_N",
+)
 
 
 def _columns(f: ForceTrajectory) -> dict[str, np.ndarray]:
@@ -30,8 +41,6 @@ def _columns(f: ForceTrajectory) -> dict[str, np.ndarray]:
     cols.update({f"F{a}_N_Q": f.F4_Q[:, k] for k, a in enumerate("uvw")})
     cols["F_spring_N"], cols["F_ext_N"] = f.F_spring, f.F_ext
     return cols
-
-
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -56,13 +65,15 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     cs = result.config.case_study
     regular = f.singular != "parallel"
     cols = _columns(f)
+
     def ranges_of(mask: np.ndarray) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for cfg in (1, 2):
             sel = mask & (f.config == cfg)
             if sel.any():
-                out[f"config{cfg}"] = {name: [_round(np.min(cols[name][sel])), _round(np.max(cols[name][sel]))]
-                                       for name in RANGE_COLUMNS}
+                out[f"config{cfg}"] = {
+                    name: [_round(np.min(cols[name][sel])), _round(np.max(cols[name][sel]))] for name in RANGE_COLUMNS
+                }
         return out
 
     ranges = ranges_of(regular)
@@ -71,14 +82,20 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
     left, right = result.at_switch
     lc, rc = _columns(left), _columns(right)
-    jumps = {name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]),
-                    "jump": _round(rc[name][0] - lc[name][0])} for name in RANGE_COLUMNS}
+    jumps = {
+        name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]), "jump": _round(rc[name][0] - lc[name][0])}
+        for name in RANGE_COLUMNS
+    }
 
     calm = f.cond < TOL.well_conditioned_cond
     bands = []
     for s in f.singularities:
-        entry: dict[str, Any] = {"t_s": _round(s.t_s), "kind": s.kind, "config": s.config,
-                                 "inconsistency": _round(s.inconsistency)}
+        entry: dict[str, Any] = {
+            "t_s": _round(s.t_s),
+            "kind": s.kind,
+            "config": s.config,
+            "inconsistency": _round(s.inconsistency),
+        }
         if s.kind == "parallel":
             band = band_of(s, f.t, f.singular)
             if band is not None:
@@ -89,67 +106,105 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     c2 = regular & (f.config == 2)
     claims = []
     fw1 = f.F4_Q[c1, 2]
-    claims.append({
-        "claim": "0-2 s: the constraint force along w stays below F_pre, so the slide stays locked (configuration 1)",
-        "holds": bool(np.max(fw1) < p.F_pre),
-        "numbers": {"Fw_max_N": _round(np.max(fw1)), "Fw_min_N": _round(np.min(fw1)), "F_pre_N": p.F_pre,
-                    "intervals_with_Fw_above_F_pre_s": _intervals(f.t, c1 & (f.F4_Q[:, 2] >= p.F_pre)),
-                    "Fw_max_where_cond_below_300_N": _round(np.max(f.F4_Q[c1 & calm, 2])),
-                    "note": "Fw exceeds F_pre only next to the parallel singularities (the paper missed them): "
-                            "there the force-triggered slide would unlock"},
-    })
+    claims.append(
+        {
+            "claim": "0-2 s: the constraint force along w stays below F_pre, "
+            "so the slide stays locked (configuration 1)",
+            "holds": bool(np.max(fw1) < p.F_pre),
+            "numbers": {
+                "Fw_max_N": _round(np.max(fw1)),
+                "Fw_min_N": _round(np.min(fw1)),
+                "F_pre_N": p.F_pre,
+                "intervals_with_Fw_above_F_pre_s": _intervals(f.t, c1 & (f.F4_Q[:, 2] >= p.F_pre)),
+                "Fw_max_where_cond_below_300_N": _round(np.max(f.F4_Q[c1 & calm, 2])),
+                "note": "Fw exceeds F_pre only next to the parallel singularities (the paper missed them): "
+                "there the force-triggered slide would unlock",
+            },
+        }
+    )
     fs2 = f.F_spring[c2]
-    claims.append({
-        "claim": "2-4 s: the force along w (spring force) lies in [F_pre, F_max] (configuration 2)",
-        "holds": bool(np.min(fs2) >= p.F_pre - 1e-9 and np.max(fs2) <= p.F_max),
-        "numbers": {"F_spring_min_N": _round(np.min(fs2)), "F_spring_max_N": _round(np.max(fs2)),
-                    "F_pre_N": p.F_pre, "F_max_N": p.F_max},
-    })
+    claims.append(
+        {
+            "claim": "2-4 s: the force along w (spring force) lies in [F_pre, F_max] (configuration 2)",
+            "holds": bool(np.min(fs2) >= p.F_pre - 1e-9 and np.max(fs2) <= p.F_max),
+            "numbers": {
+                "F_spring_min_N": _round(np.min(fs2)),
+                "F_spring_max_N": _round(np.max(fs2)),
+                "F_pre_N": p.F_pre,
+                "F_max_N": p.F_max,
+            },
+        }
+    )
     span = {a: float(np.ptp(f.F4_Q[c1, k])) for k, a in enumerate("uv")}
     rel = {a: abs(jumps[f"F{a}_N_Q"]["jump"]) / span[a] for a in "uv"}
-    claims.append({
-        "claim": "Fu and Fv change little across the switch",
-        "holds": bool(max(rel.values()) < 0.05),
-        "numbers": {"jump_Fu_N": jumps["Fu_N_Q"]["jump"], "jump_Fv_N": jumps["Fv_N_Q"]["jump"],
-                    "config1_range_Fu_N": _round(span["u"]), "config1_range_Fv_N": _round(span["v"]),
-                    "relative_jump_max": _round(max(rel.values())), "threshold": 0.05},
-    })
+    claims.append(
+        {
+            "claim": "Fu and Fv change little across the switch",
+            "holds": bool(max(rel.values()) < 0.05),
+            "numbers": {
+                "jump_Fu_N": jumps["Fu_N_Q"]["jump"],
+                "jump_Fv_N": jumps["Fv_N_Q"]["jump"],
+                "config1_range_Fu_N": _round(span["u"]),
+                "config1_range_Fv_N": _round(span["v"]),
+                "relative_jump_max": _round(max(rel.values())),
+                "threshold": 0.05,
+            },
+        }
+    )
     jw = jumps["Fw_N_Q"]["jump"]
-    claims.append({
-        "claim": "Fw jumps at the switch, by an amount tied to the initial external force",
-        "holds": bool(abs(jw) > 1e-6),
-        "numbers": {"Fw_left_N": jumps["Fw_N_Q"]["left"], "Fw_right_N": jumps["Fw_N_Q"]["right"], "jump_N": jw,
-                    "F_ext_right_N": jumps["F_ext_N"]["right"],
-                    "note": "Fw(2-) = F_spring(2+) + F_ext(2+) - m * jump of d'' (the w line carries both)",
-                    "Fw_left_minus_(F_spring+F_ext-m*dd_jump)_N": _round(
-                        jumps["Fw_N_Q"]["left"] - (jumps["F_spring_N"]["right"] + jumps["F_ext_N"]["right"]
-                                                   - p.m * (-2.0 * np.pi**2 * cs.depth)))},
-    })
+    claims.append(
+        {
+            "claim": "Fw jumps at the switch, by an amount tied to the initial external force",
+            "holds": bool(abs(jw) > 1e-6),
+            "numbers": {
+                "Fw_left_N": jumps["Fw_N_Q"]["left"],
+                "Fw_right_N": jumps["Fw_N_Q"]["right"],
+                "jump_N": jw,
+                "F_ext_right_N": jumps["F_ext_N"]["right"],
+                "note": "Fw(2-) = F_spring(2+) + F_ext(2+) - m * jump of d'' (the w line carries both)",
+                "Fw_left_minus_(F_spring+F_ext-m*dd_jump)_N": _round(
+                    jumps["Fw_N_Q"]["left"]
+                    - (jumps["F_spring_N"]["right"] + jumps["F_ext_N"]["right"] - p.m * (-2.0 * np.pi**2 * cs.depth))
+                ),
+            },
+        }
+    )
     fd_jumps = [jumps[f"Fd{k}_N"]["jump"] for k in (1, 2, 3)]
-    claims.append({
-        "claim": "The driving forces are continuous at the switch",
-        "holds": bool(max(abs(j) for j in fd_jumps) < 1e-6),
-        "numbers": {"jump_Fd_N": fd_jumps,
-                    "explanation": "d'' jumps by -2 pi^2 depth at the switch, so each slider's acceleration jumps; "
-                                   "the rod forces do not (the w line passes through S), and Fd_i jumps by m_d "
-                                   "times the slider's acceleration jump",
-                    "m_d_times_dd_jump_N": _round(p.m_d * (-2.0 * np.pi**2 * cs.depth))},
-    })
-    claims.append({
-        "claim": "The driving forces change little at the switch (relative to their regular range)",
-        "holds": bool(max(abs(j) for j in fd_jumps) < 0.1 * float(np.ptp(f.Fd[c1]))),
-        "numbers": {"jump_Fd_N": fd_jumps, "config1_range_Fd_N": _round(np.ptp(f.Fd[c1]))},
-    })
+    claims.append(
+        {
+            "claim": "The driving forces are continuous at the switch",
+            "holds": bool(max(abs(j) for j in fd_jumps) < 1e-6),
+            "numbers": {
+                "jump_Fd_N": fd_jumps,
+                "explanation": "d'' jumps by -2 pi^2 depth at the switch, so each slider's acceleration jumps; "
+                "the rod forces do not (the w line passes through S), and Fd_i jumps by m_d "
+                "times the slider's acceleration jump",
+                "m_d_times_dd_jump_N": _round(p.m_d * (-2.0 * np.pi**2 * cs.depth)),
+            },
+        }
+    )
+    claims.append(
+        {
+            "claim": "The driving forces change little at the switch (relative to their regular range)",
+            "holds": bool(max(abs(j) for j in fd_jumps) < 0.1 * float(np.ptp(f.Fd[c1]))),
+            "numbers": {"jump_Fd_N": fd_jumps, "config1_range_Fd_N": _round(np.ptp(f.Fd[c1]))},
+        }
+    )
     corr = float(np.corrcoef(-f.F_ext[c2], f.F_spring[c2])[0, 1])
     corr_calm = float(np.corrcoef(-f.F_ext[c2 & calm], f.F_spring[c2 & calm])[0, 1])
-    claims.append({
-        "claim": "In configuration 2 the external force and the spring force follow the same trend "
-                 "(the middle leg resists the load)",
-        "holds": bool(corr > 0.8),
-        "numbers": {"correlation(-F_ext, F_spring)": _round(corr), "threshold": 0.8,
-                    "correlation_where_cond_below_300": _round(corr_calm),
-                    "note": "the pressing force -F_ext tracks F_spring except next to the parallel singularities"},
-    })
+    claims.append(
+        {
+            "claim": "In configuration 2 the external force and the spring force follow the same trend "
+            "(the middle leg resists the load)",
+            "holds": bool(corr > 0.8),
+            "numbers": {
+                "correlation(-F_ext, F_spring)": _round(corr),
+                "threshold": 0.8,
+                "correlation_where_cond_below_300": _round(corr_calm),
+                "note": "the pressing force -F_ext tracks F_spring except next to the parallel singularities",
+            },
+        }
+    )
     law = classify_inverse_dynamics(SlideLaw.from_params(p), f, result.motion)
     bad = law.determined & ~law.consistent
     joint_law = {
@@ -157,7 +212,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "consistent": bool(not bad.any()),
         "intervals_violating_the_law_s": _intervals(f.t, bad),
         "note": "where the locked slide would need Fw > F_pre, the prescribed locked motion is not what the "
-                "force-triggered slide would do: it would unlock (see pus3sp simulate)",
+        "force-triggered slide would do: it would unlock (see pus3sp simulate)",
     }
     return {
         **provenance(f.engine, result.config),
@@ -166,17 +221,19 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "ranges_well_conditioned_samples": ranges_calm,
         "well_conditioned_cond_threshold": TOL.well_conditioned_cond,
         "note_on_ranges": "outside the flagged bands but near a parallel singularity the forces are finite but "
-                          "large and depend on how close a sample falls: ranges_regular_samples change with dt, "
-                          "ranges_well_conditioned_samples (cond < threshold) do not",
+        "large and depend on how close a sample falls: ranges_regular_samples change with dt, "
+        "ranges_well_conditioned_samples (cond < threshold) do not",
         "singularities": bands,
         "parallel_band_cond_threshold": TOL.band_cond,
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
         "paper_claims": claims,
         "joint_law": joint_law,
         "max_dynamics_residual_N": _round(np.max(f.dynamics_residual[regular])),
-        "max_loop_residual": {"position_m": _round(np.max(f.closure_residual[:, 0])),
-                              "velocity_m_s": _round(np.max(f.closure_residual[:, 1])),
-                              "acceleration_m_s2": _round(np.max(f.closure_residual[:, 2]))},
+        "max_loop_residual": {
+            "position_m": _round(np.max(f.closure_residual[:, 0])),
+            "velocity_m_s": _round(np.max(f.closure_residual[:, 1])),
+            "acceleration_m_s2": _round(np.max(f.closure_residual[:, 2])),
+        },
     }
 
 
@@ -189,11 +246,19 @@ def provenance(engine: str, config: RunConfig) -> dict[str, Any]:
 
     from pus3sp import __version__
 
-    return {"engine": engine,
-            "versions": {"pus3sp": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
-                         "python": platform.python_version()},
-            "inputs": {"mechanism": dataclasses.asdict(config.mechanism),
-                       "case_study": dataclasses.asdict(config.case_study)}}
+    return {
+        "engine": engine,
+        "versions": {
+            "pus3sp": __version__,
+            "pinocchio": pinocchio.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+        "inputs": {
+            "mechanism": dataclasses.asdict(config.mechanism),
+            "case_study": dataclasses.asdict(config.case_study),
+        },
+    }
 
 
 def summary_json(summary: dict[str, Any]) -> str:

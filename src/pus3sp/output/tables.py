@@ -31,27 +31,58 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
     "f3_N": ("N", "rod", "axial force of rod 3 (compression > 0)"),
     "Fu_N_Q": ("N", "Q", "force of the middle leg on the platform, component along u"),
     "Fv_N_Q": ("N", "Q", "force of the middle leg on the platform, component along v"),
-    "Fw_N_Q": ("N", "Q", "force of the middle leg on the platform along w (> 0 pushes away from S); "
-                         "configuration 1: locking force, configuration 2: spring force"),
+    "Fw_N_Q": (
+        "N",
+        "Q",
+        "force of the middle leg on the platform along w (> 0 pushes away from S); "
+        "configuration 1: locking force, configuration 2: spring force",
+    ),
     "Mu_Nm_Q": ("N m", "Q", "moment of the middle leg's force about Q, along u (= ((S - Q) x F4)_u)"),
     "Mv_Nm_Q": ("N m", "Q", "moment about Q, along v"),
     "Mw_Nm_Q": ("N m", "Q", "moment about Q, along w (zero: the force passes through S on the w axis)"),
-    "F_spring_N": ("N", "Q", "spring force F_pre + K (d0 - d) along +w on the platform; in configuration 1 "
-                             "the preload held inside the locked slide"),
-    "F_ext_N": ("N", "Q", "external force along w at Q that makes the prescribed d(t) happen "
-                          "(< 0 presses the platform towards S); 0 in configuration 1"),
-    "cond": ("-", "-", "1-norm condition number of the platform's 6x6 wrench matrix (rod lines and the middle "
-                       "leg's force through S, moments scaled by 1/a); singular exactly where the force problem is"),
-    "singular": ("-", "-", "'' regular; 'removable': rank loss with a finite limit (value = the limit); "
-                           "'parallel': within the band around a parallel singularity (forces unbounded "
-                           "at the instant; empty force fields = no finite force exists)"),
-    "regime": ("-", "-", "regime of the middle slide under the force-triggered joint law (paper Fig. 2): "
-                         "locked, spring or end_stop"),
-    "law_consistent": ("-", "-", "true when the prescribed motion obeys the joint law at this sample "
-                                 "(locked: Fw <= F_pre; spring: Fw = F_spring(d); end stop: Fw >= F_max)"),
+    "F_spring_N": (
+        "N",
+        "Q",
+        "spring force F_pre + K (d0 - d) along +w on the platform; in configuration 1 "
+        "the preload held inside the locked slide",
+    ),
+    "F_ext_N": (
+        "N",
+        "Q",
+        "external force along w at Q that makes the prescribed d(t) happen "
+        "(< 0 presses the platform towards S); 0 in configuration 1",
+    ),
+    "cond": (
+        "-",
+        "-",
+        "1-norm condition number of the platform's 6x6 wrench matrix (rod lines and the middle "
+        "leg's force through S, moments scaled by 1/a); singular exactly where the force problem is",
+    ),
+    "singular": (
+        "-",
+        "-",
+        "'' regular; 'removable': rank loss with a finite limit (value = the limit); "
+        "'parallel': within the band around a parallel singularity (forces unbounded "
+        "at the instant; empty force fields = no finite force exists)",
+    ),
+    "regime": (
+        "-",
+        "-",
+        "regime of the middle slide under the force-triggered joint law (paper Fig. 2): locked, spring or end_stop",
+    ),
+    "law_consistent": (
+        "-",
+        "-",
+        "true when the prescribed motion obeys the joint law at this sample "
+        "(locked: Fw <= F_pre; spring: Fw = F_spring(d); end stop: Fw >= F_max)",
+    ),
     "dynamics_residual_N": ("N", "-", "max |[S^T J^T] x - (RNEA - tau_spring)|"),
-    "loop_residual_m": ("m", "O", "closure residual: max |p_rod_tip - p_platform| over the cut joints (reference "
-                                  "engine) or max | |A_i - U_i| - l1 | (fast engine)"),
+    "loop_residual_m": (
+        "m",
+        "O",
+        "closure residual: max |p_rod_tip - p_platform| over the cut joints (reference "
+        "engine) or max | |A_i - U_i| - l1 | (fast engine)",
+    ),
 }
 
 
@@ -93,8 +124,10 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
         bad = ~np.isfinite(values) & ~flagged
         if bad.any():
             k = int(np.argmax(bad))
-            raise ValueError(f"column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
-                             "on a sample that is not flagged singular: refusing to write it")
+            raise ValueError(
+                f"column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
+                "on a sample that is not flagged singular: refusing to write it"
+            )
 
 
 def _cells(values: np.ndarray) -> list[str]:

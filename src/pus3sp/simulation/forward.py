@@ -101,8 +101,9 @@ def regularised_mechanism(mech: Mechanism, armature: float = DEFAULT_ARMATURE) -
     changed = False
     for j in range(1, model.njoints):
         if data.mass[j] <= 0.0:
-            arm[model.idx_vs[j]: model.idx_vs[j] + model.nvs[j]] = np.maximum(
-                arm[model.idx_vs[j]: model.idx_vs[j] + model.nvs[j]], armature)
+            arm[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]] = np.maximum(
+                arm[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]], armature
+            )
             changed = True
     if not changed:
         return mech
@@ -253,7 +254,7 @@ class ForwardModel:
     def rhs(self, t: float, x: np.ndarray, regime: Regime) -> np.ndarray:
         """x' for the state x = [q, v, W_act, W_ext, W_spring]."""
         nv = self.model.nv
-        q, v = x[:nv], x[nv: 2 * nv]
+        q, v = x[:nv], x[nv : 2 * nv]
         ev = self.evaluate(t, q, v, regime)
         w_spring = -ev.Fw * v[self.s] if regime is Regime.SPRING else 0.0
         return np.concatenate([v, ev.a, [ev.Fd @ v[self.i_p], ev.tau_ext @ v, w_spring]])
@@ -271,8 +272,7 @@ class ForwardModel:
         e[0, self.s] = 1.0
         return np.vstack([J, e])
 
-    def velocity_projection(self, q: np.ndarray, v: np.ndarray, blocked: bool
-                            ) -> tuple[np.ndarray, np.ndarray]:
+    def velocity_projection(self, q: np.ndarray, v: np.ndarray, blocked: bool) -> tuple[np.ndarray, np.ndarray]:
         """(v+, Lambda): the M-orthogonal projection of v onto {G v = 0} and its impulses G^T Lambda."""
         G = self._G(q, blocked)
         M = self.mass_matrix(q)
@@ -318,7 +318,7 @@ def _event_values(fm: ForwardModel, t: float, x: np.ndarray, regime: Regime) -> 
     law = fm.law
     if regime is Regime.SPRING:
         return np.array([law.d0 - d, d - law.d_end_stop])
-    Fw = fm.evaluate(t, x[:nv], x[nv:2 * nv], regime).Fw
+    Fw = fm.evaluate(t, x[:nv], x[nv : 2 * nv], regime).Fw
     return np.array([law.lock_margin(regime, Fw)])
 
 
@@ -333,10 +333,22 @@ def _clip_time(t: float, seg_end: float) -> float:
     return min(t, math.nextafter(seg_end, -math.inf))
 
 
-def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: float, t1: float, *,
-             integrator: str = "rk4", dt: float = 1e-3, rtol: float = 1e-9, atol: float = 1e-11,
-             regime0: Regime | None = None, max_events: int = 200, max_steps: int = 2_000_000
-             ) -> SimulationResult:
+def simulate(
+    mech: Mechanism,
+    drive: Drive,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    t0: float,
+    t1: float,
+    *,
+    integrator: str = "rk4",
+    dt: float = 1e-3,
+    rtol: float = 1e-9,
+    atol: float = 1e-11,
+    regime0: Regime | None = None,
+    max_events: int = 200,
+    max_steps: int = 2_000_000,
+) -> SimulationResult:
     """Integrate the mechanism from (q0, v0) at t0 to t1 under ``drive`` with the slide's joint law.
 
     Args:
@@ -372,13 +384,15 @@ def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: 
     if res_q > MANIFOLD_TOL_M or res_v > MANIFOLD_TOL_M:
         raise StartStateError(
             f"start state is off the constraint manifold: loop residual max|p1 - p2| = {res_q:.3e} m, "
-            f"max|J v| = {res_v:.3e} m/s (tolerance {MANIFOLD_TOL_M:.0e})")
+            f"max|J v| = {res_v:.3e} m/s (tolerance {MANIFOLD_TOL_M:.0e})"
+        )
     law = fm.law
     p = mech.params
     d_start = float(p.d0 + q[fm.s])
     if d_start > p.d0 + 1e-9 or d_start < law.d_end_stop - 1e-9:
-        raise StartStateError(f"start slide length d = {d_start!r} m is outside the slide's travel "
-                              f"[{law.d_end_stop!r}, {p.d0!r}] m")
+        raise StartStateError(
+            f"start slide length d = {d_start!r} m is outside the slide's travel [{law.d_end_stop!r}, {p.d0!r}] m"
+        )
     events: list[SimulationEvent] = []
     if regime0 is None:
         regime0 = _infer_regime(fm, t0, q, v, events)
@@ -422,8 +436,8 @@ def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: 
                 continue
             n_acc += 1
             t = seg_end if abs(seg_end - (t + h)) <= EVENT_TIME_TOL_S else t + h
-            qn, vn, drift = fm.project(x_new[:nv], x_new[nv:2 * nv], regime)
-            x = np.concatenate([qn, vn, x_new[2 * nv:]])
+            qn, vn, drift = fm.project(x_new[:nv], x_new[nv : 2 * nv], regime)
+            x = np.concatenate([qn, vn, x_new[2 * nv :]])
             rec.add(t, x, regime, drift, rec.E_impact)
             h = ctl.next_step(h, err)
         t = seg_end
@@ -432,13 +446,18 @@ def simulate(mech: Mechanism, drive: Drive, q0: np.ndarray, v0: np.ndarray, t0: 
             if g[0] <= 0:
                 regime, x = _handle_event(fm, t, x, regime, 0, events, rec)
     arrays = rec.arrays()
-    return SimulationResult(**arrays, events=tuple(events), integrator=integrator, steps_accepted=n_acc,
-                            steps_rejected=n_rej, dynamics_evaluations=fm.n_eval,
-                            wall_time_s=time.perf_counter() - wall0)
+    return SimulationResult(
+        **arrays,
+        events=tuple(events),
+        integrator=integrator,
+        steps_accepted=n_acc,
+        steps_rejected=n_rej,
+        dynamics_evaluations=fm.n_eval,
+        wall_time_s=time.perf_counter() - wall0,
+    )
 
 
-def _infer_regime(fm: ForwardModel, t0: float, q: np.ndarray, v: np.ndarray,
-                  events: list[SimulationEvent]) -> Regime:
+def _infer_regime(fm: ForwardModel, t0: float, q: np.ndarray, v: np.ndarray, events: list[SimulationEvent]) -> Regime:
     law, p = fm.law, fm.mech.params
     d = p.d0 + q[fm.s]
     if abs(v[fm.s]) <= 1e-9 and abs(d - p.d0) <= 1e-9:
@@ -453,11 +472,21 @@ def _infer_regime(fm: ForwardModel, t0: float, q: np.ndarray, v: np.ndarray,
     return Regime.SPRING
 
 
-def _locate(fm: ForwardModel, ctl: StepControl, f, t: float, x: np.ndarray, h: float, regime: Regime,
-            seg_end: float, hit: np.ndarray) -> tuple[float, int, np.ndarray]:
+def _locate(
+    fm: ForwardModel,
+    ctl: StepControl,
+    f,
+    t: float,
+    x: np.ndarray,
+    h: float,
+    regime: Regime,
+    seg_end: float,
+    hit: np.ndarray,
+) -> tuple[float, int, np.ndarray]:
     """Earliest root among the triggered event functions: (step fraction theta [s], index, state)."""
     best: tuple[float, int, np.ndarray] | None = None
     for k in hit:
+
         def g(th: float, _k: int = int(k)) -> tuple[float, np.ndarray]:
             xt = take_step(ctl, f, t, x, th)[0] if th > 0 else x
             return float(_event_values(fm, _clip_time(t + th, seg_end), xt, regime)[_k]), xt
@@ -491,13 +520,14 @@ def _locate(fm: ForwardModel, ctl: StepControl, f, t: float, x: np.ndarray, h: f
     return best
 
 
-def _handle_event(fm: ForwardModel, t: float, x: np.ndarray, regime: Regime, k: int,
-                  events: list[SimulationEvent], rec: _Recorder) -> tuple[Regime, np.ndarray]:
+def _handle_event(
+    fm: ForwardModel, t: float, x: np.ndarray, regime: Regime, k: int, events: list[SimulationEvent], rec: _Recorder
+) -> tuple[Regime, np.ndarray]:
     """Apply the event k of ``regime`` at time t: impact if any, new regime, projection, record."""
     nv = fm.model.nv
     law, p = fm.law, fm.mech.params
     kind = _event_kind(regime, k)
-    q, v = x[:nv].copy(), x[nv:2 * nv].copy()
+    q, v = x[:nv].copy(), x[nv : 2 * nv].copy()
     impulse = loss = 0.0
     if kind in ("relock", "end_stop"):
         at_d0 = kind == "relock"
@@ -516,9 +546,10 @@ def _handle_event(fm: ForwardModel, t: float, x: np.ndarray, regime: Regime, k: 
         Fw = fm.evaluate(t, q, v, new).Fw
     q, v, drift = fm.project(q, v, new)
     rec.E_impact += loss
-    x = np.concatenate([q, v, x[2 * nv:]])
-    events.append(SimulationEvent(float(t), kind, regime.value, new.value, float(p.d0 + q[fm.s]), float(Fw),
-                                  impulse, float(loss)))
+    x = np.concatenate([q, v, x[2 * nv :]])
+    events.append(
+        SimulationEvent(float(t), kind, regime.value, new.value, float(p.d0 + q[fm.s]), float(Fw), impulse, float(loss))
+    )
     rec.add(t, x, new, drift, rec.E_impact)
     return new, x
 
@@ -528,30 +559,67 @@ class _Recorder:
 
     def __init__(self, fm: ForwardModel, q0: np.ndarray, v0: np.ndarray) -> None:
         self.fm = fm
-        self.rows: dict[str, list] = {k: [] for k in (
-            "t", "q", "v", "regime", "d", "Fw", "Fd", "F_ext", "lam", "loop_residual", "loop_velocity_residual",
-            "drift_before_projection", "E_kin", "E_pot", "E_spring", "W_act", "W_ext", "W_spring", "E_impact",
-            "energy_residual")}
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "t",
+                "q",
+                "v",
+                "regime",
+                "d",
+                "Fw",
+                "Fd",
+                "F_ext",
+                "lam",
+                "loop_residual",
+                "loop_velocity_residual",
+                "drift_before_projection",
+                "E_kin",
+                "E_pot",
+                "E_spring",
+                "W_act",
+                "W_ext",
+                "W_spring",
+                "E_impact",
+                "energy_residual",
+            )
+        }
         self.E_impact = 0.0
         self._E0: float | None = None
 
     def add(self, t: float, x: np.ndarray, regime: Regime, drift: float, e_impact: float) -> None:
         fm, nv = self.fm, self.fm.model.nv
-        q, v = x[:nv], x[nv:2 * nv]
+        q, v = x[:nv], x[nv : 2 * nv]
         ev = fm.evaluate(t, q, v, regime)
         rq, rv = fm.residuals(q, v)
         d = fm.mech.params.d0 + q[fm.s]
         T, V, Es = fm.kinetic_energy(q, v), fm.potential_energy(q), float(fm.law.spring_energy(d))
         if self._E0 is None:
             self._E0 = T + V + Es
-        W = x[2 * nv:]
+        W = x[2 * nv :]
         r = self.rows
-        for key, val in (("t", t), ("q", q.copy()), ("v", v.copy()), ("regime", regime.value), ("d", d),
-                         ("Fw", ev.Fw), ("Fd", ev.Fd), ("F_ext", ev.F_ext), ("lam", ev.lam),
-                         ("loop_residual", rq), ("loop_velocity_residual", rv), ("drift_before_projection", drift),
-                         ("E_kin", T), ("E_pot", V), ("E_spring", Es), ("W_act", W[0]), ("W_ext", W[1]),
-                         ("W_spring", W[2]), ("E_impact", e_impact),
-                         ("energy_residual", T + V + Es - self._E0 - W[0] - W[1] + e_impact)):
+        for key, val in (
+            ("t", t),
+            ("q", q.copy()),
+            ("v", v.copy()),
+            ("regime", regime.value),
+            ("d", d),
+            ("Fw", ev.Fw),
+            ("Fd", ev.Fd),
+            ("F_ext", ev.F_ext),
+            ("lam", ev.lam),
+            ("loop_residual", rq),
+            ("loop_velocity_residual", rv),
+            ("drift_before_projection", drift),
+            ("E_kin", T),
+            ("E_pot", V),
+            ("E_spring", Es),
+            ("W_act", W[0]),
+            ("W_ext", W[1]),
+            ("W_spring", W[2]),
+            ("E_impact", e_impact),
+            ("energy_residual", T + V + Es - self._E0 - W[0] - W[1] + e_impact),
+        ):
             r[key].append(val)
 
     def arrays(self) -> dict[str, np.ndarray]:

@@ -53,7 +53,7 @@ class StepControl:
     def next_step(self, h: float, err: float) -> float:
         if self.method == "rk4":
             return self.dt
-        factor = 5.0 if err <= 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+        factor = 5.0 if err <= 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
         return min(self.dt, h * factor)
 
     def after_event(self, h: float) -> float:
@@ -68,9 +68,8 @@ def rk4_step(f: Rhs, t: float, x: np.ndarray, h: float) -> np.ndarray:
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def dopri5_step(f: Rhs, t: float, x: np.ndarray, h: float, rtol: float, atol: float
-                ) -> tuple[np.ndarray, float]:
-    k = []
+def dopri5_step(f: Rhs, t: float, x: np.ndarray, h: float, rtol: float, atol: float) -> tuple[np.ndarray, float]:
+    k: list[np.ndarray] = []
     for i in range(7):
         xi = x + h * sum(a * kj for a, kj in zip(_A[i], k)) if i else x
         k.append(f(t + _C[i] * h, xi))

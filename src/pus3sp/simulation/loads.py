@@ -41,18 +41,26 @@ class LoadProfile:
             raise InputError(f"load profile: Fd must have shape ({t.size}, 3), got {Fd.shape}")
         if Fe.shape != (t.size,):
             raise InputError(f"load profile: F_ext must have shape ({t.size},), got {Fe.shape}")
-        for name, arr in (("t_s", t[:, None]), ("Fd1_N", Fd[:, :1]), ("Fd2_N", Fd[:, 1:2]),
-                          ("Fd3_N", Fd[:, 2:]), ("F_ext_N", Fe[:, None])):
+        for name, arr in (
+            ("t_s", t[:, None]),
+            ("Fd1_N", Fd[:, :1]),
+            ("Fd2_N", Fd[:, 1:2]),
+            ("Fd3_N", Fd[:, 2:]),
+            ("F_ext_N", Fe[:, None]),
+        ):
             bad = np.nonzero(~np.isfinite(arr[:, 0]))[0]
             if bad.size:
                 k = int(bad[0])
-                raise InputError(f"load profile: {name} = {float(arr[k, 0])!r} is not finite at sample {k} "
-                                f"(t = {float(t[k])!r} s); {bad.size} non-finite value(s) in that column")
+                raise InputError(
+                    f"load profile: {name} = {float(arr[k, 0])!r} is not finite at sample {k} "
+                    f"(t = {float(t[k])!r} s); {bad.size} non-finite value(s) in that column"
+                )
         dt = np.diff(t)
         if np.any(dt < 0):
             k = int(np.argmax(dt < 0))
-            raise InputError(f"load profile: times decrease at sample {k + 1} "
-                            f"({float(t[k])!r} s -> {float(t[k + 1])!r} s)")
+            raise InputError(
+                f"load profile: times decrease at sample {k + 1} ({float(t[k])!r} s -> {float(t[k + 1])!r} s)"
+            )
         rep = np.nonzero(dt == 0)[0]
         if np.any(np.diff(rep) == 1):
             k = int(rep[np.argmax(np.diff(rep) == 1)])

@@ -40,7 +40,11 @@ def simulation_table(mech: Mechanism, sim: SimulationResult, ref: PlatformMotion
     R_ref = rotation_zyz(ref.phi)
     phi = euler_series(sim.t, R, ref.phi[0])
     cols: dict[str, np.ndarray] = {
-        "t_s": sim.t, "config": sim.config, "regime": sim.regime, "d_m": sim.d, "d_ref_m": ref.d,
+        "t_s": sim.t,
+        "config": sim.config,
+        "regime": sim.regime,
+        "d_m": sim.d,
+        "d_ref_m": ref.d,
     }
     for i in range(3):
         cols[f"phi{i + 1}_rad"] = phi[:, i]

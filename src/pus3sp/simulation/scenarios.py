@@ -41,6 +41,7 @@ from pus3sp.simulation.loads import Drive, LoadProfile
 # replay
 # ---------------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class ReplayLoads:
     """The replayed loads and the inverse dynamics they came from (one ForceTrajectory per segment)."""
@@ -79,7 +80,8 @@ def replay_loads(mech: Mechanism, config: RunConfig, t0: float, t1: float, spaci
             where = par[0] if par else float(t[np.argmax(ft.singular == "parallel")])
             raise InputError(
                 f"window [{t0}, {t1}] s contains a parallel singularity at t = {where:.6f} s: the ideal "
-                "driving forces do not exist there; choose a window that avoids it")
+                "driving forces do not exist there; choose a window that avoids it"
+            )
         ts_all.append(t)
         Fd_all.append(ft.Fd)
         Fe_all.append(ft.F_ext)
@@ -111,10 +113,18 @@ class ReplayResult:
     config: RunConfig
 
 
-def run_replay(config: RunConfig | None = None, *, t0: float = 1.9, t1: float = 2.5, dt: float = 1e-3,
-               integrator: str = "rk4", profile: LoadProfile | None = None,
-               start: tuple[np.ndarray, np.ndarray] | None = None, rtol: float = 1e-10,
-               atol: float = 1e-12) -> ReplayResult:
+def run_replay(
+    config: RunConfig | None = None,
+    *,
+    t0: float = 1.9,
+    t1: float = 2.5,
+    dt: float = 1e-3,
+    integrator: str = "rk4",
+    profile: LoadProfile | None = None,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> ReplayResult:
     """Replay the case study's inverse-dynamics loads open loop from its state at t0.
 
     Args:
@@ -128,8 +138,7 @@ def run_replay(config: RunConfig | None = None, *, t0: float = 1.9, t1: float = 
     loads = replay_loads(mech, config, t0, t1, min(dt / 2, 5e-4) if integrator == "adaptive" else dt / 2)
     prof = profile or loads.profile
     q0, v0 = start if start is not None else case_study_state(mech, config, t0)
-    sim = simulate(mech, Drive.from_profile(prof), q0, v0, t0, t1, integrator=integrator, dt=dt,
-                   rtol=rtol, atol=atol)
+    sim = simulate(mech, Drive.from_profile(prof), q0, v0, t0, t1, integrator=integrator, dt=dt, rtol=rtol, atol=atol)
     law = SlideLaw.from_params(config.mechanism)
     check = tuple(classify_inverse_dynamics(law, ft, mo) for ft, mo in zip(loads.segments, loads.motions))
     return ReplayResult(sim, loads, check, mech, config)
@@ -138,6 +147,7 @@ def run_replay(config: RunConfig | None = None, *, t0: float = 1.9, t1: float = 
 # ---------------------------------------------------------------------------------------------------
 # shock
 # ---------------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class ShockSpec:
@@ -209,31 +219,60 @@ class ShockComparison:
         """Rows of the comparison table (one per quantity)."""
         rows = []
         for k in range(3):
-            rows.append({"quantity": f"peak |Fd{k + 1}| during the pulse [N]",
-                         "switchable": float(self.switchable.peak_Fd_pulse_N[k]),
-                         "locked": float(self.locked.peak_Fd_pulse_N[k])})
-        rows.append({"quantity": "peak |Fw| during the pulse [N]", "switchable": self.switchable.peak_Fw_pulse_N,
-                     "locked": self.locked.peak_Fw_pulse_N})
-        for name, key in (("peak |Fd1| over the run [N]", 0), ("peak |Fd2| over the run [N]", 1),
-                          ("peak |Fd3| over the run [N]", 2)):
-            rows.append({"quantity": name, "switchable": float(self.switchable.peak_Fd_N[key]),
-                         "locked": float(self.locked.peak_Fd_N[key])})
+            rows.append(
+                {
+                    "quantity": f"peak |Fd{k + 1}| during the pulse [N]",
+                    "switchable": float(self.switchable.peak_Fd_pulse_N[k]),
+                    "locked": float(self.locked.peak_Fd_pulse_N[k]),
+                }
+            )
+        rows.append(
+            {
+                "quantity": "peak |Fw| during the pulse [N]",
+                "switchable": self.switchable.peak_Fw_pulse_N,
+                "locked": self.locked.peak_Fw_pulse_N,
+            }
+        )
+        for name, key in (
+            ("peak |Fd1| over the run [N]", 0),
+            ("peak |Fd2| over the run [N]", 1),
+            ("peak |Fd3| over the run [N]", 2),
+        ):
+            rows.append(
+                {
+                    "quantity": name,
+                    "switchable": float(self.switchable.peak_Fd_N[key]),
+                    "locked": float(self.locked.peak_Fd_N[key]),
+                }
+            )
         for k in range(3):
-            rows.append({"quantity": f"peak |lambda_{k + 1}| (loop {k + 1}) [N]",
-                         "switchable": float(self.switchable.peak_loop_force_N[k]),
-                         "locked": float(self.locked.peak_loop_force_N[k])})
-        for name, attr in (("peak |Fw| middle leg, run [N]", "peak_Fw_N"),
-                           ("peak spring energy [J]", "peak_spring_energy_J"),
-                           ("max slide travel d0 - d [m]", "max_travel_m"),
-                           ("impact loss [J]", "impact_loss_J"),
-                           ("peak servo error |p - p_ref| [m]", "peak_servo_error_m")):
-            rows.append({"quantity": name, "switchable": float(getattr(self.switchable, attr)),
-                         "locked": float(getattr(self.locked, attr))})
+            rows.append(
+                {
+                    "quantity": f"peak |lambda_{k + 1}| (loop {k + 1}) [N]",
+                    "switchable": float(self.switchable.peak_loop_force_N[k]),
+                    "locked": float(self.locked.peak_loop_force_N[k]),
+                }
+            )
+        for name, attr in (
+            ("peak |Fw| middle leg, run [N]", "peak_Fw_N"),
+            ("peak spring energy [J]", "peak_spring_energy_J"),
+            ("max slide travel d0 - d [m]", "max_travel_m"),
+            ("impact loss [J]", "impact_loss_J"),
+            ("peak servo error |p - p_ref| [m]", "peak_servo_error_m"),
+        ):
+            rows.append(
+                {
+                    "quantity": name,
+                    "switchable": float(getattr(self.switchable, attr)),
+                    "locked": float(getattr(self.locked, attr)),
+                }
+            )
         return rows
 
 
-def _shock_run(label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_static: np.ndarray,
-               integrator: str, dt: float) -> ShockRun:
+def _shock_run(
+    label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_static: np.ndarray, integrator: str, dt: float
+) -> ShockRun:
     p_ref = q0[mech.i_p].copy()
     i_p = mech.i_p
     direction = np.asarray(spec.direction_O, dtype=float)
@@ -245,24 +284,43 @@ def _shock_run(label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_
     def platform_load(t: float) -> tuple[float, np.ndarray]:
         return 0.0, spec.force(t) * direction
 
-    drive = Drive(actuator, platform_load, load_point_Q=spec.point_Q,
-                  breakpoints=(spec.t_start, spec.t_start + spec.duration), name=f"shock-{label}")
+    drive = Drive(
+        actuator,
+        platform_load,
+        load_point_Q=spec.point_Q,
+        breakpoints=(spec.t_start, spec.t_start + spec.duration),
+        name=f"shock-{label}",
+    )
     sim = simulate(mech, drive, q0, np.zeros_like(q0), 0.0, spec.t_end, integrator=integrator, dt=dt)
     lam = sim.lam.reshape(-1, 3, 3)
     law = SlideLaw.from_params(mech.params)
     pulse = (sim.t >= spec.t_start) & (sim.t <= spec.t_start + spec.duration)
-    return ShockRun(label, sim, np.max(np.abs(sim.Fd[pulse]), axis=0), float(np.max(np.abs(sim.Fw[pulse]))),
-                    np.max(np.abs(sim.Fd), axis=0), np.max(np.linalg.norm(lam, axis=2), axis=0),
-                    float(np.max(np.abs(sim.Fw))), float(np.max(sim.E_spring)),
-                    float(np.max(law.d0 - sim.d)), float(sim.E_impact[-1]),
-                    float(np.max(np.abs(sim.q[:, i_p] - p_ref))))
+    return ShockRun(
+        label,
+        sim,
+        np.max(np.abs(sim.Fd[pulse]), axis=0),
+        float(np.max(np.abs(sim.Fw[pulse]))),
+        np.max(np.abs(sim.Fd), axis=0),
+        np.max(np.linalg.norm(lam, axis=2), axis=0),
+        float(np.max(np.abs(sim.Fw))),
+        float(np.max(sim.E_spring)),
+        float(np.max(law.d0 - sim.d)),
+        float(sim.E_impact[-1]),
+        float(np.max(np.abs(sim.q[:, i_p] - p_ref))),
+    )
 
 
 SLIDE_MODES = ("switchable", "locked")
 
 
-def shock_run(config: RunConfig | None = None, spec: ShockSpec | None = None, *, slide: str = "switchable",
-              integrator: str = "adaptive", dt: float = 1e-3) -> ShockRun:
+def shock_run(
+    config: RunConfig | None = None,
+    spec: ShockSpec | None = None,
+    *,
+    slide: str = "switchable",
+    integrator: str = "adaptive",
+    dt: float = 1e-3,
+) -> ShockRun:
     """One shock simulation; ``slide="locked"`` keeps the slide locked whatever the load
     (F_pre and F_max raised to 1e12 N, so the lock always holds)."""
     if slide not in SLIDE_MODES:
@@ -276,8 +334,9 @@ def shock_run(config: RunConfig | None = None, spec: ShockSpec | None = None, *,
     return _shock_run(slide, mech, spec, q0, Fd_static, integrator, dt)
 
 
-def run_shock(config: RunConfig | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive",
-              dt: float = 1e-3) -> ShockComparison:
+def run_shock(
+    config: RunConfig | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive", dt: float = 1e-3
+) -> ShockComparison:
     """The shock load with the switchable slide and with the slide permanently locked."""
     config = config or RunConfig()
     spec = spec or ShockSpec()

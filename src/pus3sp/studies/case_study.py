@@ -35,8 +35,13 @@ class CaseStudyResult:
         return CaseStudyLaw(self.config.case_study, self.config.mechanism)
 
 
-def run_case_study(config: RunConfig | None = None, *, dt: float | None = None, engine: str = "reference",
-                   progress: Callable[[int, int], None] | None = None) -> CaseStudyResult:
+def run_case_study(
+    config: RunConfig | None = None,
+    *,
+    dt: float | None = None,
+    engine: str = "reference",
+    progress: Callable[[int, int], None] | None = None,
+) -> CaseStudyResult:
     """Inverse dynamics along the case-study motion (configuration 2 from t_switch on).
 
     Args:
@@ -65,6 +70,8 @@ def forces_at_switch(result: CaseStudyResult) -> tuple[ForceTrajectory, ForceTra
     Both are exact values at t_switch (limits where the pose is singular), not neighbouring samples.
     """
     t = np.array([result.config.case_study.t_switch])
-    left, right = (inverse_dynamics(result.mechanism, result.law.with_config(cfg), t, engine=result.forces.engine)
-                   for cfg in (1, 2))
+    left, right = (
+        inverse_dynamics(result.mechanism, result.law.with_config(cfg), t, engine=result.forces.engine)
+        for cfg in (1, 2)
+    )
     return left, right

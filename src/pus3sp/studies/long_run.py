@@ -13,7 +13,7 @@ from __future__ import annotations
 import multiprocessing as mp
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,8 +52,9 @@ def n_samples(config: RunConfig) -> int:
     return CaseStudyLaw(config.case_study, config.mechanism).n_samples
 
 
-def compute_chunk(config: RunConfig, spec: ChunkSpec, mech: Mechanism | None = None,
-                  tol: Tolerances = DEFAULT_TOLERANCES) -> CaseStudyResult:
+def compute_chunk(
+    config: RunConfig, spec: ChunkSpec, mech: Mechanism | None = None, tol: Tolerances = DEFAULT_TOLERANCES
+) -> CaseStudyResult:
     """The case study's samples [spec.start, spec.stop) by the batched engine."""
     mech = mech or build_mechanism(config.mechanism)
     cs = config.case_study
@@ -83,13 +84,14 @@ def _init_worker(config: RunConfig) -> None:
     _WORKER["mech"] = build_mechanism(config.mechanism)
 
 
-def _run_in_worker(spec: ChunkSpec) -> CaseStudyResult:
+def _run_in_worker(spec: ChunkSpec) -> tuple[PlatformMotion, ForceTrajectory]:
     result = compute_chunk(_WORKER["config"], spec, _WORKER["mech"])  # type: ignore[arg-type]
-    return replace(result, mechanism=None)  # the parent has its own model; do not pickle Pinocchio objects
+    return result.motion, result.forces  # the parent has its own model; do not pickle Pinocchio objects
 
 
-def iter_case_study(config: RunConfig, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1,
-                    margin: int | None = None) -> Iterator[CaseStudyResult]:
+def iter_case_study(
+    config: RunConfig, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1, margin: int | None = None
+) -> Iterator[CaseStudyResult]:
     """Yield the case study chunk by chunk, in order (``jobs`` worker processes when > 1)."""
     if jobs < 1:
         raise ValueError(f"jobs = {jobs} must be >= 1")
@@ -108,11 +110,11 @@ def iter_case_study(config: RunConfig, *, chunk: int = DEFAULT_CHUNK, jobs: int 
             if len(pending) >= 2 * jobs:
                 break
         while pending:
-            result = pending.popleft().get()
+            motion, forces = pending.popleft().get()
             nxt = next(todo, None)
             if nxt is not None:
                 pending.append(pool.apply_async(_run_in_worker, (nxt,)))
-            yield replace(result, mechanism=mech)
+            yield CaseStudyResult(config, mech, motion, forces)
 
 
 def concatenate(chunks: list[CaseStudyResult]) -> CaseStudyResult:
@@ -120,6 +122,10 @@ def concatenate(chunks: list[CaseStudyResult]) -> CaseStudyResult:
     first = chunks[0]
     forces = ForceTrajectory.concatenate([c.forces for c in chunks])
     mos = [c.motion for c in chunks]
-    motion = PlatformMotion(*(np.concatenate([getattr(m, name) for m in mos])
-                              for name in ("t", "phi", "dphi", "ddphi", "d", "dd", "ddd", "config")))
+    motion = PlatformMotion(
+        *(
+            np.concatenate([getattr(m, name) for m in mos])
+            for name in ("t", "phi", "dphi", "ddphi", "d", "dd", "ddd", "config")
+        )
+    )
     return CaseStudyResult(first.config, first.mechanism, motion, forces)

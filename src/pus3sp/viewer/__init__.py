@@ -17,11 +17,19 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "MeshcatServer": "server", "ServerError": "server",
-    "SceneOptions": "scene", "SceneInfo": "scene", "ViewTrajectory": "scene", "ForceSeries": "scene",
-    "ArrowScale": "scene", "build_scene": "scene", "trajectory_from_motion": "scene",
+    "MeshcatServer": "server",
+    "ServerError": "server",
+    "SceneOptions": "scene",
+    "SceneInfo": "scene",
+    "ViewTrajectory": "scene",
+    "ForceSeries": "scene",
+    "ArrowScale": "scene",
+    "build_scene": "scene",
+    "trajectory_from_motion": "scene",
     "case_study_trajectory": "scene",
-    "RecordingWindow": "html_export", "recording_visualizer": "html_export", "write_html": "html_export",
+    "RecordingWindow": "html_export",
+    "recording_visualizer": "html_export",
+    "write_html": "html_export",
     "render_html": "html_export",
 }
 

@@ -48,8 +48,9 @@ class RecordingWindow:
 
     def ordered(self) -> list[Command]:
         """Commands in recording order, animations moved last (they bind to existing objects)."""
-        return ([c for c in self.commands if c.type != "set_animation"]
-                + [c for c in self.commands if c.type == "set_animation"])
+        return [c for c in self.commands if c.type != "set_animation"] + [
+            c for c in self.commands if c.type == "set_animation"
+        ]
 
 
 def recording_visualizer() -> tuple[meshcat.Visualizer, RecordingWindow]:

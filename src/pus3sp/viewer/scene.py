@@ -118,7 +118,7 @@ class ArrowScale:
     clip_newton: float
     clip_m: float
 
-    def length_m(self, force_n: np.ndarray) -> np.ndarray:
+    def length_m(self, force_n: np.ndarray | float) -> np.ndarray:
         """Drawn arrow length [m] of force magnitudes [N] (NaN stays NaN)."""
         return np.minimum(np.asarray(force_n) * self.metres_per_newton, self.clip_m)
 
@@ -140,8 +140,9 @@ class SceneInfo:
     animation: Animation = field(repr=False)
 
 
-def trajectory_from_motion(mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None,
-                           forces: bool = True) -> ViewTrajectory:
+def trajectory_from_motion(
+    mech: Mechanism, motion: MotionLaw | PlatformMotion, t: np.ndarray | None = None, forces: bool = True
+) -> ViewTrajectory:
     """Tree configurations and (optionally) the force arrows along a platform motion.
 
     Args:
@@ -159,14 +160,15 @@ def trajectory_from_motion(mech: Mechanism, motion: MotionLaw | PlatformMotion, 
         ft = inverse_dynamics(mech, motion, samples.t if isinstance(motion, MotionLaw) else None)
         singular = ft.singular.astype("<U13")
         z = np.array([0.0, 0.0, 1.0])
-        series = tuple(ForceSeries(f"Fd{i + 1}", f"Fd{i + 1}", DRIVING, legs.U[:, i].copy(),
-                                   ft.Fd[:, i, None] * z) for i in range(3))
+        series = tuple(
+            ForceSeries(f"Fd{i + 1}", f"Fd{i + 1}", DRIVING, legs.U[:, i].copy(), ft.Fd[:, i, None] * z)
+            for i in range(3)
+        )
         series += (ForceSeries("F4", "F4", MIDDLE, pk.Q.copy(), np.einsum("nij,nj->ni", pk.R, ft.F4_Q)),)
     return ViewTrajectory(samples.t.copy(), q, samples.config.copy(), singular, series)
 
 
-def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = True
-                          ) -> tuple[Mechanism, ViewTrajectory]:
+def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = True) -> tuple[Mechanism, ViewTrajectory]:
     """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0 to t_end."""
     if not (np.isfinite(dt) and 0 < dt <= config.case_study.t_end):
         raise InputError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
@@ -181,8 +183,10 @@ def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = Tr
 
 def arrow_scales(traj: ViewTrajectory, options: SceneOptions) -> dict[str, ArrowScale]:
     """One scale per kind of force, from the magnitudes at regular (non-singular) samples."""
-    labels = {DRIVING: ("driving forces Fd1-Fd3 on the sliders, along z_O", "Fd1-3 (sliders)"),
-              MIDDLE: ("force F4 of the middle leg on the platform, at Q", "F4 (middle leg)")}
+    labels = {
+        DRIVING: ("driving forces Fd1-Fd3 on the sliders, along z_O", "Fd1-3 (sliders)"),
+        MIDDLE: ("force F4 of the middle leg on the platform, at Q", "F4 (middle leg)"),
+    }
     out = {}
     regular = traj.singular == ""
     for kind in (DRIVING, MIDDLE):
@@ -250,15 +254,34 @@ class _TextSprite(mg.Object):
         self.text, self.width, self.font_size = text, width, font_size
 
     def lower(self) -> dict:
-        tex = {"uuid": f"{self.uuid}-tex", "type": "_text", "text": self.text,
-               "font_size": self.font_size, "font_face": "sans-serif"}
-        mat = {"uuid": f"{self.uuid}-mat", "type": "SpriteMaterial", "map": tex["uuid"], "transparent": True,
-               "color": 0xFFFFFF, "depthTest": False}
+        tex = {
+            "uuid": f"{self.uuid}-tex",
+            "type": "_text",
+            "text": self.text,
+            "font_size": self.font_size,
+            "font_face": "sans-serif",
+        }
+        mat = {
+            "uuid": f"{self.uuid}-mat",
+            "type": "SpriteMaterial",
+            "map": tex["uuid"],
+            "transparent": True,
+            "color": 0xFFFFFF,
+            "depthTest": False,
+        }
         matrix = np.diag([self.width, self.width, 1.0, 1.0])
-        return {"metadata": {"version": 4.5, "type": "Object"}, "geometries": [], "materials": [mat],
-                "textures": [tex],
-                "object": {"uuid": self.uuid, "type": "Sprite", "material": mat["uuid"],
-                           "matrix": list(matrix.T.flatten())}}
+        return {
+            "metadata": {"version": 4.5, "type": "Object"},
+            "geometries": [],
+            "materials": [mat],
+            "textures": [tex],
+            "object": {
+                "uuid": self.uuid,
+                "type": "Sprite",
+                "material": mat["uuid"],
+                "matrix": list(matrix.T.flatten()),
+            },
+        }
 
 
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # Rx(+90 deg): y -> z
@@ -283,8 +306,7 @@ def _slide_geometries(mech: Mechanism) -> tuple[list[str], str, float]:
     names, sleeve, half = [], "", 0.0
     for g in gm.geometryObjects:
         geo = g.geometry
-        if isinstance(geo, coal.Cylinder) and geo.radius < 0.5 * mech.params.a and g.parentJoint in (
-                j_slide, j_sleeve):
+        if isinstance(geo, coal.Cylinder) and geo.radius < 0.5 * mech.params.a and g.parentJoint in (j_slide, j_sleeve):
             names.append(g.name)
             if g.parentJoint == j_sleeve:
                 sleeve, half = g.name, float(geo.halfLength)
@@ -312,8 +334,9 @@ def legend_lines(scales: dict[str, ArrowScale], clipped: dict[str, bool]) -> lis
     return lines
 
 
-def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
-                options: SceneOptions | None = None) -> SceneInfo:
+def build_scene(
+    vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory, options: SceneOptions | None = None
+) -> SceneInfo:
     """Draw the mechanism and its motion into ``vis`` (a fresh scene) and set the animation.
 
     ``vis`` is any ``meshcat.Visualizer`` at path ``/meshcat``: connected to a
@@ -354,8 +377,9 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
     # Slide state: colour of its visuals, a collar on the sleeve while locked.
     slide_names, sleeve, half = _slide_geometries(mech)
     slide_nodes = tuple(f"{VISUALS}/{s}" for s in slide_names)
-    vis[SLIDE_LOCK].set_object(_OffsetMesh(mg.Cylinder(0.012, 0.022), mg.MeshLambertMaterial(
-        color=_hex(LOCK_COLOUR)), _Y_TO_Z))
+    vis[SLIDE_LOCK].set_object(
+        _OffsetMesh(mg.Cylinder(0.012, 0.022), mg.MeshLambertMaterial(color=_hex(LOCK_COLOUR)), _Y_TO_Z)
+    )
 
     # Force arrows.
     scales = arrow_scales(traj, options) if options.forces else {}
@@ -436,6 +460,13 @@ def build_scene(vis: meshcat.Visualizer, mech: Mechanism, traj: ViewTrajectory,
     return SceneInfo(
         visual_nodes=tuple(f"{VISUALS}/{s}" for s in names),
         moving_visuals=tuple(f"{VISUALS}/{s}" for s in moving),
-        slide_nodes=slide_nodes, arrow_nodes=arrow_nodes, marker_nodes=marker_nodes,
-        legend_nodes=tuple(legend_nodes), scales=scales, offset=offset, camera_position=cam,
-        duration_s=traj.duration_s / options.speed, animation=anim)
+        slide_nodes=slide_nodes,
+        arrow_nodes=arrow_nodes,
+        marker_nodes=marker_nodes,
+        legend_nodes=tuple(legend_nodes),
+        scales=scales,
+        offset=offset,
+        camera_position=cam,
+        duration_s=traj.duration_s / options.speed,
+        animation=anim,
+    )

@@ -27,6 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import meshcat
 
@@ -63,8 +64,9 @@ class MeshcatServer:
         self.start()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.stop()
 
     def start(self) -> None:
@@ -72,11 +74,20 @@ class MeshcatServer:
         if self._proc is not None:
             raise ServerError("the server is already running")
         self._log = tempfile.TemporaryFile()
-        cmd = [sys.executable, "-u", "-m", "pus3sp.viewer.server", "--host", self.host,
-               "--parent-pid", str(os.getpid())]
+        cmd = [
+            sys.executable,
+            "-u",
+            "-m",
+            "pus3sp.viewer.server",
+            "--host",
+            self.host,
+            "--parent-pid",
+            str(os.getpid()),
+        ]
         try:
-            self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                          stderr=self._log, env=_child_env())
+            self._proc = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=self._log, env=_child_env()
+            )
         except BaseException:
             self._log.close()
             self._log = None
@@ -98,15 +109,17 @@ class MeshcatServer:
             while len(found) < 2:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise ServerError(f"the meshcat server did not start within {self.start_timeout_s} s"
-                                      f"{self._stderr_tail()}")
+                    raise ServerError(
+                        f"the meshcat server did not start within {self.start_timeout_s} s{self._stderr_tail()}"
+                    )
                 if not sel.select(timeout=left):
                     continue
                 chunk = os.read(self._proc.stdout.fileno(), 4096)
                 if not chunk:
                     code = self._proc.wait(timeout=STOP_TIMEOUT_S)
-                    raise ServerError(f"the meshcat server exited with code {code} before it was ready"
-                                      f"{self._stderr_tail()}")
+                    raise ServerError(
+                        f"the meshcat server exited with code {code} before it was ready{self._stderr_tail()}"
+                    )
                 buf += chunk
                 *done, buf = buf.split(b"\n")
                 for line in done:
@@ -165,6 +178,7 @@ def _child_env() -> dict[str, str]:
 
 # --- child side -------------------------------------------------------------------------------
 
+
 def _die_with_parent(parent_pid: int) -> None:
     """SIGKILL this process when its parent dies (Linux); exit now if it already has."""
     if sys.platform.startswith("linux"):
@@ -189,7 +203,7 @@ def _make_bridge(host: str):  # -> ZMQWebSocketBridge subclass instance
 
         def __init__(self) -> None:  # the parent's __init__ would listen on all interfaces
             self.host = host
-            self.websocket_pool = set()
+            self.websocket_pool: set[Any] = set()
             self.app = self.make_app()
             self.ioloop = tornado.ioloop.IOLoop.current()
             self.zmq_socket, self.zmq_stream, _ = self.setup_zmq(f"tcp://{host}:*")
