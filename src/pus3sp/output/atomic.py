@@ -176,12 +176,14 @@ class OutputFolder:
             raise OutputError(f"output folder {str(out)!r} cannot be written: it is a file")
         if out.is_dir():
             try:
-                foreign = sorted(p.name for p in out.iterdir() if p.name not in self.known)
+                foreign = sorted(
+                    p.name for p in out.iterdir() if p.name not in self.known or p.is_dir() or p.is_symlink()
+                )
             except OSError as exc:
                 raise output_error(out, exc, "output folder cannot be read:") from None
             if foreign:
                 raise OutputError(
-                    f"output folder {str(out)!r} holds files this run does not write ({', '.join(foreign[:5])}"
+                    f"output folder {str(out)!r} holds entries this run does not write ({', '.join(foreign[:5])}"
                     f"{', ...' if len(foreign) > 5 else ''}): a run replaces its folder as a whole, so choose "
                     "an empty or new folder"
                 )

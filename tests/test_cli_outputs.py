@@ -1,0 +1,142 @@
+"""Output failures and interrupts: one line and exit 3 (or 130), never a traceback, and the previous
+complete output folder left exactly as it was."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pus3sp import cli
+
+RUN = ["case-study", "--dt", "0.05"]
+
+
+def _snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every entry of a folder with its bytes (None for a directory)."""
+    return {p.name: None if p.is_dir() else p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def previous(tmp_path_factory) -> Path:
+    """A complete output folder of an earlier run (its files are the reference for 'untouched')."""
+    out = tmp_path_factory.mktemp("prev") / "out"
+    assert cli.main([*RUN, "--out", str(out)]) == 0
+    return out
+
+
+def _copy(previous: Path, where: Path) -> dict[str, bytes | None]:
+    shutil.copytree(previous, where)
+    return _snapshot(where)
+
+
+def _one_line_no_traceback(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.fixture()
+def tiny_fs(tmp_path):
+    """A 700 kB tmpfs: room for one case-study output set (about 420 kB), not for a second beside it."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if shutil.which("mount") is None or os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root and mount(8)")
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=700k", "tmpfs", str(mnt)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_full_disk_is_exit_3_naming_the_folder_and_keeps_the_previous_set(previous, tiny_fs, capsys):
+    before = _copy(previous, tiny_fs / "out")
+    capsys.readouterr()
+    assert cli.main([*RUN, "--out", str(tiny_fs / "out")]) == 3
+    line = _one_line_no_traceback(capsys.readouterr().err)
+    assert str(tiny_fs / "out") in line and "No space left on device" in line
+    assert _snapshot(tiny_fs / "out") == before
+    assert sorted(p.name for p in tiny_fs.iterdir()) == ["out"]  # no staging folder left behind
+
+
+def test_a_directory_in_place_of_a_figure_is_exit_3_and_touches_nothing(previous, tmp_path, capsys):
+    out = tmp_path / "out"
+    _copy(previous, out)
+    (out / "fig3_driving_forces_config1.png").unlink()
+    (out / "fig3_driving_forces_config1.png").mkdir()
+    before = _snapshot(out)
+    capsys.readouterr()
+    assert cli.main([*RUN, "--out", str(out)]) == 3
+    line = _one_line_no_traceback(capsys.readouterr().err)
+    assert "fig3_driving_forces_config1.png" in line
+    assert _snapshot(out) == before
+
+
+def test_a_folder_of_the_users_own_files_is_never_replaced(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    assert cli.main([*RUN, "--out", str(out)]) == 3
+    assert "notes.txt" in _one_line_no_traceback(capsys.readouterr().err)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_urdf_onto_a_directory_is_exit_3(tmp_path, capsys):
+    assert cli.main(["urdf", "-o", str(tmp_path)]) == 3
+    assert "is a directory" in _one_line_no_traceback(capsys.readouterr().err)
+
+
+def test_a_rerun_replaces_the_whole_set(previous, tmp_path):
+    """A streamed run (three files) into a folder of a full run leaves no figure of the older run."""
+    out = tmp_path / "out"
+    _copy(previous, out)
+    assert cli.main([*RUN, "--engine", "fast", "--stream", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["case_study.csv", "case_study_columns.json", "summary.json"]
+
+
+def test_a_failed_run_into_new_nested_folders_leaves_none_of_them(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mechanism]\nl1 = 0.07\n")  # unreachable at the home pose: refused (exit 2)
+    target = tmp_path / "new1" / "new2" / "new3"
+    assert cli.main([*RUN, "--config", str(bad), "--out", str(target)]) == 2
+    assert not (tmp_path / "new1").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_at_half_a_second_exits_130_and_keeps_the_previous_set(previous, tmp_path, sig):
+    """Ctrl-C (or SIGTERM) 0.5 s after start, during the imports or the computation: exit 130 with
+    'interrupted', and the previous output folder exactly as it was, no staging folder left."""
+    out = tmp_path / "out"
+    before = _copy(previous, out)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pus3sp.cli", "case-study", "--dt", "0.001", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert _one_line_no_traceback(err) == "pus3sp: interrupted"
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_version_matches_the_package_metadata(capsys):
+    import pus3sp
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"pus3sp {pus3sp.__version__}"
