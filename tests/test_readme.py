@@ -13,7 +13,7 @@ README = (ROOT / "README.md").read_text(encoding="utf-8")
 def _section(title: str) -> str:
     start = README.index(f"## {title}\n")
     end = README.find("\n## ", start + 1)
-    return README[start: end if end > 0 else None]
+    return README[start : end if end > 0 else None]
 
 
 def test_layout_section_names_every_module_of_the_package():
@@ -43,6 +43,6 @@ def test_python_example_runs_importing_only_pus3sp():
     imports = re.findall(r"^\s*(?:from|import)\s+([\w.]+)", code, re.M)
     assert imports and set(imports) == {"pus3sp"}
     namespace: dict = {}
-    exec(compile(code, "README example", "exec"), namespace)  # noqa: S102 - the README's own example
+    exec(compile(code, "README example", "exec"), namespace)  # the README's own example
     forces = namespace["forces"]
     assert forces.is_valid() and len(forces.singularities) == 9
