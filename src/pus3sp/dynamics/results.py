@@ -95,9 +95,23 @@ class ForceTrajectory:
         return np.all(np.isfinite(self.Fd), axis=1)
 
     def well_conditioned(self, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
-        """(N,) True where the sample carries forces and cond < ``tol.well_conditioned_cond``: numbers there
-        do not depend on how close a sample falls to a singularity."""
-        return self.determined & (self.cond < tol.well_conditioned_cond)
+        """(N,) True where the sample carries forces whose values do not depend on how close a sample falls
+        to a singularity: cond < ``tol.well_conditioned_cond``, or the nearest singular instant is a removable
+        one (the forces are continuous through it, whatever cond says there)."""
+        ok = self.determined & (self.cond < tol.well_conditioned_cond)
+        if not self.singularities:
+            return ok
+        times = np.array([s.t_s for s in self.singularities])
+        order = np.argsort(times)
+        times = times[order]
+        removable = np.array([self.singularities[k].kind is SingularKind.REMOVABLE for k in order])
+        k = np.clip(np.searchsorted(times, self.t), 1, max(times.size - 1, 1))
+        if times.size == 1:
+            nearest = np.zeros(self.t.shape, dtype=int)
+        else:
+            nearest = np.where(np.abs(self.t - times[k - 1]) <= np.abs(times[k] - self.t), k - 1, k)
+        near_removable = removable[nearest] & np.isin(self.singular, ("", "removable"))
+        return ok | (self.determined & near_removable)
 
     def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
         """True when every sample without a force is flagged with a kind that says why, and every sample

@@ -61,9 +61,14 @@ def flag_parallel_bands(
                 j += step
 
 
-def band_of(instant: SingularInstant, t: np.ndarray, singular: np.ndarray) -> tuple[float, float] | None:
-    """First and last time [s] of the flagged samples contiguous to a parallel instant, or None."""
+def band_of(
+    instant: SingularInstant, t: np.ndarray, singular: np.ndarray, config: np.ndarray | None = None
+) -> tuple[float, float] | None:
+    """First and last time [s] of the flagged samples contiguous to a parallel instant (or of the run of an
+    indeterminate one), within the instant's configuration when ``config`` (N,) is given; None if none."""
     flagged = singular == SingularKind(instant.kind).value
+    if config is not None:
+        flagged &= config == instant.config
     if instant.kind is SingularKind.INDETERMINATE:  # a run starting at the instant
         k = int(np.argmin(np.abs(t - instant.t_s)))
         if not flagged[k]:

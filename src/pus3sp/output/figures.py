@@ -46,6 +46,8 @@ FIGURES = {
 
 def _robust_limits(curves: list[np.ndarray]) -> tuple[float, float]:
     vals = np.concatenate([c[np.isfinite(c)] for c in curves])
+    if vals.size == 0:  # nothing determined to draw (e.g. an indeterminate run)
+        return -1.0, 1.0
     lo, hi = np.percentile(vals, [2.0, 98.0])
     pad = 0.25 * max(hi - lo, 1e-6 * max(abs(lo), abs(hi), 1.0))
     return float(lo - pad), float(hi + pad)

@@ -36,7 +36,8 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
     print()
     print("paper's claims (section 3):")
     for c in summary["paper_claims"]:
-        print(f"  [{'true ' if c['holds'] else 'false'}] {c['claim']}")
+        verdict = "n/a  " if c["holds"] is None else ("true " if c["holds"] else "false")
+        print(f"  [{verdict}] {c['claim']}")
     print()
     print(
         f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "

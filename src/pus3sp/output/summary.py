@@ -58,12 +58,50 @@ def _round(x: float) -> float:
     return float(f"{float(x):.12g}")
 
 
+def _finite(x: Any) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    return a[np.isfinite(a)]
+
+
+def _max(x: Any) -> float:
+    """Largest finite value, NaN when there is none (written as null: not determined)."""
+    a = _finite(x)
+    return float(np.max(a)) if a.size else float("nan")
+
+
+def _min(x: Any) -> float:
+    a = _finite(x)
+    return float(np.min(a)) if a.size else float("nan")
+
+
+def _ptp(x: Any) -> float:
+    return _max(x) - _min(x)
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else float("nan")
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation over the samples where both are finite; NaN with fewer than 3 samples or a
+    constant series (no trend to compare)."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3 or np.ptp(a[ok]) == 0.0 or np.ptp(b[ok]) == 0.0:
+        return float("nan")
+    return float(np.corrcoef(a[ok], b[ok])[0, 1])
+
+
+def _holds(verdict: bool, *inputs: float) -> bool | None:
+    """The claim's verdict, or None (null) when a number it rests on is not determined."""
+    return None if any(not np.isfinite(x) for x in inputs) else bool(verdict)
+
+
 def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     """The summary as a JSON-ready dict."""
     f = result.forces
     p = result.config.mechanism
     cs = result.config.case_study
-    regular = f.singular != "parallel"
+    regular = f.determined & (f.singular != "parallel")
     cols = _columns(f)
 
     def ranges_of(mask: np.ndarray) -> dict[str, Any]:
@@ -72,12 +110,13 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
             sel = mask & (f.config == cfg)
             if sel.any():
                 out[f"config{cfg}"] = {
-                    name: [_round(np.min(cols[name][sel])), _round(np.max(cols[name][sel]))] for name in RANGE_COLUMNS
+                    name: [_round(_min(cols[name][sel])), _round(_max(cols[name][sel]))] for name in RANGE_COLUMNS
                 }
         return out
 
     ranges = ranges_of(regular)
-    ranges_calm = ranges_of(regular & (f.cond < TOL.well_conditioned_cond))
+    calm = f.well_conditioned(TOL)
+    ranges_calm = ranges_of(regular & calm)
     if result.at_switch is None:
         raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
     left, right = result.at_switch
@@ -87,17 +126,16 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         for name in RANGE_COLUMNS
     }
 
-    calm = f.cond < TOL.well_conditioned_cond
     bands = []
     for s in f.singularities:
         entry: dict[str, Any] = {
             "t_s": _round(s.t_s),
-            "kind": s.kind,
+            "kind": str(s.kind),
             "config": s.config,
             "inconsistency": _round(s.inconsistency),
         }
-        if s.kind == "parallel":
-            band = band_of(s, f.t, f.singular)
+        if s.kind in ("parallel", "indeterminate"):
+            band = band_of(s, f.t, f.singular, f.config)
             if band is not None:
                 entry["band_s"] = [_round(band[0]), _round(band[1])]
         bands.append(entry)
@@ -110,13 +148,13 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         {
             "claim": "0-2 s: the constraint force along w stays below F_pre, "
             "so the slide stays locked (configuration 1)",
-            "holds": bool(np.max(fw1) < p.F_pre),
+            "holds": _holds(_max(fw1) < p.F_pre, _max(fw1)),
             "numbers": {
-                "Fw_max_N": _round(np.max(fw1)),
-                "Fw_min_N": _round(np.min(fw1)),
+                "Fw_max_N": _round(_max(fw1)),
+                "Fw_min_N": _round(_min(fw1)),
                 "F_pre_N": p.F_pre,
                 "intervals_with_Fw_above_F_pre_s": _intervals(f.t, c1 & (f.F4_Q[:, 2] >= p.F_pre)),
-                "Fw_max_where_cond_below_300_N": _round(np.max(f.F4_Q[c1 & calm, 2])),
+                "Fw_max_where_cond_below_300_N": _round(_max(f.F4_Q[c1 & calm, 2])),
                 "note": "Fw exceeds F_pre only next to the parallel singularities (the paper missed them): "
                 "there the force-triggered slide would unlock",
             },
@@ -126,21 +164,21 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     claims.append(
         {
             "claim": "2-4 s: the force along w (spring force) lies in [F_pre, F_max] (configuration 2)",
-            "holds": bool(np.min(fs2) >= p.F_pre - 1e-9 and np.max(fs2) <= p.F_max),
+            "holds": _holds(_min(fs2) >= p.F_pre - 1e-9 and _max(fs2) <= p.F_max, _min(fs2)),
             "numbers": {
-                "F_spring_min_N": _round(np.min(fs2)),
-                "F_spring_max_N": _round(np.max(fs2)),
+                "F_spring_min_N": _round(_min(fs2)),
+                "F_spring_max_N": _round(_max(fs2)),
                 "F_pre_N": p.F_pre,
                 "F_max_N": p.F_max,
             },
         }
     )
-    span = {a: float(np.ptp(f.F4_Q[c1, k])) for k, a in enumerate("uv")}
-    rel = {a: abs(jumps[f"F{a}_N_Q"]["jump"]) / span[a] for a in "uv"}
+    span = {a: _ptp(f.F4_Q[c1, k]) for k, a in enumerate("uv")}
+    rel = {a: _ratio(abs(jumps[f"F{a}_N_Q"]["jump"]), span[a]) for a in "uv"}
     claims.append(
         {
             "claim": "Fu and Fv change little across the switch",
-            "holds": bool(max(rel.values()) < 0.05),
+            "holds": _holds(max(rel.values()) < 0.05, *rel.values()),
             "numbers": {
                 "jump_Fu_N": jumps["Fu_N_Q"]["jump"],
                 "jump_Fv_N": jumps["Fv_N_Q"]["jump"],
@@ -155,7 +193,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     claims.append(
         {
             "claim": "Fw jumps at the switch, by an amount tied to the initial external force",
-            "holds": bool(abs(jw) > 1e-6),
+            "holds": _holds(abs(jw) > 1e-6, jw),
             "numbers": {
                 "Fw_left_N": jumps["Fw_N_Q"]["left"],
                 "Fw_right_N": jumps["Fw_N_Q"]["right"],
@@ -173,7 +211,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     claims.append(
         {
             "claim": "The driving forces are continuous at the switch",
-            "holds": bool(max(abs(j) for j in fd_jumps) < 1e-6),
+            "holds": _holds(max(abs(j) for j in fd_jumps) < 1e-6, *fd_jumps),
             "numbers": {
                 "jump_Fd_N": fd_jumps,
                 "explanation": "d'' jumps by -2 pi^2 depth at the switch, so each slider's acceleration jumps; "
@@ -186,17 +224,17 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
     claims.append(
         {
             "claim": "The driving forces change little at the switch (relative to their regular range)",
-            "holds": bool(max(abs(j) for j in fd_jumps) < 0.1 * float(np.ptp(f.Fd[c1]))),
-            "numbers": {"jump_Fd_N": fd_jumps, "config1_range_Fd_N": _round(np.ptp(f.Fd[c1]))},
+            "holds": _holds(max(abs(j) for j in fd_jumps) < 0.1 * _ptp(f.Fd[c1]), *fd_jumps, _ptp(f.Fd[c1])),
+            "numbers": {"jump_Fd_N": fd_jumps, "config1_range_Fd_N": _round(_ptp(f.Fd[c1]))},
         }
     )
-    corr = float(np.corrcoef(-f.F_ext[c2], f.F_spring[c2])[0, 1])
-    corr_calm = float(np.corrcoef(-f.F_ext[c2 & calm], f.F_spring[c2 & calm])[0, 1])
+    corr = _corr(-f.F_ext[c2], f.F_spring[c2])
+    corr_calm = _corr(-f.F_ext[c2 & calm], f.F_spring[c2 & calm])
     claims.append(
         {
             "claim": "In configuration 2 the external force and the spring force follow the same trend "
             "(the middle leg resists the load)",
-            "holds": bool(corr > 0.8),
+            "holds": _holds(corr > 0.8, corr),
             "numbers": {
                 "correlation(-F_ext, F_spring)": _round(corr),
                 "threshold": 0.8,
@@ -228,11 +266,11 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
         "paper_claims": claims,
         "joint_law": joint_law,
-        "max_dynamics_residual_N": _round(np.max(f.dynamics_residual[regular])),
+        "max_dynamics_residual_N": _round(_max(f.dynamics_residual[regular])),
         "max_loop_residual": {
-            "position_m": _round(np.max(f.closure_residual[:, 0])),
-            "velocity_m_s": _round(np.max(f.closure_residual[:, 1])),
-            "acceleration_m_s2": _round(np.max(f.closure_residual[:, 2])),
+            "position_m": _round(_max(f.closure_residual[:, 0])),
+            "velocity_m_s": _round(_max(f.closure_residual[:, 1])),
+            "acceleration_m_s2": _round(_max(f.closure_residual[:, 2])),
         },
     }
 

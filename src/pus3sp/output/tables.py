@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from pus3sp.dynamics.results import SingularInstant
+from pus3sp.errors import Pus3spError
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.studies.case_study import CaseStudyResult
 
@@ -117,15 +118,15 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
 
 
 def _check_finite(cols: dict[str, np.ndarray]) -> None:
-    flagged = cols["singular"] == "parallel"
+    flagged = cols["singular"] != ""
     for name, values in cols.items():
         if values.dtype.kind != "f":
             continue
         bad = ~np.isfinite(values) & ~flagged
         if bad.any():
             k = int(np.argmax(bad))
-            raise ValueError(
-                f"column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
+            raise Pus3spError(
+                f"internal error: column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
                 "on a sample that is not flagged singular: refusing to write it"
             )
 
