@@ -121,7 +121,7 @@ def kinematics(params: MechanismParams, s: Sample) -> Kinematics:
     ddQ = s.ddd * w + 2.0 * s.dd * ow + s.d * (np.cross(alpha, w) + np.cross(omega, ow))
 
     sg = _azimuths()
-    a_Q = np.stack([params.a * np.cos(sg), params.a * np.sin(sg), np.zeros(3)], axis=1)
+    a_Q = np.stack([params.a * np.cos(sg + params.beta), params.a * np.sin(sg + params.beta), np.zeros(3)], axis=1)
     B = np.stack([params.b * np.cos(sg), params.b * np.sin(sg), np.zeros(3)], axis=1)
     r = a_Q @ R.T
     k = Q + r - B

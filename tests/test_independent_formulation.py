@@ -20,6 +20,7 @@ from newton_euler_reference import (
     platform_system,
     solve,
 )
+from pus3sp.dynamics import engines
 from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw
@@ -80,6 +81,27 @@ def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory):
         f"max |package - Newton-Euler| = {np.max(errors):.3e} N at t = "
         f"{ft.t[np.nonzero(regular)[0][np.argmax(np.max(errors, axis=1))]]} s"
     )
+
+
+@pytest.mark.parametrize("beta", [np.pi / 3, -0.4])
+def test_twisted_attachment_points_agree_with_newton_euler(beta):
+    """The attachment twist beta (A_i at azimuth sigma_i + beta in {Q}) in the reference engine, the batched
+    engine and the independent formulation: the same <= 1e-8 N over the case study's regular samples
+    (longer rods, l1 = 0.5 m, so that the twisted legs reach; the bound is derived above)."""
+    params, cs = MechanismParams(beta=beta, l1=0.5), CaseStudy()
+    mech = build_mechanism(params)
+    t = np.arange(0.0, cs.t_end + 1e-12, 4 * GRID_STEP_S)
+    for engine in ("reference", "fast"):
+        ft = engines.inverse_dynamics(mech, CaseStudyLaw(cs, params), t, engine=engine)
+        regular = (ft.singular == "") & (ft.cond <= COND_MAX)
+        assert regular.sum() > 100 and set(ft.config[regular]) == {1, 2}
+        worst = max(
+            np.max(
+                np.abs(solve(params, case_study_sample(cs, params, float(ft.t[n]))).vector() - _package_vector(ft, n))
+            )
+            for n in np.nonzero(regular)[0]
+        )
+        assert worst <= FORCE_TOL_N, (engine, worst)
 
 
 def test_both_configurations_are_compared(trajectory):

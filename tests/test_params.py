@@ -131,3 +131,37 @@ def test_switch_must_leave_room_for_configuration_1():
 def test_infinite_end_time_is_rejected():
     with pytest.raises(ParameterError, match=r"t_end = inf must be a finite number"):
         CaseStudy(t_end=float("inf"))
+
+
+def test_the_attachment_twist_beta_is_a_parameter_and_reads_from_toml(tmp_path):
+    cfg = tmp_path / "twist.toml"
+    cfg.write_text("[mechanism]\nbeta = 1.0471975511965976\nl1 = 0.5\n")
+    p = load_config(cfg).mechanism
+    assert p.beta == pytest.approx(math.pi / 3)
+    # the home-pose rod height follows from the horizontal distance |a e^(i beta) - b| (law of cosines)
+    horizontal = math.sqrt(p.a**2 + p.b**2 - 2 * p.a * p.b * math.cos(p.beta))
+    assert p.home_rod_height == pytest.approx(math.sqrt(p.l1**2 - horizontal**2), rel=1e-14)
+
+
+@pytest.mark.parametrize(("key", "value"), [("m", 1e300), ("K", 1e300), ("a", 1e5), ("beta", 4.0)])
+def test_values_that_would_overflow_the_forces_are_refused_naming_the_limit(key, value):
+    with pytest.raises(ParameterError, match=rf"{key} = .* is out of range: \|{key}\| must be at most"):
+        MechanismParams(**{key: value})
+
+
+def test_a_boolean_inside_the_inertia_matrix_is_refused():
+    with pytest.raises(ParameterError, match="holds a boolean"):
+        MechanismParams(inertia=((True, 0, 0), (0, 0.01, 0), (0, 0, 0.02)))
+
+
+def test_rods_exactly_as_long_as_the_home_distance_are_refused_with_a_clean_number():
+    with pytest.raises(ParameterError, match=r"l1 = 0\.05 m cannot reach .* distance 0\.05 m") as exc:
+        MechanismParams(l1=0.05)
+    assert "0.0499999" not in str(exc.value)
+
+
+def test_a_binary_config_file_is_a_parameter_error_naming_the_file(tmp_path):
+    cfg = tmp_path / "binary.toml"
+    cfg.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(ParameterError, match=r"binary\.toml.* is not UTF-8 text"):
+        load_config(cfg)

@@ -24,6 +24,25 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 
+#: Largest accepted magnitude of each parameter, with its unit (beyond, the force computation overflows).
+LIMITS: dict[str, tuple[float, str]] = {
+    "a": (100.0, "m"),
+    "b": (100.0, "m"),
+    "l1": (100.0, "m"),
+    "l0": (100.0, "m"),
+    "d0": (100.0, "m"),
+    "m": (1e6, "kg"),
+    "m_d": (1e6, "kg"),
+    "m_rod": (1e6, "kg"),
+    "g": (1e3, "m/s^2"),
+    "K": (1e10, "N/m"),
+    "F_pre": (1e9, "N"),
+    "F_max": (1e9, "N"),
+    "beta": (math.pi, "rad"),
+}
+INERTIA_LIMIT = 1e6  # kg m^2
+
+
 def _default_inertia() -> tuple[tuple[float, float, float], ...]:
     return ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.02))
 
@@ -46,6 +65,11 @@ class MechanismParams:
         K: stiffness of the middle-leg spring [N/m].
         F_pre: spring preload at d = d0 [N]; the slide unlocks when the required locking force exceeds it.
         F_max: end-stop force [N] (paper: not given; 120 N keeps the case study off the stop).
+        beta: twist of the platform's attachment triangle against the base's, about w [rad]: A_i sits at
+            azimuth sigma_i + beta in {Q} (paper: 0, radial legs at the home pose).
+
+    Every value is checked: finite, of the right sign, and within :data:`LIMITS` (larger values would
+    overflow the force computation); the rods must reach the home pose.
     """
 
     a: float = 0.2
@@ -61,6 +85,7 @@ class MechanismParams:
     K: float = 600.0
     F_pre: float = 40.0
     F_max: float = 120.0
+    beta: float = 0.0
 
     def __post_init__(self) -> None:
         inertia = _as_matrix3("inertia", self.inertia)
@@ -70,6 +95,18 @@ class MechanismParams:
         for name in ("m_rod", "g", "F_pre"):
             _require_nonnegative(name, getattr(self, name))
         _require_finite("F_max", self.F_max)
+        _require_finite("beta", self.beta)
+        for name, (limit, unit) in LIMITS.items():
+            value = getattr(self, name)
+            if abs(value) > limit:
+                raise ParameterError(
+                    f"{name} = {value!r} {unit} is out of range: |{name}| must be at most "
+                    f"{limit:g} {unit} (larger values overflow the force computation)"
+                )
+        if np.max(np.abs(inertia)) > INERTIA_LIMIT:
+            raise ParameterError(
+                f"inertia = {inertia.tolist()} is out of range: entries must be at most {INERTIA_LIMIT:g} kg m^2"
+            )
         if self.F_max <= self.F_pre:
             raise ParameterError(
                 f"F_max = {self.F_max!r} N must exceed the preload F_pre = {self.F_pre!r} N "
@@ -85,11 +122,12 @@ class MechanismParams:
                 f"inertia = {inertia.tolist()} violates the triangle inequality of principal moments "
                 f"{eig.tolist()}: no rigid body has it"
             )
-        reach = self.l1 - abs(self.a - self.b)
-        if reach <= 0.0:
+        reach = self.l1 - self.home_horizontal_distance
+        if reach <= 1e-9 * self.l1:
             raise ParameterError(
-                f"l1 = {self.l1} m cannot reach the home pose: the rods must be longer than "
-                f"|a - b| = {abs(self.a - self.b)} m (short by {-reach:.6g} m)"
+                f"l1 = {self.l1:.6g} m cannot reach the home pose: the rods must be longer than the horizontal "
+                f"distance {self.home_horizontal_distance:.6g} m from B_i to A_i (|a - b| with beta = 0)"
+                + (f", short by {-reach:.6g} m" if reach < 0 else "; equal lengths leave the rods horizontal")
             )
 
     @property
@@ -98,9 +136,16 @@ class MechanismParams:
         return np.array(self.inertia, dtype=float)
 
     @property
+    def home_horizontal_distance(self) -> float:
+        """Horizontal distance from B_i to A_i at the home pose R = I [m]: |a e^(i beta) - b|."""
+        return math.hypot(self.a * math.cos(self.beta) - self.b, self.a * math.sin(self.beta))
+
+    @property
     def home_rod_height(self) -> float:
         """Vertical extent of a rod at the home pose R = I, d = d0 [m]."""
-        return math.sqrt(self.l1**2 - (self.a - self.b) ** 2)
+        return math.sqrt(
+            self.l1**2 - (self.a * math.cos(self.beta) - self.b) ** 2 - (self.a * math.sin(self.beta)) ** 2
+        )
 
     @property
     def p_home(self) -> float:
@@ -175,8 +220,12 @@ def load_config(path: str | Path) -> RunConfig:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(
+            f"config file {str(path)!r} is not UTF-8 text (byte {exc.start}): a TOML file is expected"
+        ) from None
     except OSError as exc:
-        raise ParameterError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
+        raise ParameterError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -204,6 +253,8 @@ def _build(cls: type, values: dict[str, Any], where: str) -> Any:
 
 
 def _as_matrix3(name: str, value: Any) -> np.ndarray:
+    if any(isinstance(x, bool) for x in np.asarray(value, dtype=object).reshape(-1)):
+        raise ParameterError(f"{name} = {value!r} holds a boolean: a 3x3 matrix of numbers is expected")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):

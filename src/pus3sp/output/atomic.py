@@ -171,6 +171,14 @@ class OutputFolder:
         self._created: list[Path] = []
 
     def __enter__(self) -> Path:
+        try:
+            return self._enter()
+        except OSError as exc:
+            if isinstance(exc, OutputError):
+                raise
+            raise output_error(self.out, exc, "output folder cannot be written:") from None
+
+    def _enter(self) -> Path:
         out = self.out
         if out.exists() and not out.is_dir():
             raise OutputError(f"output folder {str(out)!r} cannot be written: it is a file")
