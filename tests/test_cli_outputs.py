@@ -112,10 +112,12 @@ def test_a_failed_run_into_new_nested_folders_leaves_none_of_them(tmp_path, caps
     assert not (tmp_path / "new1").exists()
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupt_at_half_a_second_exits_130_and_keeps_the_previous_set(previous, tmp_path, sig):
-    """Ctrl-C (or SIGTERM) 0.5 s after start, during the imports or the computation: exit 130 with
-    'interrupted', and the previous output folder exactly as it was, no staging folder left."""
+@pytest.mark.parametrize(("sig", "after_s"), [(signal.SIGINT, 0.5), (signal.SIGTERM, 1.5)])
+def test_an_interrupt_exits_130_and_keeps_the_previous_set(previous, tmp_path, sig, after_s):
+    """Ctrl-C 0.5 s after start (during the imports or the computation), or SIGTERM once the command runs
+    (Python's default SIGTERM action applies until pus3sp.cli.main installs its handler, so on a loaded
+    machine 0.5 s could still be interpreter start-up): exit 130 with 'interrupted', the previous output
+    folder exactly as it was, no staging folder left."""
     out = tmp_path / "out"
     before = _copy(previous, out)
     proc = subprocess.Popen(
@@ -124,7 +126,7 @@ def test_an_interrupt_at_half_a_second_exits_130_and_keeps_the_previous_set(prev
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(0.5)
+    time.sleep(after_s)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
