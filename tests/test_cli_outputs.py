@@ -168,3 +168,30 @@ def test_a_sample_spacing_that_misses_the_switch_or_the_end_is_refused(tmp_path,
 def test_an_output_path_with_a_name_too_long_is_exit_3(tmp_path, capsys):
     assert cli.main([*RUN, "--out", str(tmp_path / ("x" * 300))]) == 3
     assert "File name too long" in _one_line_no_traceback(capsys.readouterr().err)
+
+
+def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
+    """SIGKILL cannot be handled: the dead run's hidden staging folder (named with its process id) stays
+    until the next run into the same place removes it."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pus3sp.cli", "case-study", "--dt", "0.001", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".out.pus3sp-staging-*")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    assert list(tmp_path.glob(".out.pus3sp-staging-*")), "the run never started staging"
+    assert cli.main([*RUN, "--out", str(out)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_temporary_files_of_an_earlier_version_do_not_block_the_folder(previous, tmp_path):
+    out = tmp_path / "out"
+    _copy(previous, out)
+    (out / ".case_study.csv.k3j2h1.tmp").write_text("half a table")
+    assert cli.main([*RUN, "--out", str(out)]) == 0
+    assert not list(out.glob(".*"))

@@ -27,6 +27,7 @@ from pus3sp.errors import OutputError
 
 STAGING_TAG = ".pus3sp-staging-"
 RETIRED_TAG = ".pus3sp-retired-"
+TEMP_TAG = ".pus3sp-tmp-"
 #: Every file name a pus3sp command writes into an output folder: a folder holding nothing else is a
 #: pus3sp output folder, which a new run may replace as a whole.
 OUTPUT_NAMES = frozenset(
@@ -74,11 +75,15 @@ def write_atomic(path: str | Path, writer: Callable[[Path], object]) -> Path:
             of ``writer`` that is not an OSError propagates unchanged. No temporary file is left.
     """
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"cannot write {str(path)!r}: it is a directory")
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+        if path.is_dir():
+            raise OutputError(f"cannot write {str(path)!r}: it is a directory")
+        parent = path.parent if str(path.parent) else Path(".")
+        remove_stale(parent, path.name)
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}{TEMP_TAG}{os.getpid()}-", suffix=".tmp")
         os.close(fd)
+    except OutputError:
+        raise
     except OSError as exc:
         raise output_error(path, exc, "cannot create") from None
     tmp_path = Path(tmp)
@@ -139,15 +144,32 @@ def remove_stale(parent: Path, name: str) -> list[Path]:
     if not parent.is_dir():
         return removed
     for entry in parent.iterdir():
-        n = entry.name
-        for tag in (STAGING_TAG, RETIRED_TAG):
-            prefix = f".{name}{tag}"
-            if n.startswith(prefix):
-                pid = n[len(prefix) :].split("-", 1)[0]
-                if pid.isdigit() and not _pid_alive(int(pid)):
-                    shutil.rmtree(entry, ignore_errors=True)
-                    removed.append(entry)
+        if _is_stale(entry.name, name):
+            if entry.is_dir():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+            removed.append(entry)
     return removed
+
+
+def _is_stale(entry_name: str, name: str) -> bool:
+    """True for a staging/retired folder or a temporary file of ``name`` whose writing process has died."""
+    for tag in (STAGING_TAG, RETIRED_TAG, TEMP_TAG):
+        prefix = f".{name}{tag}"
+        if entry_name.startswith(prefix):
+            pid = entry_name[len(prefix) :].split("-", 1)[0]
+            return pid.isdigit() and not _pid_alive(int(pid))
+    return False
+
+
+def _is_legacy_temporary(entry_name: str) -> bool:
+    """A temporary file of an earlier pus3sp version (``.<output name>.<random>.tmp``, no process id)."""
+    return (
+        entry_name.startswith(".")
+        and entry_name.endswith(".tmp")
+        and any(entry_name.startswith(f".{known}.") for known in OUTPUT_NAMES)
+    )
 
 
 class OutputFolder:
@@ -185,7 +207,9 @@ class OutputFolder:
         if out.is_dir():
             try:
                 foreign = sorted(
-                    p.name for p in out.iterdir() if p.name not in self.known or p.is_dir() or p.is_symlink()
+                    p.name
+                    for p in out.iterdir()
+                    if (p.name not in self.known or p.is_dir() or p.is_symlink()) and not _is_legacy_temporary(p.name)
                 )
             except OSError as exc:
                 raise output_error(out, exc, "output folder cannot be read:") from None
