@@ -12,11 +12,15 @@ from pus3sp.commands.common import progress_bar, run_config
 from pus3sp.errors import ParameterError
 from pus3sp.output.atomic import OutputFolder
 from pus3sp.params import RunConfig
+from pus3sp.resources import require_memory
 
 if TYPE_CHECKING:
     from pus3sp.studies.case_study import CaseStudyResult
 
 CSV, COLUMNS, SUMMARY = "case_study.csv", "case_study_columns.json", "summary.json"
+#: Peak memory per sample of a whole run held in memory (engine, table, figures), measured with
+#: /usr/bin/time at dt = 1e-3 and 1e-4 s (6.4 and 3.2 kB), rounded up.
+BYTES_PER_SAMPLE = {"reference": 8e3, "fast": 4e3}
 
 
 def run_case_study_command(args: argparse.Namespace) -> int:
@@ -31,7 +35,17 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         raise ParameterError(
             f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; use --engine reference"
         )
+    from pus3sp.motion.laws import CaseStudyLaw
     from pus3sp.output.figures import FIGURES
+
+    n = CaseStudyLaw(config.case_study, config.mechanism).n_samples
+    if not args.stream:
+        require_memory(
+            n,
+            BYTES_PER_SAMPLE[args.engine],
+            f"--engine {args.engine} over {n:.3g} samples held in memory",
+            "use --engine fast --stream (bounded memory), or a larger --dt",
+        )
 
     folder = OutputFolder(args.out, (CSV, COLUMNS, SUMMARY, *FIGURES))
     t0 = time.perf_counter()

@@ -73,13 +73,15 @@ import pinocchio as pin
 
 from pus3sp.closedchain.kinematics import constraint_jacobian, loop_residual, solve_closure
 from pus3sp.closedchain.state import Workspace
-from pus3sp.errors import ClosureError, SimulationError, StartStateError
+from pus3sp.errors import ClosureError, InputError, SimulationError, StartStateError
 from pus3sp.model.mechanism import Mechanism
 from pus3sp.model.slide_law import Regime, SlideLaw
+from pus3sp.resources import require_memory
 from pus3sp.simulation.integrators import INTEGRATORS, StepControl, take_step
 from pus3sp.simulation.loads import Drive
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+BYTES_PER_STEP = 5e3  # memory per recorded step (measured: about 3.3 kB)
 DEFAULT_ARMATURE = 1e-6
 MANIFOLD_TOL_M = 1e-9  # accepted start-state residual (position [m], velocity [m/s])
 PROJECTION_TOL_M = 1e-12
@@ -365,11 +367,17 @@ def simulate(
         SimulationError: too many events or steps, or the closure cannot be restored.
     """
     if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator = {integrator!r}; choose one of {sorted(INTEGRATORS)}")
+        raise InputError(f"integrator = {integrator!r}; choose one of {sorted(INTEGRATORS)}")
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValueError(f"time window [t0, t1] = [{t0!r}, {t1!r}] s must be finite with t1 > t0")
+        raise InputError(f"time window [t0, t1] = [{t0!r}, {t1!r}] s must be finite with t1 > t0")
     if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt = {dt!r} s must be a finite positive step")
+        raise InputError(f"dt = {dt!r} s must be a finite positive step")
+    require_memory(
+        (t1 - t0) / dt,
+        BYTES_PER_STEP,
+        f"a simulation of {(t1 - t0) / dt:.3g} steps (dt = {dt!r} s)",
+        "use a larger --dt or a shorter window",
+    )
     wall0 = time.perf_counter()
     fm = ForwardModel(mech, drive)
     nv = fm.model.nv

@@ -34,6 +34,7 @@ from pus3sp.model.slide_law import LawClassification, SlideLaw, classify_inverse
 from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import RunConfig
+from pus3sp.resources import require_memory
 from pus3sp.simulation.forward import SimulationResult, regularised_mechanism, simulate
 from pus3sp.simulation.loads import Drive, LoadProfile
 
@@ -69,6 +70,12 @@ def replay_loads(mech: Mechanism, config: RunConfig, t0: float, t1: float, spaci
         pieces.append((t0, min(t1, ts), law.with_config(1)))  # up to and including the switch: the left limit
     if t1 > ts:
         pieces.append((max(t0, ts), t1, law))
+    require_memory(
+        (t1 - t0) / spacing,
+        8e3,
+        f"the replayed loads at {(t1 - t0) / spacing:.3g} samples",
+        "use a larger --dt or a shorter window",
+    )
     ts_all, Fd_all, Fe_all, fts, mos = [], [], [], [], []
     for a, b, piece in pieces:
         n = max(2, math.ceil((b - a) / spacing - 1e-9) + 1)

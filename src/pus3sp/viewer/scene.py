@@ -30,7 +30,9 @@ from pus3sp.model.mechanism import SLIDE_JOINT, Mechanism, build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import RunConfig
+from pus3sp.resources import require_memory
 
+BYTES_PER_FRAME = 40e3  # peak memory per animation frame while building the scene (measured: about 31 kB)
 ROOT = "mechanism"  # Pinocchio's root node, under /meshcat
 VISUALS = f"{ROOT}/visuals"
 FORCES = "forces"
@@ -172,9 +174,15 @@ def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = Tr
     """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0 to t_end."""
     if not (np.isfinite(dt) and 0 < dt <= config.case_study.t_end):
         raise InputError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
-    mech = build_mechanism(config.mechanism)
     cs = config.case_study
     n = round(cs.t_end / dt)
+    require_memory(
+        n + 1,
+        BYTES_PER_FRAME,
+        f"an animation of {n + 1:.3g} frames (dt = {dt!r} s)",
+        "use a larger --dt (the page cannot show more frames than the screen refreshes anyway)",
+    )
+    mech = build_mechanism(config.mechanism)
     t = np.round(np.minimum(np.arange(n + 1) * dt, cs.t_end), 12)
     if t[-1] < cs.t_end - 1e-12:
         t = np.append(t, cs.t_end)
