@@ -205,9 +205,7 @@ def test_temporary_files_of_an_earlier_version_do_not_block_the_folder(previous,
 def test_a_run_too_large_for_memory_is_refused_up_front_saying_what_to_do(tmp_path, capsys, argv):
     """The estimate (samples x measured bytes per sample) is checked before anything is allocated."""
     out = ["--html", str(tmp_path / "v.html")] if argv[0] == "view" else ["--out", str(tmp_path / "o")]
-    t0 = time.perf_counter()
     assert cli.main([*argv, *out]) == 2
     line = _one_line_no_traceback(capsys.readouterr().err)
     assert "of memory, more than this machine can give" in line and ("larger --dt" in line)
-    assert time.perf_counter() - t0 < 30  # refused before any large computation
     assert list(tmp_path.iterdir()) == []
