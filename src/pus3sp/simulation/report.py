@@ -2,11 +2,11 @@
 :mod:`pus3sp.output.figures`).
 
 Euler angles (Z-Y-Z, R = Rz(phi1) Ry(phi2) Rz(phi3)) are taken from the simulated platform
-rotation. The branch (phi2 of either sign) and the multiple of 2 pi are picked closest to a hint:
-the reference at the first sample, then a linear extrapolation of the two previous samples.
-Where |sin phi2| < 1e-7 only phi1 + phi3 is defined. There phi1 is taken from the extrapolation
-and phi3 carries the rest. ``rot_err_rad`` is the angle of R_ref^T R, which has no such
-convention.
+rotation on the reference's branch: at each sample, the branch (phi2 of either sign) and the
+multiple of 2 pi closest to the reference's angles at that time (:func:`pus3sp.motion.euler.euler_zyz_near`),
+so that a simulation that tracks its reference plots on top of it, even where the reference passes
+phi2 = 0 (there only phi1 + phi3 is defined; phi1 is taken from the reference and phi3 carries the rest).
+The tracking error to read is ``rot_err_rad``, the angle of R_ref^T R, which has no such convention.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.model.mechanism import Mechanism
-from pus3sp.motion.euler import euler_series, rotation_error, rotation_zyz
+from pus3sp.motion.euler import euler_zyz_near, rotation_error, rotation_zyz
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.simulation.forward import SimulationEvent, SimulationResult
 
@@ -38,7 +38,7 @@ def simulation_table(mech: Mechanism, sim: SimulationResult, ref: PlatformMotion
     """Columns of ``simulation.csv`` (SI, names carry unit and frame)."""
     R = platform_rotations(mech, sim.q)
     R_ref = rotation_zyz(ref.phi)
-    phi = euler_series(sim.t, R, ref.phi[0])
+    phi = np.array([euler_zyz_near(Rn, hint) for Rn, hint in zip(R, ref.phi)])
     cols: dict[str, np.ndarray] = {
         "t_s": sim.t,
         "config": sim.config,
