@@ -36,8 +36,8 @@ LIMITS: dict[str, tuple[float, str]] = {
     "m_rod": (1e6, "kg"),
     "g": (1e3, "m/s^2"),
     "K": (1e10, "N/m"),
-    "F_pre": (1e9, "N"),
-    "F_max": (1e9, "N"),
+    "F_pre": (1e15, "N"),
+    "F_max": (1e15, "N"),
     "beta": (math.pi, "rad"),
 }
 INERTIA_LIMIT = 1e6  # kg m^2
