@@ -74,12 +74,17 @@ def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseS
     from pus3sp.output.tables import render_case_study_table
     from pus3sp.studies.case_study import run_case_study, with_switch_values
 
-    if engine == "fast":
-        from pus3sp.studies.long_run import concatenate, iter_case_study
+    with progress_bar(f"inverse dynamics ({engine} engine)") as update:
+        if engine == "fast":
+            from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
-        result = with_switch_values(concatenate(list(iter_case_study(config, jobs=jobs))))
-    else:
-        result = run_case_study(config, progress=progress_bar)
+            total, chunks = n_samples(config), []
+            for chunk in iter_case_study(config, jobs=jobs):
+                chunks.append(chunk)
+                update(sum(len(c.motion) for c in chunks), total)
+            result = with_switch_values(concatenate(chunks))
+        else:
+            result = run_case_study(config, progress=update)
     summary = build_summary(result)
     rendered: dict[str, str | bytes] = {
         **render_case_study_table(result),

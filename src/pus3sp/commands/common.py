@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from pus3sp.params import RunConfig, load_config
@@ -13,13 +15,20 @@ def run_config(path: str | Path | None) -> RunConfig:
     return load_config(path) if path else RunConfig()
 
 
-def progress_bar(done: int, total: int) -> None:
-    """A one-line progress bar on a terminal (silent otherwise)."""
-    if not sys.stderr.isatty():
-        return
-    width = 40
-    k = int(width * done / total)
-    sys.stderr.write(f"\r  inverse dynamics [{'#' * k}{'.' * (width - k)}] {done}/{total}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+@contextmanager
+def progress_bar(desc: str, unit: str = "sample") -> Iterator[Callable[[float, float], None]]:
+    """A tqdm progress bar on stderr, silent when stderr is not a terminal; yields ``update(done, total)``."""
+    from tqdm import tqdm
+
+    bar = tqdm(desc=desc, unit=unit, disable=None, leave=False, dynamic_ncols=True)  # None: silent off a terminal
+
+    def update(done: float, total: float) -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        yield update
+    finally:
+        bar.close()

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pus3sp.commands.common import progress_bar
 from pus3sp.errors import InputError, SimulationError, StartStateError
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.model.slide_law import SlideLaw
@@ -75,7 +76,10 @@ def _replay(args: argparse.Namespace, config: RunConfig) -> dict[str, str | byte
     profile = read_load_profile(args.loads) if args.loads else None
     start = read_start_state(args.start_state) if args.start_state else None
     integrator = args.integrator or "rk4"
-    r = run_replay(config, t0=t0, t1=t1, dt=args.dt, integrator=integrator, profile=profile, start=start)
+    with progress_bar("simulating", unit="s") as update:
+        r = run_replay(
+            config, t0=t0, t1=t1, dt=args.dt, integrator=integrator, profile=profile, start=start, progress=update
+        )
     sim = r.sim
     cols = simulation_table(r.mech, sim, reference_motion(config, sim.t))
     law = SlideLaw.from_params(config.mechanism)
@@ -126,7 +130,8 @@ def _shock(args: argparse.Namespace, config: RunConfig) -> dict[str, str | bytes
     spec = ShockSpec() if args.t1 is None else ShockSpec(t_end=args.t1)
     if not spec.t_end > 0:
         raise InputError(f"--t1 = {spec.t_end} s must be > 0")
-    c = run_shock(config, spec, integrator=args.integrator or "adaptive", dt=args.dt)
+    with progress_bar("simulating", unit="s") as update:
+        c = run_shock(config, spec, integrator=args.integrator or "adaptive", dt=args.dt, progress=update)
     law = SlideLaw.from_params(config.mechanism)
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     tabs = {}

@@ -66,6 +66,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -350,6 +351,7 @@ def simulate(
     regime0: Regime | None = None,
     max_events: int = 200,
     max_steps: int = 2_000_000,
+    progress: Callable[[float, float], None] | None = None,
 ) -> SimulationResult:
     """Integrate the mechanism from (q0, v0) at t0 to t1 under ``drive`` with the slide's joint law.
 
@@ -359,6 +361,7 @@ def simulate(
         integrator: "rk4" (fixed step ``dt``) or "adaptive" (Dormand-Prince 5(4), largest step ``dt``,
             tolerances ``rtol``/``atol`` on q [rad, m] and v).
         regime0: start regime; default: inferred from d and the joint law at t0.
+        progress: called as progress(elapsed, total) [s of simulated time] after every accepted step.
         max_events: guard against chattering between regimes.
 
     Raises:
@@ -448,6 +451,8 @@ def simulate(
             x = np.concatenate([qn, vn, x_new[2 * nv :]])
             rec.add(t, x, regime, drift, rec.E_impact)
             h = ctl.next_step(h, err)
+            if progress is not None:
+                progress(t - t0, t1 - t0)
         t = seg_end
         if seg_end < t1 and regime.blocked:  # the loads may have jumped: re-check the force law
             g = _event_values(fm, t, x, regime)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,8 @@ from pus3sp.params import RunConfig
 from pus3sp.resources import require_memory
 from pus3sp.simulation.forward import SimulationResult, regularised_mechanism, simulate
 from pus3sp.simulation.loads import Drive, LoadProfile
+
+Progress = Callable[[float, float], None]
 
 # ---------------------------------------------------------------------------------------------------
 # replay
@@ -131,6 +134,7 @@ def run_replay(
     start: tuple[np.ndarray, np.ndarray] | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-12,
+    progress: Progress | None = None,
 ) -> ReplayResult:
     """Replay the case study's inverse-dynamics loads open loop from its state at t0.
 
@@ -145,7 +149,19 @@ def run_replay(
     loads = replay_loads(mech, config, t0, t1, min(dt / 2, 5e-4) if integrator == "adaptive" else dt / 2)
     prof = profile or loads.profile
     q0, v0 = start if start is not None else case_study_state(mech, config, t0)
-    sim = simulate(mech, Drive.from_profile(prof), q0, v0, t0, t1, integrator=integrator, dt=dt, rtol=rtol, atol=atol)
+    sim = simulate(
+        mech,
+        Drive.from_profile(prof),
+        q0,
+        v0,
+        t0,
+        t1,
+        integrator=integrator,
+        dt=dt,
+        rtol=rtol,
+        atol=atol,
+        progress=progress,
+    )
     law = SlideLaw.from_params(config.mechanism)
     check = tuple(classify_inverse_dynamics(law, ft, mo) for ft, mo in zip(loads.segments, loads.motions))
     return ReplayResult(sim, loads, check, mech, config)
@@ -278,7 +294,14 @@ class ShockComparison:
 
 
 def _shock_run(
-    label: str, mech: Mechanism, spec: ShockSpec, q0: np.ndarray, Fd_static: np.ndarray, integrator: str, dt: float
+    label: str,
+    mech: Mechanism,
+    spec: ShockSpec,
+    q0: np.ndarray,
+    Fd_static: np.ndarray,
+    integrator: str,
+    dt: float,
+    progress: Progress | None = None,
 ) -> ShockRun:
     p_ref = q0[mech.i_p].copy()
     i_p = mech.i_p
@@ -298,7 +321,7 @@ def _shock_run(
         breakpoints=(spec.t_start, spec.t_start + spec.duration),
         name=f"shock-{label}",
     )
-    sim = simulate(mech, drive, q0, np.zeros_like(q0), 0.0, spec.t_end, integrator=integrator, dt=dt)
+    sim = simulate(mech, drive, q0, np.zeros_like(q0), 0.0, spec.t_end, integrator=integrator, dt=dt, progress=progress)
     lam = sim.lam.reshape(-1, 3, 3)
     law = SlideLaw.from_params(mech.params)
     pulse = (sim.t >= spec.t_start) & (sim.t <= spec.t_start + spec.duration)
@@ -327,27 +350,33 @@ def shock_run(
     slide: str = "switchable",
     integrator: str = "adaptive",
     dt: float = 1e-3,
+    progress: Progress | None = None,
 ) -> ShockRun:
     """One shock simulation; ``slide="locked"`` keeps the slide locked whatever the load
     (F_pre and F_max raised to 1e12 N, so the lock always holds)."""
     if slide not in SLIDE_MODES:
-        raise ValueError(f"slide = {slide!r}; choose one of {SLIDE_MODES}")
+        raise InputError(f"slide = {slide!r}; choose one of {SLIDE_MODES}")
     config = config or RunConfig()
     spec = spec or ShockSpec()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     q0, Fd_static, _ = _static_pose(mech, config, spec.pose_time)
     if slide == "locked":
         mech = dataclasses.replace(mech, params=dataclasses.replace(mech.params, F_pre=1e12, F_max=2e12))
-    return _shock_run(slide, mech, spec, q0, Fd_static, integrator, dt)
+    return _shock_run(slide, mech, spec, q0, Fd_static, integrator, dt, progress)
 
 
 def run_shock(
-    config: RunConfig | None = None, spec: ShockSpec | None = None, *, integrator: str = "adaptive", dt: float = 1e-3
+    config: RunConfig | None = None,
+    spec: ShockSpec | None = None,
+    *,
+    integrator: str = "adaptive",
+    dt: float = 1e-3,
+    progress: Progress | None = None,
 ) -> ShockComparison:
     """The shock load with the switchable slide and with the slide permanently locked."""
     config = config or RunConfig()
     spec = spec or ShockSpec()
     mech = regularised_mechanism(build_mechanism(config.mechanism))
     _, Fd_static, Fw_static = _static_pose(mech, config, spec.pose_time)
-    runs = [shock_run(config, spec, slide=m, integrator=integrator, dt=dt) for m in SLIDE_MODES]
+    runs = [shock_run(config, spec, slide=m, integrator=integrator, dt=dt, progress=progress) for m in SLIDE_MODES]
     return ShockComparison(runs[0], runs[1], spec, Fd_static, Fw_static)
