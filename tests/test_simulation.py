@@ -248,3 +248,15 @@ def test_cli_replay_writes_outputs(tmp_path):
     for png in ("tracking.png", "regime.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporary files
+
+
+def test_the_simulation_table_has_a_column_dictionary_naming_every_column(tmp_path):
+    from pus3sp.simulation.report import SIMULATION_COLUMNS
+
+    out = tmp_path / "sim"
+    assert _cli(["simulate", "--out", str(out), "--t0", "1.98", "--t1", "2.0", "--dt", "2e-3"]) == 0
+    with open(out / "simulation.csv") as fh:
+        header = fh.readline().strip().split(",")
+    meta = json.loads((out / "simulation_columns.json").read_text())
+    assert header == list(meta) == list(SIMULATION_COLUMNS)
+    assert all(set(v) == {"unit", "frame", "description"} for v in meta.values())

@@ -23,7 +23,7 @@ from pus3sp.output.tables import csv_text
 from pus3sp.params import RunConfig, load_config
 from pus3sp.simulation.forward import regularised_mechanism
 from pus3sp.simulation.loads import LoadProfile
-from pus3sp.simulation.report import events_json, simulation_table
+from pus3sp.simulation.report import events_json, simulation_columns_json, simulation_table
 from pus3sp.simulation.scenarios import ShockSpec, reference_motion, run_replay, run_shock
 
 LOAD_COLUMNS = ("t_s", "Fd1_N", "Fd2_N", "Fd3_N", "F_ext_N")
@@ -104,6 +104,7 @@ def _replay(args: argparse.Namespace, config: RunConfig) -> dict[str, str | byte
     title = f"replay {t0}-{t1} s, {integrator}, dt = {args.dt} s"
     files: dict[str, str | bytes] = {
         "simulation.csv": csv_text(cols),
+        "simulation_columns.json": simulation_columns_json(),
         "events.json": events_json(sim.events),
         "loads.csv": csv_text(loads),
         "law_check.csv": csv_text(check),
@@ -160,6 +161,7 @@ def _shock(args: argparse.Namespace, config: RunConfig) -> dict[str, str | bytes
     sw = c.switchable.sim
     files: dict[str, str | bytes] = {
         "simulation.csv": csv_text(tabs["switchable"]),
+        "simulation_columns.json": simulation_columns_json(),
         "simulation_locked.csv": csv_text(tabs["locked"]),
         "events.json": events_json(sw.events),
         "shock_comparison.csv": csv_text(table),

@@ -66,5 +66,43 @@ def simulation_table(mech: Mechanism, sim: SimulationResult, ref: PlatformMotion
     return cols
 
 
+#: The columns of simulation.csv (and simulation_locked.csv): name -> (unit, frame, meaning, with the sign).
+SIMULATION_COLUMNS: dict[str, tuple[str, str, str]] = {
+    "t_s": ("s", "-", "time (repeated at an event: the state just before and just after it)"),
+    "config": ("-", "-", "1: slide locked at d0; 2: slide released (spring or end stop)"),
+    "regime": ("-", "-", "slide regime under the force-triggered law: locked, spring or end_stop"),
+    "d_m": ("m", "-", "simulated slide length |SQ|"),
+    "d_ref_m": ("m", "-", "the prescribed (reference) slide length"),
+    **{f"phi{i}_rad": ("rad", "Z-Y-Z", f"simulated Euler angle {i}, on the reference's branch") for i in (1, 2, 3)},
+    **{f"phi{i}_ref_rad": ("rad", "Z-Y-Z", f"reference Euler angle {i}") for i in (1, 2, 3)},
+    "rot_err_rad": ("rad", "-", "tracking error: the rotation angle of R_ref^T R (no Euler-angle convention)"),
+    "loop_residual_m": ("m", "O", "max |p_rod_tip - p_platform| over the cut joints after projection"),
+    "loop_velocity_residual_m_s": ("m/s", "O", "max |J v| after projection"),
+    "drift_before_projection_m": ("m", "O", "max cut-joint gap before the projection of this step"),
+    **{f"Fd{i}_N": ("N", "O", f"actuator {i}'s force on slider {i} along +z_O (applied)") for i in (1, 2, 3)},
+    "F_ext_N": ("N", "Q", "external force along w at Q (< 0 presses the platform towards S)"),
+    "Fw_N_Q": (
+        "N",
+        "Q",
+        "middle leg's force on the platform along +w: the locking force when blocked, the spring force otherwise",
+    ),
+    **{f"loop{k}_force_N": ("N", "O", f"magnitude of the force in cut joint S_A{k}") for k in (1, 2, 3)},
+    "E_kin_J": ("J", "-", "kinetic energy v^T M v / 2 (armature included)"),
+    "E_pot_J": ("J", "-", "gravitational potential energy"),
+    "E_spring_J": ("J", "-", "energy stored in the spring beyond its preloaded state"),
+    "W_act_J": ("J", "-", "work done by the actuators since the start"),
+    "W_ext_J": ("J", "-", "work done by the external loads since the start"),
+    "W_spring_J": ("J", "-", "work done on the spring since the start"),
+    "E_impact_J": ("J", "-", "kinetic energy lost in the plastic impacts at the stops so far"),
+    "energy_residual_J": ("J", "-", "energy balance residual: T + V + E_spring - start - W_act - W_ext + E_impact"),
+}
+
+
+def simulation_columns_json() -> str:
+    """The column dictionary of the simulation tables: unit, frame and meaning of every column."""
+    meta = {n: {"unit": u, "frame": fr, "description": d} for n, (u, fr, d) in SIMULATION_COLUMNS.items()}
+    return json.dumps(meta, indent=2) + "\n"
+
+
 def events_json(events: Sequence[SimulationEvent]) -> str:
     return json.dumps({"events": [e.as_dict() for e in events]}, indent=2) + "\n"
