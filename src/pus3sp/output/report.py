@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.studies.sizing import sizing_rows
 
 
 def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:
@@ -43,6 +44,10 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
         f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "
         f"{summary['max_loop_residual']['position_m']:.2e} m"
     )
+    print("actuator sizing (all samples with forces | well-conditioned samples):")
+    for name, every, calm in sizing_rows(summary["sizing"]):
+        print(f"  {name:<28} {every:>24} {calm:>24}")
+    print()
     print("files:")
     for p in files:
         print(f"  {p}")

@@ -18,6 +18,7 @@ from pus3sp.dynamics.singularities import band_of
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.studies.sizing import actuator_sizing, slider_rates
 from pus3sp.tolerances import DEFAULT_TOLERANCES as TOL
 
 RANGE_COLUMNS = (
@@ -266,6 +267,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
         "paper_claims": claims,
         "joint_law": joint_law,
+        "sizing": actuator_sizing(f, slider_rates(result.mechanism, result.motion)[0], p.F_pre, TOL),
         "max_dynamics_residual_N": _round(_max(f.dynamics_residual[regular])),
         "max_loop_residual": {
             "position_m": _round(_max(f.closure_residual[:, 0])),

@@ -12,6 +12,7 @@ from pus3sp.dynamics.results import SingularInstant
 from pus3sp.errors import Pus3spError
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.studies.sizing import slider_rates
 
 # name -> (unit, frame, meaning). Signs as in docs/model.md.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -84,6 +85,12 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
         "closure residual: max |p_rod_tip - p_platform| over the cut joints (reference "
         "engine) or max | |A_i - U_i| - l1 | (fast engine)",
     ),
+    **{f"pdot{i}_m_s": ("m/s", "O", f"velocity of slider {i} along +z_O") for i in (1, 2, 3)},
+    **{f"pddot{i}_m_s2": ("m/s^2", "O", f"acceleration of slider {i} along +z_O") for i in (1, 2, 3)},
+    **{
+        f"P{i}_W": ("W", "-", f"mechanical power of actuator {i}, Fd{i} * pdot{i} (> 0: the actuator drives)")
+        for i in (1, 2, 3)
+    },
 }
 
 
@@ -113,6 +120,13 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
     cols["law_consistent"] = np.where(law.consistent, "true", "false")
     cols["dynamics_residual_N"] = f.dynamics_residual
     cols["loop_residual_m"] = f.closure_residual[:, 0]
+    dp, ddp = slider_rates(result.mechanism, mo)
+    for k in range(3):
+        cols[f"pdot{k + 1}_m_s"] = dp[:, k]
+    for k in range(3):
+        cols[f"pddot{k + 1}_m_s2"] = ddp[:, k]
+    for k in range(3):
+        cols[f"P{k + 1}_W"] = f.Fd[:, k] * dp[:, k]
     assert list(cols) == list(COLUMNS)
     return cols
 
