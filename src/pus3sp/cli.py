@@ -186,6 +186,41 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 
 
+def _add_workspace(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "workspace",
+        help="map the orientation workspace: reach, singular surface, conditioning, lock margin",
+        description="Map the platform's orientation workspace (tilt azimuth, tilt, torsion about w) for the locked "
+        "slide and a range of slide lengths of configuration 2: reachable or not (and which leg "
+        "limits it), the parallel-singular surface and the condition number, the static driving forces "
+        "under gravity and the lock margin F_pre - Fw. Writes workspace.npz (schema in "
+        "workspace_schema.json), summary.json and figures with the case-study motion drawn on them.",
+    )
+    p.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
+    p.add_argument("--out", metavar="DIR", default="out/workspace", help="output folder (default: %(default)s)")
+    p.add_argument("--resolution", type=int, default=48, help="grid points per angle (default: %(default)s)")
+    p.add_argument(
+        "--tilt-max",
+        type=_positive_float,
+        default=None,
+        help="largest tilt [rad] (default: the motion's, plus 5 %%, at least 0.6)",
+    )
+    p.add_argument(
+        "--torsion-max",
+        type=_positive_float,
+        default=None,
+        help="torsion range +- [rad] (default: the motion's, plus 5 %%, at least 0.6)",
+    )
+    p.add_argument(
+        "--d-values",
+        type=int,
+        default=3,
+        help="slide lengths of configuration 2, from d0 to the end stop (default: %(default)s)",
+    )
+    p.add_argument("--payload", type=float, default=0.0, help="payload mass at Q [kg] (default: 0)")
+    p.set_defaults(func=_handler("pus3sp.commands.workspace:run_workspace"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (imports nothing heavy)."""
     parser = argparse.ArgumentParser(
@@ -196,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
+    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate, _add_workspace):
         add(sub)
     return parser
 

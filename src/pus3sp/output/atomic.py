@@ -51,6 +51,11 @@ OUTPUT_NAMES = frozenset(
         "shock.png",
         "tracking.png",
         "regime.png",
+        "workspace.npz",
+        "workspace_schema.json",
+        "workspace_singular_config1.png",
+        "workspace_singular_config2.png",
+        "workspace_lock_margin.png",
     }
 )
 

@@ -216,3 +216,106 @@ def render_shock(
     fig.suptitle(title)
     fig.tight_layout()
     return _png(fig)
+
+
+# --- workspace maps ----------------------------------------------------------------------------------
+
+WORKSPACE_AZIMUTHS_DEG = (0.0, 30.0, 60.0, 90.0)  # the legs repeat every 120 deg: these span the pattern
+
+
+def _azimuth_slices(azimuth: np.ndarray) -> list[int]:
+    return [
+        int(np.argmin(np.abs(np.mod(azimuth - np.radians(a) + np.pi, 2 * np.pi) - np.pi)))
+        for a in WORKSPACE_AZIMUTHS_DEG
+    ]
+
+
+def _motion_overlay(ax, motion_angles: np.ndarray | None, instants: np.ndarray | None) -> None:
+    if motion_angles is not None:
+        ax.plot(
+            motion_angles[:, 2],
+            motion_angles[:, 1],
+            color="tab:blue",
+            lw=0.9,
+            alpha=0.8,
+            label="the motion (projected: all azimuths)",
+        )
+    if instants is not None and len(instants):
+        ax.plot(instants[:, 2], instants[:, 1], "x", color="tab:red", ms=8, mew=2, label="its parallel instants")
+
+
+def render_workspace_singular(
+    ws, j: int, motion_angles: np.ndarray | None = None, instants: np.ndarray | None = None
+) -> bytes:
+    """Slice j of a workspace map: log10 cond over (torsion, tilt) at four tilt azimuths, the singular surface
+    (singularity = 0, black), unreachable poses (grey), and the motion with its parallel instants."""
+    g, f = ws.grid, ws.fields
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8.5), dpi=110, sharex=True, sharey=True)
+    tor, tilt = np.degrees(g.torsion_rad), np.degrees(g.tilt_rad)
+    mesh = None
+    for ax, a, az in zip(axes.flat, _azimuth_slices(g.azimuth_rad), WORKSPACE_AZIMUTHS_DEG):
+        cond = np.log10(np.clip(f["cond"][j, a], 1.0, 1e6))
+        mesh = ax.pcolormesh(
+            tor, tilt, np.where(f["reachable"][j, a], cond, np.nan), cmap="viridis", vmin=1, vmax=6, shading="auto"
+        )
+        ax.contourf(tor, tilt, (~f["reachable"][j, a]).astype(float), levels=[0.5, 1.5], colors=["0.75"])
+        s = f["singularity"][j, a]
+        if np.nanmin(s) < 0 < np.nanmax(s):
+            ax.contour(tor, tilt, s, levels=[0.0], colors="k", linewidths=1.4)
+        overlay = None if motion_angles is None else np.degrees(motion_angles)
+        _motion_overlay(ax, overlay, None if instants is None else np.degrees(instants))
+        ax.set_title(f"tilt azimuth {az:.0f} deg", fontsize=9)
+        ax.grid(True, alpha=0.25)
+    for ax in axes[1]:
+        ax.set_xlabel("torsion about w [deg]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("tilt of w from z_O [deg]")
+    cfg = int(g.config[j])
+    fig.suptitle(
+        f"Singular surface (black: det W = 0) and log10 cond of the wrench matrix, configuration {cfg}, "
+        f"d = {g.d_m[j]:.3g} m (grey: unreachable)",
+        fontsize=10,
+    )
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes, shrink=0.8, label="log10 cond (1-norm)")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    return _png(fig)
+
+
+def render_workspace_lock_margin(
+    ws, motion_angles: np.ndarray | None = None, instants: np.ndarray | None = None
+) -> bytes:
+    """The lock margin F_pre - Fw at rest under gravity (configuration 1) over (torsion, tilt) at four azimuths."""
+    g, f = ws.grid, ws.fields
+    j = int(np.flatnonzero(g.config == 1)[0])
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8.5), dpi=110, sharex=True, sharey=True)
+    tor, tilt = np.degrees(g.torsion_rad), np.degrees(g.tilt_rad)
+    lm = f["lock_margin_N"][j]
+    finite = lm[np.isfinite(lm)]
+    lim = float(np.percentile(np.abs(finite), 95)) if finite.size else 1.0
+    mesh = None
+    for ax, a, az in zip(axes.flat, _azimuth_slices(g.azimuth_rad), WORKSPACE_AZIMUTHS_DEG):
+        mesh = ax.pcolormesh(tor, tilt, lm[a], cmap="RdBu", vmin=-lim, vmax=lim, shading="auto")
+        if np.nanmin(lm[a]) < 0 < np.nanmax(lm[a]):
+            ax.contour(tor, tilt, lm[a], levels=[0.0], colors="k", linewidths=1.2, linestyles="--")
+        overlay = None if motion_angles is None else np.degrees(motion_angles)
+        _motion_overlay(ax, overlay, None if instants is None else np.degrees(instants))
+        ax.set_title(f"tilt azimuth {az:.0f} deg", fontsize=9)
+        ax.grid(True, alpha=0.25)
+    for ax in axes[1]:
+        ax.set_xlabel("torsion about w [deg]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("tilt of w from z_O [deg]")
+    fig.suptitle(
+        "Lock margin F_pre - Fw at rest under gravity, configuration 1 (red < 0: the slide would unlock; "
+        "dashed: margin 0)",
+        fontsize=10,
+    )
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes, shrink=0.8, label="F_pre - Fw [N] (clipped at the 95th percentile)")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    return _png(fig)
