@@ -132,3 +132,38 @@ def test_equal_platform_and_base_radii_give_results_not_a_crash():
     assert run is not None
     ref, fast, _ = run
     assert ref.is_valid() and fast.is_valid()
+
+
+@settings(
+    max_examples=8,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(design, motion)
+def test_random_designs_through_the_whole_command_give_files_or_exit_2_never_a_traceback(
+    tmp_path, geometry, amplitudes
+):
+    """The output layer (table, summary, figures, report) on whatever a design gives: exit 0 with a complete
+    set of files, or a documented input error (exit 2)."""
+    import tempfile
+    from pathlib import Path
+
+    from pus3sp import cli
+
+    here = Path(tempfile.mkdtemp(dir=tmp_path))  # hypothesis runs every example in the same tmp_path
+    cfg = here / "design.toml"
+    body = "\n".join(f"{k} = {v!r}" for k, v in geometry.items())
+    motion_body = "\n".join(f"{k} = {v!r}" for k, v in amplitudes.items())
+    cfg.write_text(f"[mechanism]\n{body}\n[case_study]\n{motion_body}\ndt = {DT}\n")
+    out = here / "out"
+    code = cli.main(["case-study", "--engine", "fast", "--config", str(cfg), "--out", str(out)])
+    assert code in (0, 2)
+    if code == 0:
+        names = {p.name for p in out.iterdir()}
+        assert {"case_study.csv", "case_study_columns.json", "summary.json"} <= names
+        import json
+
+        json.loads((out / "summary.json").read_text())  # valid JSON: no NaN
+    else:
+        assert not out.exists()
