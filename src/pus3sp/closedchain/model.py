@@ -88,6 +88,9 @@ def load_closed_chain(
 ) -> ClosedChain:
     """Load a URDF (a path, or the URDF text itself) with its loop closures.
 
+    An MJCF document (root element ``<mujoco>``, a path or the text) is read by
+    :func:`pus3sp.closedchain.mjcf.load_closed_chain_mjcf` instead (connect/weld equalities as loops).
+
     Args:
         urdf: path to a ``.urdf`` file, or URDF XML text.
         reference_q: configuration at which the cut frames must coincide, shape (nq,);
@@ -99,6 +102,12 @@ def load_closed_chain(
             cut frames that do not coincide at the reference configuration, or no closure.
     """
     text = _read_text(urdf)
+    # --- MJCF dispatch (issue 13): a <mujoco> document is read by pus3sp.closedchain.mjcf. ---
+    from pus3sp.closedchain.mjcf import is_mjcf_text, load_closed_chain_mjcf
+
+    if is_mjcf_text(text):
+        return load_closed_chain_mjcf(urdf, reference_q=reference_q, tolerance=tolerance)
+    # --- end of the MJCF dispatch ---
     loops = read_loop_joints(text)
     actuated = read_actuated_joints(text)
     try:
