@@ -1,4 +1,4 @@
-"""The ``pus3sp`` command: ``case-study | urdf | view | simulate``.
+"""The ``pus3sp`` command: ``case-study | urdf | mjcf | view | simulate``.
 
 Building the parser imports nothing heavy: each subcommand's module (Pinocchio, matplotlib, meshcat)
 is imported only when that subcommand runs, so ``pus3sp --help`` and ``--version`` answer at once
@@ -117,6 +117,71 @@ def _add_urdf(sub: argparse._SubParsersAction) -> None:
     ur.set_defaults(func=_handler("pus3sp.commands.urdf:run_urdf_command"))
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return value
+
+
+def _add_mjcf(sub: argparse._SubParsersAction) -> None:
+    mj = sub.add_parser(
+        "mjcf",
+        help="write a closed chain as MJCF (MuJoCo), loops as connect/weld equalities",
+        description="Write the 3PUS-S(P) of a parameter set (or any closed chain given by --urdf) as MJCF: "
+        "the spanning tree as bodies and joints with the same inertias, each loop closure as an "
+        "<equality><connect> (a 6-D cut as <weld>) between two sites, motors on the actuated joints. "
+        "The file loads in MuJoCo and in Pinocchio's MJCF parser (and back into pus3sp through --urdf). "
+        "Massless moving bodies, which MuJoCo refuses, get --min-mass and --min-inertia.",
+    )
+    source = mj.add_mutually_exclusive_group()
+    source.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML file whose [mechanism] table sets the 3PUS-S(P)'s parameters (default: the paper's prototype)",
+    )
+    source.add_argument(
+        "--urdf",
+        metavar="FILE",
+        help="export this closed chain instead: a URDF with <loop_joint> cuts and <transmission> actuators, "
+        "or an MJCF file",
+    )
+    mj.add_argument(
+        "--configuration",
+        type=int,
+        choices=(1, 2),
+        default=None,
+        help="3PUS-S(P) only: 1 = middle slide locked at d0 by a joint equality (default); 2 = slide free with "
+        "the spring as a joint spring (stiffness K, springref F_pre/K)",
+    )
+    mj.add_argument(
+        "--min-mass",
+        type=_nonnegative_float,
+        default=1e-6,
+        metavar="KG",
+        help="least mass of a moving body, added at its origin where it is lighter (MuJoCo refuses massless "
+        "moving bodies; 0 writes the inertias exactly) (default: %(default)s kg)",
+    )
+    mj.add_argument(
+        "--min-inertia",
+        type=_nonnegative_float,
+        default=1e-9,
+        metavar="KGM2",
+        help="least principal moment of inertia of a moving body (default: %(default)s kg m^2)",
+    )
+    mj.add_argument(
+        "-o",
+        "--output",
+        default="-",
+        metavar="FILE",
+        help="the MJCF file to write, or - for standard output (default: -)",
+    )
+    mj.set_defaults(func=_handler("pus3sp.commands.mjcf:run_mjcf_command"))
+
+
 def _add_view(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "view",
@@ -196,7 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
+    for add in (_add_case_study, _add_urdf, _add_mjcf, _add_view, _add_simulate):
         add(sub)
     return parser
 

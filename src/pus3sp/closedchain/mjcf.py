@@ -61,23 +61,11 @@ from pus3sp.errors import ModelError
 MIN_BODY_MASS = 1e-6  # kg: the least mass of a moving body in an exported file (MuJoCo needs > 1e-15)
 MIN_BODY_INERTIA = 1e-9  # kg m^2: the least principal moment of inertia of a moving body
 MJ_MINVAL = 1e-15  # MuJoCo's mjMINVAL: the compiler's bound on the mass and inertia of moving bodies
-MJCF_SUFFIXES = (".xml", ".mjcf")
 RESERVED_BODY_NAMES = {"world": "world_link"}
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOOP_TYPE_OF_CONTACT = {pin.ContactType.CONTACT_3D: "spherical", pin.ContactType.CONTACT_6D: "fixed"}
 EQUALITY_OF_CONTACT = {pin.ContactType.CONTACT_3D: "connect", pin.ContactType.CONTACT_6D: "weld"}
 CONTACT_OF_EQUALITY = {"connect": pin.ContactType.CONTACT_3D, "weld": pin.ContactType.CONTACT_6D}
-FORCE_ACTUATORS = (
-    "motor",
-    "general",
-    "position",
-    "velocity",
-    "intvelocity",
-    "damper",
-    "cylinder",
-    "muscle",
-    "adhesion",
-)
 
 # Attributes whose value is a list of numbers, with the counts MJCF allows (None: any count >= 1).
 NUMERIC_ATTRIBUTES: dict[str, tuple[int, ...] | None] = {
@@ -398,12 +386,12 @@ def _geom_element(g: pin.GeometryObject, where: pin.SE3) -> str | None:
 
 
 def _inertial_element(Y: pin.Inertia) -> str:
-    I = np.array(Y.inertia)
+    Ic = np.array(Y.inertia)
     com = f' pos="{_nums(Y.lever)}"'  # MuJoCo requires pos
-    if np.all(I == np.diag(np.diag(I))):
-        inertia = f'diaginertia="{_nums(np.diag(I))}"'
+    if np.all(Ic == np.diag(np.diag(Ic))):
+        inertia = f'diaginertia="{_nums(np.diag(Ic))}"'
     else:
-        inertia = f'fullinertia="{_nums([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"'
+        inertia = f'fullinertia="{_nums([Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2]])}"'
     return f'<inertial{com} mass="{_num(Y.mass)}" {inertia}/>'
 
 
@@ -491,12 +479,11 @@ def chain_to_mjcf(
         root.children = roots
     universe_bodies = {f: b for f, b in bodies.items() if model.frames[f].parentJoint == 0}
 
-    def host(joint: int, link: str | None) -> _Body:
-        """The body a frame on ``joint`` is written in: the named link, or the joint's own body."""
-        for b in bodies.values():
-            if link is not None and b.frame is not None and model.frames[b.frame].name == link:
-                if model.frames[b.frame].parentJoint == joint:
-                    return b
+    def host(joint: int) -> _Body:
+        """The body a frame on ``joint`` is written in: the joint's own body, whose centre of mass MuJoCo
+        uses to scale the softness of an equality on one of its sites (``body_invweight0``); on a massless
+        jointless child body the scale would be taken at that child's origin (for a light rod's tip: the
+        inverse of its tiny rotational inertia, making the connect some 1e5 times too soft)."""
         if joint:
             return joint_body[joint]
         return root if not universe_bodies else next(iter(universe_bodies.values()))
@@ -519,12 +506,9 @@ def chain_to_mjcf(
         if cm.type not in EQUALITY_OF_CONTACT:
             raise ModelError(f"loop {lj.name!r}: constraint type {cm.type} has no MJCF equality")
         pair = []
-        for side, jid, Mj, link in (
-            (1, int(cm.joint1_id), cm.joint1_placement, lj.side1.link),
-            (2, int(cm.joint2_id), cm.joint2_placement, lj.side2.link),
-        ):
+        for side, jid, Mj in ((1, int(cm.joint1_id), cm.joint1_placement), (2, int(cm.joint2_id), cm.joint2_placement)):
             site = _unique(f"{lj.name or f'loop{k}'}_{side}", site_names)
-            b = host(jid, link)
+            b = host(jid)
             if b is root:
                 extra = _Body(_unique(f"{site}_frame", taken), None, root, in_body(root, jid, Mj))
                 root.children.append(extra)
@@ -548,7 +532,7 @@ def chain_to_mjcf(
     skipped = 0
     for g in chain.visual_model.geometryObjects:
         on_link = int(g.parentFrame) in bodies and model.frames[g.parentFrame].parentJoint == g.parentJoint
-        b = bodies[int(g.parentFrame)] if on_link else host(int(g.parentJoint), None)
+        b = bodies[int(g.parentFrame)] if on_link else host(int(g.parentJoint))
         element = _geom_element(g, in_body(b, int(g.parentJoint), g.placement))
         if element is None:
             skipped += 1
@@ -924,8 +908,8 @@ def _element_pose(e: ET.Element, root: ET.Element) -> pin.SE3:
         ya /= np.linalg.norm(ya)
         R = np.column_stack([xa, ya, np.cross(xa, ya)])
     elif e.get("zaxis") is not None:
-        z = np.array(_floats(e, "zaxis", ()))
-        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), z / np.linalg.norm(z)).toRotationMatrix()
+        za = np.array(_floats(e, "zaxis", ()))
+        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), za / np.linalg.norm(za)).toRotationMatrix()
     return pin.SE3(R, p)
 
 
@@ -1013,7 +997,8 @@ def load_closed_chain_mjcf(
     Args:
         mjcf: path to an MJCF file, or MJCF text (meshes are then not found).
         reference_q: configuration at which the cut frames must coincide, shape (nq,); default the
-            model's ``qpos0`` (Pinocchio's ``referenceConfigurations["qpos0"]``).
+            keyframe ``reference`` (which :func:`chain_to_mjcf` writes) when the file has one, else the
+            model's ``qpos0`` (the pose the file describes).
         tolerance: largest accepted gap between the two frames of a cut at ``reference_q`` [m]
             (and angle [rad] for a weld).
 
@@ -1055,7 +1040,8 @@ def load_closed_chain_mjcf(
             )
         )
 
-    q_ref = qpos0 if reference_q is None else np.asarray(reference_q, dtype=float)
+    default_ref = model.referenceConfigurations["reference"] if "reference" in model.referenceConfigurations else qpos0
+    q_ref = np.array(default_ref, dtype=float) if reference_q is None else np.asarray(reference_q, dtype=float)
     if q_ref.shape != (model.nq,):
         raise ModelError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
     data = model.createData()
