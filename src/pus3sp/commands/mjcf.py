@@ -50,6 +50,8 @@ def mechanism_mjcf(
     if configuration not in CONFIGURATIONS:
         raise InputError(f"configuration = {configuration!r}: choose 1 (slide locked) or 2 (slide free, spring)")
     p = mech.params
+    locked: tuple[str, ...]
+    springs: dict[str, JointSpring]
     if configuration == 1:
         locked, springs, what = (SLIDE_JOINT,), {}, f"slide locked at d0 = {p.d0!r} m"
     else:
