@@ -40,6 +40,7 @@ Actuated joints are those named by an ``<actuator>`` element's ``joint``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -827,6 +828,26 @@ def _check_parser_limits(root: ET.Element, source: str) -> None:
                 )
 
 
+def _check_references(root: ET.Element, source: str) -> None:
+    """Every body, site and joint an equality or actuator names exists (Pinocchio 4.1's parser crashes
+    the process on an equality naming a missing site, and reads garbage for a missing body)."""
+    wb = root.find("worldbody")
+    names = {
+        kind: {e.get("name") for e in (wb.iter(kind) if wb is not None else ()) if e.get("name")}
+        for kind in ("body", "site", "joint")
+    }
+    names["body"].add("world")
+    refs = [(eq, attr) for block in root.findall("equality") for eq in block for attr in eq.attrib]
+    refs += [(act, attr) for block in root.findall("actuator") for act in block for attr in act.attrib]
+    for e, attr in refs:
+        kind = {"body1": "body", "body2": "body", "site1": "site", "site2": "site", "joint1": "joint"}.get(attr)
+        if e.tag not in CONTACT_OF_EQUALITY and e.tag != "joint" and attr == "joint":
+            kind = "joint"
+        if kind is not None and e.get(attr) not in names[kind]:
+            what = "names" if e.tag in CONTACT_OF_EQUALITY or e.tag == "joint" else "(an actuator) names"
+            raise ModelError(f"{source}: {_element_label(e)} {what} {attr}={e.get(attr)!r}, which is not in the model")
+
+
 def _read_source(mjcf: str | Path) -> tuple[str, Path | None]:
     if isinstance(mjcf, Path) or "<" not in mjcf:
         path = Path(mjcf)
@@ -842,22 +863,43 @@ def _gravity(root: ET.Element) -> np.ndarray:
     return np.array(_floats(opt, "gravity", (0.0, 0.0, -9.81)) if opt is not None else (0.0, 0.0, -9.81))
 
 
-def _parse_with_pinocchio(text: str, path: Path | None, source: str) -> tuple[pin.Model, list, pin.GeometryModel]:
-    """Pinocchio's model, its own (legacy) constraints and the visual geometry of an MJCF document."""
-    tmpdir = None
-    try:
-        if path is None:
-            tmpdir = tempfile.TemporaryDirectory(prefix="pus3sp-mjcf-")
-            path = Path(tmpdir.name) / "model.xml"
-            path.write_text(text, encoding="utf-8")
+def _root_site_names(root: ET.Element) -> set[str]:
+    rb = root.find("worldbody/body")
+    return {str(e.get("name")) for e in (rb.findall("site") if rb is not None else ()) if e.get("name")}
+
+
+def _parse_with_pinocchio(
+    root: ET.Element, path: Path | None, source: str, keep: Sequence[str] = ()
+) -> tuple[pin.Model, list, pin.GeometryModel]:
+    """Pinocchio's model, its own (legacy) constraints and the visual geometry of an MJCF document.
+
+    The parser reads a copy of the document holding only the equalities named in ``keep`` (none by
+    default: the tree does not depend on them, and an equality on a site of the root body makes
+    Pinocchio 4.1's parser corrupt memory), with the asset folders made absolute.
+    """
+    doc = copy.deepcopy(root)
+    for block in doc.findall("equality"):
+        for e in list(block):
+            if e.get("name") not in keep:
+                block.remove(e)
+    if path is not None:
+        comp = doc.find("compiler")
+        if comp is None:
+            comp = ET.Element("compiler")
+            doc.insert(0, comp)
+        base = path.resolve().parent
+        assets = comp.get("assetdir")
+        for attr in ("meshdir", "texturedir"):
+            folder = comp.get(attr, assets if assets is not None else "")
+            comp.set(attr, os.fspath(base / folder))
+    with tempfile.TemporaryDirectory(prefix="pus3sp-mjcf-") as tmp:
+        copy_path = Path(tmp) / (path.name if path is not None else "model.xml")
+        copy_path.write_text(ET.tostring(doc, encoding="unicode"), encoding="utf-8")
         try:
-            model, cms = pin.buildModelAndLegacyConstraintsFromMJCF(os.fspath(path))
-            visual = pin.buildGeomFromMJCF(model, os.fspath(path), pin.GeometryType.VISUAL)
+            model, cms = pin.buildModelAndLegacyConstraintsFromMJCF(os.fspath(copy_path))
+            visual = pin.buildGeomFromMJCF(model, os.fspath(copy_path), pin.GeometryType.VISUAL)
         except (ValueError, RuntimeError, IndexError, KeyError) as exc:
             raise ModelError(f"{source}: Pinocchio cannot build a model from this MJCF: {exc}") from None
-    finally:
-        if tmpdir is not None:
-            tmpdir.cleanup()
     return model, list(cms), visual
 
 
@@ -972,7 +1014,7 @@ def _equality_frames(
     body2 = eq.body2 if eq.body2 is not None else root_body
     if eq.tag == "connect":  # anchor in body1; body2's point where it is at qpos0
         M1 = b1.placement * anchor
-        M2 = b2_in_joint * oMb2.actInv(oMb1 * anchor)
+        M2 = pin.SE3(np.eye(3), (b2_in_joint * oMb2.actInv(oMb1 * anchor)).translation)  # a point: no orientation
         return (int(b1.parentJoint), M1, eq.body1), (j2, M2, body2)
     # weld: frame at the anchor of body2; body1's frame from relpose or from qpos0
     M2 = b2_in_joint * anchor
@@ -1011,9 +1053,10 @@ def load_closed_chain_mjcf(
     root = _parse_root(text, source)
     _check_numbers(root, source)
     _check_parser_limits(root, source)
+    _check_references(root, source)
     equalities = read_mjcf_equalities(text, source)
     actuated = read_mjcf_actuated_joints(text, source)
-    model, _, visual = _parse_with_pinocchio(text, path, source)
+    model, _, visual = _parse_with_pinocchio(root, path, source)
     model.gravity = pin.Motion(_gravity(root), np.zeros(3))
     if not model.check(model.createData()):
         raise ModelError(f"{source}: Pinocchio's model.check failed (joint order is not depth-first)")
@@ -1078,12 +1121,17 @@ def parser_constraint_mismatches(mjcf: str | Path, tol: float = 1e-12) -> list[s
     frames of the constraint that ``pin.buildModelAndLegacyConstraintsFromMJCF`` returns (matched by
     joints; its order is by name and its names are empty) with those :func:`load_closed_chain_mjcf`
     builds. Returns the names that have no matching parser constraint within ``tol`` [m] (an empty
-    list when the parser agrees): in Pinocchio 4.1, connects anchored on jointless bodies and sites
-    on the root body.
+    list when the parser agrees): in Pinocchio 4.1, connects anchored on jointless bodies, and
+    equalities on sites of the root body (which the parser drops, then corrupts memory: those are
+    not given to it and are reported as they are).
     """
     text, path = _read_source(mjcf)
+    root = _parse_root(text, "MJCF")
     chain = load_closed_chain_mjcf(mjcf)
-    _, parsed, _ = _parse_with_pinocchio(text, path, "MJCF")
+    root_sites = _root_site_names(root)
+    equalities = read_mjcf_equalities(text)
+    safe = [q.name for q in equalities if not ({q.site1, q.site2} & root_sites)]
+    _, parsed, _ = _parse_with_pinocchio(root, path, "MJCF", keep=safe)
     model = chain.model
     data = model.createData()
     pin.forwardKinematics(model, data, _qpos0(model))
@@ -1097,7 +1145,7 @@ def parser_constraint_mismatches(mjcf: str | Path, tol: float = 1e-12) -> list[s
     bad = []
     for lj, cm in zip(chain.loops, chain.constraints):
         j1, j2, p1, p2 = points(cm)
-        match = any(
+        match = lj.name in safe and any(
             a == j1 and b == j2 and np.max(np.abs(q1 - p1)) <= tol and np.max(np.abs(q2 - p2)) <= tol
             for a, b, q1, q2 in theirs
         )
