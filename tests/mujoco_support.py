@@ -1,7 +1,8 @@
 """MuJoCo as an independent simulator of the exported 3PUS-S(P): the harness of
 tests/test_mujoco_crosscheck.py, and the numbers of docs/mujoco.md::
 
-    PYTHONPATH=src python tests/mujoco_support.py
+    PYTHONPATH=src python tests/mujoco_support.py                  # forward drift, forces, mj_inverse
+    PYTHONPATH=src python tests/mujoco_support.py --convergence    # drift against the time step
 
 Both sides compute with the same model: the exported file (:func:`pus3sp.commands.mjcf.mechanism_mjcf`,
 massless bodies regularised to 1e-6 kg / 1e-9 kg m^2) and :func:`pus3sp.closedchain.mjcf.regularise_inertias`
@@ -450,8 +451,25 @@ def _samples(config: int, step: float = 0.01) -> np.ndarray:
     return np.concatenate([np.arange(a, b + 1e-12, step) for a, b in WINDOWS[config]])
 
 
+def convergence(mech: Mechanism) -> None:
+    """Drift against the step on one window: Euler at MuJoCo's default softness (first order until the
+    softness takes over), RK4 with midpoint forces and timeconst = 2 dt (second order: the force hold)."""
+    print("\n## Drift against the time step, configuration 1, window 1.03-1.25 s")
+    print("| integrator | softness | dt [s] | max rotation error [rad] | max loop gap [m] |")
+    print("|---|---|---|---|---|")
+    cases = [Settings("Euler", "Euler", dt) for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
+    cases += [Settings("RK4", "RK4", dt, 2 * dt, TIGHT.solimp, midpoint=True) for dt in (4e-4, 2e-4, 1e-4)]
+    for c in cases:
+        r = forward_run(mech, 1, (1.03, 1.25), c)
+        soft = "default" if c.timeconst is None else f"timeconst {c.tc:g} s, d = {c.imp[0]}"
+        print(f"| {c.integrator} | {soft} | {c.dt:g} | {r.rot_err:.2e} | {r.gap:.2e} |", flush=True)
+
+
 def main() -> int:
     mech = build_mechanism()
+    if "--convergence" in sys.argv:
+        convergence(mech)
+        return 0
     mech_r = regularised(mech)
     print("## Forward: our driving forces as MuJoCo motor controls, open loop from the prescribed start state")
     print(

@@ -381,7 +381,7 @@ def test_handwritten_mjcf_reads_connects_weld_and_actuators(handwritten):
     kinds = [c.type for c in handwritten.constraints]
     assert kinds == [pin.ContactType.CONTACT_3D, pin.ContactType.CONTACT_3D, pin.ContactType.CONTACT_6D]
     assert all(c.reference_frame == pin.ReferenceFrame.LOCAL_WORLD_ALIGNED for c in handwritten.constraints)
-    assert handwritten.actuated == ("crank_j", "arm_ball")
+    assert handwritten.actuated == ("crank_j",)
     assert handwritten.model.nq == 8 and handwritten.model.nv == 7  # three hinges, a ball, a hinge
 
 
@@ -400,6 +400,31 @@ def test_handwritten_closures_agree_with_mujoco_off_the_closure(handwritten, rng
         ours = _cut_gaps(handwritten, q)
         assert np.max(np.abs(d.efc_pos[:9] - ours)) <= 1e-12
         assert np.linalg.norm(ours) > 1e-2  # really off the closure
+
+
+def test_handwritten_mjcf_read_and_written_again_is_the_same_model_for_mujoco(handwritten, rng):
+    """MJCF -> ClosedChain -> MJCF (sites, a ball joint, a site weld for the body weld): at random states
+    MuJoCo computes the same equality residuals (all rows, the weld's rotation included), constraint
+    Jacobian, mass matrix and bias forces from both files. Tolerance 1e-13 on quantities of order 1:
+    the placements are recomposed (a few ulps each)."""
+    mujoco = _mujoco()
+    again = chain_to_mjcf(handwritten, min_mass=0.0, min_inertia=0.0)
+    assert '<weld name="flap_hold" site1=' in again and 'type="ball"' in again
+    models = [mujoco.MjModel.from_xml_path(str(HANDWRITTEN)), mujoco.MjModel.from_xml_string(again)]
+    datas = [mujoco.MjData(m) for m in models]
+    model = handwritten.model
+    for _ in range(3):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.normal(size=model.nv)
+        out = []
+        for m, d in zip(models, datas):
+            d.qpos[:], d.qvel[:] = _qpos(handwritten, q), v
+            mujoco.mj_forward(m, d)
+            M = np.zeros((m.nv, m.nv))
+            mujoco.mj_fullM(m, d, M)
+            out.append((d.efc_pos.copy(), d.efc_J.copy(), M, d.qfrc_bias.copy()))
+        for a, b in zip(*out):
+            assert a.shape == b.shape and np.max(np.abs(a - b)) <= 1e-13
 
 
 def test_pinocchio_41_parser_misplaces_two_of_the_handwritten_closures():
@@ -442,6 +467,7 @@ GOOD = HANDWRITTEN.read_text(encoding="utf-8")
         (('site2="ground_pt"', 'site2="nowhere"'), r"site2='nowhere', which is not in the model"),  # crashes pin
         (('body2="rocker"', 'body2="nobody"'), r"body2='nobody', which is not in the model"),
         (('joint="crank_j"/>', 'joint="crank"/>'), r"\(an actuator\) names joint='crank'"),
+        (('joint="crank_j"/>', 'joint="arm_ball"/>'), r"drives joint 'arm_ball', which has 3 dofs"),
     ],
 )
 def test_bad_mjcf_is_a_model_error_naming_it(edit, message):

@@ -15,7 +15,8 @@ Model: :func:`build_mechanism`, :class:`Mechanism`, :class:`SlideLaw`, :class:`R
 Motion: :class:`MotionLaw`, :class:`CaseStudyLaw`, :class:`FunctionLaw`, :class:`PlatformMotion`.
 Dynamics: :func:`inverse_dynamics` (both engines), :class:`ForceTrajectory`, :class:`SingularInstant`,
 :class:`SingularKind`, :class:`Tolerances`. Studies: :func:`run_case_study`, :class:`CaseStudyResult`.
-The generic closed-chain core: :func:`load_closed_chain`, :class:`ClosedChain`.
+The generic closed-chain core: :func:`load_closed_chain`, :class:`ClosedChain`; MJCF (MuJoCo) out and
+in: :func:`chain_to_mjcf`, :func:`load_closed_chain_mjcf`.
 Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
 """
 
@@ -55,6 +56,8 @@ _EXPORTS = {
     "CaseStudyResult": "studies.case_study",
     "load_closed_chain": "closedchain.model",
     "ClosedChain": "closedchain.model",
+    "chain_to_mjcf": "closedchain.mjcf",
+    "load_closed_chain_mjcf": "closedchain.mjcf",
     "Pus3spError": "errors",
     "InputError": "errors",
     "ParameterError": "errors",
@@ -72,6 +75,7 @@ _EXPORTS = {
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
+    from pus3sp.closedchain.mjcf import chain_to_mjcf, load_closed_chain_mjcf
     from pus3sp.closedchain.model import ClosedChain, load_closed_chain
     from pus3sp.closedchain.singular import SingularKind
     from pus3sp.dynamics.engines import ENGINES, inverse_dynamics

@@ -41,6 +41,5 @@
   </equality>
   <actuator>
     <motor name="crank_motor" joint="crank_j"/>
-    <motor name="arm_motor" joint="arm_ball" gear="1 0 0 0 0 0"/>
   </actuator>
 </mujoco>

@@ -1063,6 +1063,11 @@ def load_closed_chain_mjcf(
     for jn in actuated:
         if not model.existJointName(jn):
             raise ModelError(f"{source}: an actuator names joint {jn!r}, which is not in the model")
+        if model.nvs[model.getJointId(jn)] != 1:
+            raise ModelError(
+                f"{source}: an actuator drives joint {jn!r}, which has {model.nvs[model.getJointId(jn)]} dofs: "
+                "pus3sp's actuated joints are one-dof joints"
+            )
     if not equalities:
         raise ModelError(f"{source}: no <connect> or <weld> equality: it is a plain tree, not a closed chain")
 
