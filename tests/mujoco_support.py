@@ -42,7 +42,7 @@ from pus3sp.closedchain.mjcf import regularise_inertias
 from pus3sp.closedchain.state import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf
 from pus3sp.dynamics.kinematics import platform_kinematics, platform_tree_state, tree_configurations
-from pus3sp.dynamics.reference import _tau_known, inverse_dynamics
+from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.model.mechanism import Mechanism, build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.params import CaseStudy
@@ -139,7 +139,9 @@ def states(mech_r: Mechanism, config: int, t: np.ndarray) -> States:
     u, lam, gamma, J = np.empty((n, 4)), np.empty((n, 9)), np.empty((n, 9)), np.empty((n, 9, nv))
     for k in range(n):
         state, a = platform_tree_state(mech_r, ws, q[k], pk.omega[k], pk.alpha[k], pk.dQ[k], pk.ddQ[k])
-        tau_known = _tau_known(mech_r, config, float(mo.d[k]))
+        tau_known = np.zeros(nv)  # the spring (configuration 2) is a known generalized force on the slide
+        if config == 2:
+            tau_known[mech_r.i_slide] = mech_r.slide_law.spring_force(float(mo.d[k]))
         sol = solve_at(state, a, mech_r.i_unknown, tau_known=tau_known)
         assert sol.unique and state.v is not None and state.gamma is not None
         out["v"][k], out["a"][k], out["tau_known"][k] = state.v, a, tau_known
