@@ -85,7 +85,12 @@ def _add_case_study(sub: argparse._SubParsersAction) -> None:
         help="reference: Pinocchio RNEA + loop closures (any rod mass); fast: batched numpy "
         "Newton-Euler of the platform, massless rods, same results (default: %(default)s)",
     )
-    cs.add_argument("--jobs", type=int, default=1, help="worker processes for --engine fast (default: 1)")
+    cs.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="Dask worker processes for --engine fast, at most one per core (default: 1, this process alone)",
+    )
     cs.add_argument(
         "--stream",
         action="store_true",

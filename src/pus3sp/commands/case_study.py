@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +28,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         raise ParameterError(f"--jobs {args.jobs}: must be >= 1")
     if args.engine == "reference" and (args.jobs > 1 or args.stream):
         raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
+    from pus3sp.studies.cluster import capped_workers
+
+    args.jobs = capped_workers(args.jobs, "--jobs", say=lambda text: print(f"pus3sp: {text}", file=sys.stderr))
     if args.engine == "fast" and config.mechanism.m_rod != 0.0:
         raise ParameterError(
             f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; use --engine reference"

@@ -1,17 +1,17 @@
-"""Long case-study runs: chunks of samples computed by the batched engine, serially or in processes.
+"""Long case-study runs: chunks of samples computed by the batched engine, in one process or on Dask.
 
 A run of N samples is cut into chunks of ``chunk`` samples. Each chunk is computed with ``margin``
 extra samples on either side, widened until neither edge of the computed window lies in a
 high-conditioning region (cond > Tolerances.band_cond), so that singular instants near its edges and the
 flagged bands around them are seen exactly as in one piece; only the chunk's own samples are kept. Chunks are yielded in
-order, and at most ``2 * jobs`` are in flight, so memory stays bounded whatever N is. The result
-does not depend on ``jobs``: each chunk is computed by the same deterministic function.
+order, and at most twice as many as there are workers are in flight (:meth:`pus3sp.studies.cluster.Engine.imap`),
+so memory stays bounded whatever N is. The result does not depend on the number of workers: each chunk
+is computed by the same deterministic function, :func:`chunk_task`, in this process or in a Dask worker.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
-from collections import deque
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -22,8 +22,9 @@ from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.model.mechanism import Mechanism, build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.motion.samples import PlatformMotion
-from pus3sp.params import RunConfig
+from pus3sp.params import MechanismParams, RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
+from pus3sp.studies.cluster import Engine, connect
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 DEFAULT_CHUNK = 20_000
@@ -76,45 +77,44 @@ def compute_chunk(
     return CaseStudyResult(config, mech, motion.at(keep), ft.select(keep, mine))
 
 
-_WORKER: dict[str, object] = {}
+@functools.lru_cache(maxsize=8)
+def cached_mechanism(params: MechanismParams) -> Mechanism:
+    """The mechanism of ``params``, built once per process (a worker computes many chunks of one run)."""
+    return build_mechanism(params)
 
 
-def _init_worker(config: RunConfig) -> None:
-    _WORKER["config"] = config
-    _WORKER["mech"] = build_mechanism(config.mechanism)
-
-
-def _run_in_worker(spec: ChunkSpec) -> tuple[PlatformMotion, ForceTrajectory]:
-    result = compute_chunk(_WORKER["config"], spec, _WORKER["mech"])  # type: ignore[arg-type]
-    return result.motion, result.forces  # the parent has its own model; do not pickle Pinocchio objects
+def chunk_task(config: RunConfig, spec: ChunkSpec) -> tuple[PlatformMotion, ForceTrajectory]:
+    """One chunk as a task: its motion and forces (plain arrays; the Pinocchio model stays in the worker)."""
+    result = compute_chunk(config, spec, cached_mechanism(config.mechanism))
+    return result.motion, result.forces
 
 
 def iter_case_study(
-    config: RunConfig, *, chunk: int = DEFAULT_CHUNK, jobs: int = 1, margin: int | None = None
+    config: RunConfig,
+    *,
+    chunk: int = DEFAULT_CHUNK,
+    jobs: int = 1,
+    margin: int | None = None,
+    engine: Engine | None = None,
 ) -> Iterator[CaseStudyResult]:
-    """Yield the case study chunk by chunk, in order (``jobs`` worker processes when > 1)."""
+    """Yield the case study chunk by chunk, in order.
+
+    The chunks run on ``engine`` if given, else on :func:`pus3sp.studies.cluster.connect` ``(jobs)``: this
+    process when ``jobs`` is 1, a local Dask cluster of ``jobs`` worker processes otherwise (closed when
+    the iteration ends). The chunks are bit-identical whatever the engine.
+    """
     if jobs < 1:
         raise ValueError(f"jobs = {jobs} must be >= 1")
     specs = chunk_specs(n_samples(config), chunk, margin)
     mech = build_mechanism(config.mechanism)
-    if jobs == 1:
-        for spec in specs:
-            yield compute_chunk(config, spec, mech)
-        return
-    ctx = mp.get_context("fork")
-    with ctx.Pool(jobs, initializer=_init_worker, initargs=(config,)) as pool:
-        pending: deque = deque()
-        todo = iter(specs)
-        for spec in todo:
-            pending.append(pool.apply_async(_run_in_worker, (spec,)))
-            if len(pending) >= 2 * jobs:
-                break
-        while pending:
-            motion, forces = pending.popleft().get()
-            nxt = next(todo, None)
-            if nxt is not None:
-                pending.append(pool.apply_async(_run_in_worker, (nxt,)))
+    own = engine is None
+    runner = connect(jobs) if engine is None else engine
+    try:
+        for motion, forces in runner.imap(chunk_task, ((config, spec) for spec in specs)):
             yield CaseStudyResult(config, mech, motion, forces)
+    finally:
+        if own:
+            runner.close()
 
 
 def concatenate(chunks: list[CaseStudyResult]) -> CaseStudyResult:
