@@ -1,4 +1,4 @@
-"""The ``pus3sp`` command: ``case-study | urdf | view | simulate``.
+"""The ``pus3sp`` command: ``case-study | urdf | view | simulate | sweep | optimize``.
 
 Building the parser imports nothing heavy: each subcommand's module (Pinocchio, matplotlib, meshcat)
 is imported only when that subcommand runs, so ``pus3sp --help`` and ``--version`` answer at once
@@ -191,6 +191,156 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """--workers | --scheduler, --timeout: where the designs run (Dask)."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local Dask worker processes, on 127.0.0.1 only (default: one per core; 1: this process alone, "
+        "no Dask); more than the cores is capped with a message",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://host:8786 (started with `dask scheduler` and "
+        "`dask worker ADDRESS`; every worker needs the same pus3sp)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=_positive_float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for the scheduler before giving up (default: %(default)s)",
+    )
+
+
+SWEEP_DESCRIPTION = """Inverse dynamics of many designs along the case-study motion (each design's own), on the
+batched engine, in batches on Dask. Writes DIR/sweep.parquet (a Parquet dataset, one file per batch,
+one row per design), DIR/sweep_spec.json, and at the end DIR/summary.json and three figures. A killed
+sweep keeps its finished batches; run it again with --resume to compute only the rest.
+
+Parameters are the float fields of [mechanism] and [case_study] (e.g. a, b, l0, l1, K, F_pre, A1).
+Example: pus3sp sweep --grid a=0.18:0.22:5 --grid l1=0.28:0.34:4 --out out/sweep"""
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="parameter sweep: many designs on Dask into a Parquet dataset",
+        description=SWEEP_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--config", metavar="FILE", help="TOML file of the base design (default: the paper's prototype)")
+    # TODO(issue 11): --motion FILE (a platform motion from a CSV) once its reader exists: see
+    # pus3sp.commands.sweep.motion_law, which run_sweep already takes as law=.
+    p.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        metavar="NAME=START:STOP:COUNT",
+        help="a swept parameter: COUNT values from START to STOP (repeat for more parameters: every "
+        "combination is a design; with --random, NAME=LO:HI is the range to draw from)",
+    )
+    p.add_argument(
+        "--random",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead of the full grid, N designs drawn uniformly in the box of the --grid ranges",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of --random (default: %(default)s)")
+    p.add_argument("--out", metavar="DIR", default="out/sweep", help="output folder (default: %(default)s)")
+    _add_cluster_options(p)
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish the sweep already in DIR: compute only its missing batches (the options must be the same)",
+    )
+    p.add_argument(
+        "--batch",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="designs per task and per Parquet file (default: about 4e5 samples per task)",
+    )
+    p.add_argument(
+        "--axes",
+        nargs=2,
+        metavar=("X", "Y"),
+        default=None,
+        help="the two parameters of the figures (default: the first two --grid parameters)",
+    )
+    p.set_defaults(func=_handler("pus3sp.commands.sweep:run_sweep_command"))
+
+
+OPTIMIZE_DESCRIPTION = """Search the design that minimises the peak (or rms) driving force along the case-study motion,
+subject to no parallel singularity along the motion and a non-negative lock margin (F_pre - max Fw in
+configuration 1), by differential evolution (scipy.optimize.differential_evolution): every generation's
+candidates are evaluated in batches on Dask. Writes DIR/best.toml (ready for --config),
+DIR/history.parquet (every candidate), DIR/convergence.png and DIR/summary.json.
+
+Example: pus3sp optimize --bounds a=0.15:0.25 --bounds A3=0.1:0.25 --out out/optimize"""
+
+
+def _add_optimize(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "optimize",
+        help="design search: differential evolution on Dask under singularity and lock constraints",
+        description=OPTIMIZE_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--config", metavar="FILE", help="TOML file of the base design (default: the paper's prototype)")
+    # TODO(issue 11): --motion FILE, as for sweep (pus3sp.commands.sweep.motion_law).
+    p.add_argument(
+        "--bounds",
+        action="append",
+        required=True,
+        metavar="NAME=LO:HI",
+        help="a design parameter and its range, LO < HI (repeat for more parameters)",
+    )
+    p.add_argument(
+        "--objective",
+        choices=("peak_Fd", "rms_Fd"),
+        default="peak_Fd",
+        help="peak_Fd: the largest |Fd_i|; rms_Fd: the rms of Fd_i; both over the well-conditioned samples "
+        "(default: %(default)s)",
+    )
+    p.add_argument("--out", metavar="DIR", default="out/optimize", help="output folder (default: %(default)s)")
+    _add_cluster_options(p)
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the search (default: %(default)s)")
+    p.add_argument(
+        "--popsize",
+        type=_positive_int,
+        default=15,
+        metavar="M",
+        help="population size per parameter (scipy's popsize; default: %(default)s)",
+    )
+    p.add_argument(
+        "--maxiter", type=_positive_int, default=30, metavar="G", help="generations at most (default: %(default)s)"
+    )
+    p.add_argument(
+        "--tol",
+        type=_positive_float,
+        default=1e-3,
+        metavar="R",
+        help="stop when the population's objective spread is below R times its mean (default: %(default)s)",
+    )
+    p.set_defaults(func=_handler("pus3sp.commands.optimize:run_optimize_command"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (imports nothing heavy)."""
     parser = argparse.ArgumentParser(
@@ -201,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
+    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate, _add_sweep, _add_optimize):
         add(sub)
     return parser
 

@@ -154,6 +154,8 @@ def _pareto_figure(table: pa.Table) -> Figure:
     ax.scatter(margin[idx], peak[idx], s=6, c="0.55", label="designs", rasterized=True)
     if front.size:
         ax.plot(margin[front], peak[front], "o-", c="tab:red", ms=4, label=f"Pareto front ({front.size})")
+    if np.any(np.isfinite(margin) & (margin > 0)):
+        ax.set_xscale("log")  # crossing designs sit below half a sample step, singularity-free ones at the full length
     ax.set_xlabel("min distance in time from the motion's samples to a parallel instant [s]")
     ax.set_ylabel("peak |Fd| over the well-conditioned samples [N]")
     ax.set_title("Peak force against singularity margin" + note, fontsize=10)

@@ -75,7 +75,7 @@ class Engine:
         if client is not None:
             self.slots = max(1, sum(client.nthreads().values()))
             services = client.scheduler_info().get("services", {})
-            self.dashboard = client.dashboard_link if "dashboard" in services else None
+            self.dashboard = client.dashboard_link if "dashboard" in services and _dashboard_available() else None
 
     def __enter__(self) -> Engine:
         return self
@@ -189,7 +189,7 @@ def connect(
         processes=True,
         host="127.0.0.1",
         scheduler_port=0,
-        dashboard_address=_dashboard_address(),
+        dashboard_address="127.0.0.1:0",  # a free port: two runs at once never collide
         silence_logs=logging.ERROR,
     )
     try:
@@ -200,11 +200,11 @@ def connect(
     return Engine(client, cluster, f"{n} local worker processes")
 
 
-def _dashboard_address() -> str | None:
-    """Loopback with a free port where the dashboard can run (it needs bokeh), else None (no dashboard)."""
+def _dashboard_available() -> bool:
+    """The dashboard's pages need bokeh (without it the scheduler serves only /health and /metrics)."""
     import importlib.util
 
-    return "127.0.0.1:0" if importlib.util.find_spec("bokeh") is not None else None
+    return importlib.util.find_spec("bokeh") is not None
 
 
 def _connect_scheduler(address: str, timeout_s: float) -> Engine:

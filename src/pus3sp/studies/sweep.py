@@ -530,7 +530,7 @@ def sweep_file_names() -> set[str]:
     return {DATASET, SPEC, SUMMARY, LOCK, *SWEEP_FIGURES}
 
 
-def _check_folder(out: Path) -> None:
+def check_folder(out: Path) -> None:
     """Raise where ``out`` is a file or a folder holding files a sweep does not write."""
     from pus3sp.output.atomic import output_error
 
@@ -662,7 +662,7 @@ def run_sweep(
     batch = spec.batch_size(_samples_per_design(law, spec.base))
     n_parts = math.ceil(n / batch)
     record = spec_record(spec, law, batch, tol)
-    _check_folder(out)
+    check_folder(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
