@@ -179,7 +179,7 @@ def parse_axis(text: str, option: str = "--grid", need_count: bool = True) -> Gr
         raise InputError(f"{option} {text!r}: expected {form}, e.g. a=0.18:0.22:5")
     resolve_parameter(name, option)
     nums = []
-    for label, part in zip(("START", "STOP"), parts[:2]):
+    for label, part in zip(("START", "STOP") if need_count else ("LO", "HI"), parts[:2]):
         part = part.strip()
         if not re.fullmatch(_NUMBER, part) or not math.isfinite(float(part)):
             raise InputError(f"{option} {text!r}: {label} {part!r} is not a finite number")
