@@ -31,8 +31,9 @@ def test_the_search_finds_the_minimum_of_the_peak_force_over_the_platform_radius
     """Peak |Fd|(a) has one interior minimum on [0.25, 0.40] (near a = 0.336). A bounded scalar minimiser (Brent)
     on the same function gives it to 1e-7 m. Curvature there is about 110 N/m^2 (from a 0.005 m grid), so an
     objective within 1e-6 N of the minimum puts a within sqrt(2e-6 / 110) = 1.4e-4 m of it."""
-    ref = minimize_scalar(lambda a: _row(BASE, a).peak_Fd_N, bounds=(0.30, 0.37), method="bounded",
-                          options={"xatol": 1e-7})
+    ref = minimize_scalar(
+        lambda a: _row(BASE, a).peak_Fd_N, bounds=(0.30, 0.37), method="bounded", options={"xatol": 1e-7}
+    )
     result = optimize_design([A], base=BASE, popsize=10, maxiter=60, tol=1e-8, seed=1)
     assert result.best is not None and result.converged
     assert result.best_value == pytest.approx(ref.fun, abs=1e-6)
@@ -105,7 +106,10 @@ def test_optimize_writes_its_files_and_a_config_the_case_study_reads(tmp_path, c
     )
     best = load_config(out / "best.toml")
     assert 0.25 <= best.mechanism.a <= 0.40 and best.case_study.A3 == 0.2
-    assert cli.main(["case-study", "--config", str(out / "best.toml"), "--engine", "fast", "--out", str(tmp_path / "cs")]) == 0
+    assert (
+        cli.main(["case-study", "--config", str(out / "best.toml"), "--engine", "fast", "--out", str(tmp_path / "cs")])
+        == 0
+    )
     assert "best peak_Fd" in capsys.readouterr().out
 
 

@@ -147,7 +147,9 @@ def test_a_two_worker_sweep_equals_the_serial_one_row_for_row(tmp_path, cluster)
     assert a.equals(b)
     assert a.column("design").to_pylist() == list(range(9))
     for name in ("part-000000.parquet", "part-000004.parquet"):
-        assert (tmp_path / "serial" / DATASET / name).read_bytes() == (tmp_path / "parallel" / DATASET / name).read_bytes()
+        assert (tmp_path / "serial" / DATASET / name).read_bytes() == (
+            tmp_path / "parallel" / DATASET / name
+        ).read_bytes()
 
 
 def test_the_dataset_has_the_listed_columns_and_nulls_where_nothing_is_determined(tmp_path):
@@ -192,14 +194,14 @@ def test_resume_onto_another_sweep_is_refused(tmp_path):
 def test_a_second_run_without_resume_keeps_the_finished_sweep(tmp_path):
     run_sweep(_spec(), tmp_path, figures=False)
     before = sorted(p.read_bytes() for p in (tmp_path / DATASET).iterdir())
-    with pytest.raises(OutputError, match="holds a sweep already .* pass --resume"):
+    with pytest.raises(OutputError, match=r"holds a sweep already .* pass --resume"):
         run_sweep(_spec(), tmp_path, figures=False)
     assert sorted(p.read_bytes() for p in (tmp_path / DATASET).iterdir()) == before
 
 
 def test_a_folder_of_other_files_is_not_written(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
-    with pytest.raises(OutputError, match="notes.txt"):
+    with pytest.raises(OutputError, match=r"notes\.txt"):
         run_sweep(_spec(), tmp_path, figures=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 
@@ -224,7 +226,10 @@ def test_the_summary_names_the_best_design_of_each_criterion(tmp_path):
     assert s["best"]["min_lock_margin_N"]["value"] == max(r["min_lock_margin_N"] for r in feasible)
     assert s["versions"]["pyarrow"] and s["versions"]["dask"]
     kinds = [r["error"].split(":")[0] for r in table if not r["feasible"]]
-    assert s["errors"] == {k: kinds.count(k) for k in kinds} and set(kinds) == {"ParameterError", "UnreachablePoseError"}
+    assert s["errors"] == {k: kinds.count(k) for k in kinds} and set(kinds) == {
+        "ParameterError",
+        "UnreachablePoseError",
+    }
     for name in ("sweep_peak_force.png", "sweep_singularity_free.png", "sweep_pareto.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -120,7 +120,9 @@ def _closed_port() -> int:
 def test_an_unreachable_scheduler_is_an_input_error_within_the_timeout(tmp_path, capsys):
     address = f"tcp://127.0.0.1:{_closed_port()}"
     t0 = time.monotonic()
-    code = cli.main(["sweep", "--grid", "a=0.18:0.2:2", "--scheduler", address, "--timeout", "1", "--out", str(tmp_path)])
+    code = cli.main(
+        ["sweep", "--grid", "a=0.18:0.2:2", "--scheduler", address, "--timeout", "1", "--out", str(tmp_path)]
+    )
     elapsed = time.monotonic() - t0
     assert code == 2
     assert f"no Dask scheduler answered at '{address}' within 1 s" in capsys.readouterr().err
@@ -128,7 +130,9 @@ def test_an_unreachable_scheduler_is_an_input_error_within_the_timeout(tmp_path,
 
 
 def test_a_malformed_scheduler_address_is_an_input_error(tmp_path, capsys):
-    code = cli.main(["sweep", "--grid", "a=0.18:0.2:2", "--scheduler", "nowhere://x", "--timeout", "1", "--out", str(tmp_path)])
+    code = cli.main(
+        ["sweep", "--grid", "a=0.18:0.2:2", "--scheduler", "nowhere://x", "--timeout", "1", "--out", str(tmp_path)]
+    )
     assert code == 2
     assert "nowhere://x" in capsys.readouterr().err
 

@@ -14,7 +14,9 @@ Parameters: :class:`MechanismParams`, :class:`CaseStudy`, :class:`RunConfig`, :f
 Model: :func:`build_mechanism`, :class:`Mechanism`, :class:`SlideLaw`, :class:`Regime`.
 Motion: :class:`MotionLaw`, :class:`CaseStudyLaw`, :class:`FunctionLaw`, :class:`PlatformMotion`.
 Dynamics: :func:`inverse_dynamics` (both engines), :class:`ForceTrajectory`, :class:`SingularInstant`,
-:class:`SingularKind`, :class:`Tolerances`. Studies: :func:`run_case_study`, :class:`CaseStudyResult`.
+:class:`SingularKind`, :class:`Tolerances`. Studies: :func:`run_case_study`, :class:`CaseStudyResult`;
+design studies on Dask (docs/sweeps.md): :class:`SweepSpec`, :func:`run_sweep`, :func:`read_sweep`,
+:func:`optimize_design`.
 The generic closed-chain core: :func:`load_closed_chain`, :class:`ClosedChain`.
 Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
 """
@@ -53,6 +55,10 @@ _EXPORTS = {
     "DEFAULT_TOLERANCES": "tolerances",
     "run_case_study": "studies.case_study",
     "CaseStudyResult": "studies.case_study",
+    "SweepSpec": "studies.sweep",
+    "run_sweep": "studies.sweep",
+    "read_sweep": "studies.sweep",
+    "optimize_design": "studies.design",
     "load_closed_chain": "closedchain.model",
     "ClosedChain": "closedchain.model",
     "Pus3spError": "errors",
@@ -96,6 +102,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.motion.samples import PlatformMotion
     from pus3sp.params import CaseStudy, MechanismParams, RunConfig, load_config
     from pus3sp.studies.case_study import CaseStudyResult, run_case_study
+    from pus3sp.studies.design import optimize_design
+    from pus3sp.studies.sweep import SweepSpec, read_sweep, run_sweep
     from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 

@@ -45,8 +45,10 @@ def run_optimize_command(args: argparse.Namespace) -> int:
         f"({'converged' if result.converged else 'not converged'}: {result.message})"
     )
     if result.best is None:
-        print("  no candidate met every constraint (reachable, no parallel singularity, lock margin >= 0): "
-              f"no {BEST} written; see {HISTORY}")
+        print(
+            "  no candidate met every constraint (reachable, no parallel singularity, lock margin >= 0): "
+            f"no {BEST} written; see {HISTORY}"
+        )
     else:
         params = ", ".join(f"{k} = {v:.6g}" for k, v in result.best.items())
         print(f"  best {result.objective} = {result.best_value:.4f} N at {params}")

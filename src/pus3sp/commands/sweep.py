@@ -98,7 +98,10 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         print(f"  {outcome.reused} from the partitions of an earlier run, {outcome.computed} computed now")
     if outcome.computed:
         print(f"  {outcome.computed / elapsed:.2f} designs/s (start-up of the workers included)")
-    print(f"  feasible {s['feasible']}, infeasible {s['infeasible']}, free of parallel singularities {s['singularity_free']}")
+    print(
+        f"  feasible {s['feasible']}, infeasible {s['infeasible']}, "
+        f"free of parallel singularities {s['singularity_free']}"
+    )
     best = s["best"]["peak_Fd_N"]
     if best is not None:
         params = ", ".join(f"{k} = {v:.6g}" for k, v in best["parameters"].items())

@@ -99,6 +99,7 @@ def _peak_figure(table: pa.Table, x_name: str, y_name: str | None, grid: bool, n
     else:
         y = _col(table, y_name)
         xs, ys = np.unique(x), np.unique(y)
+        mesh: Any
         if grid and xs.size * ys.size <= 4_000_000 and xs.size > 1 and ys.size > 1:
             z = np.full((ys.size, xs.size), np.nan)
             ix, iy = np.searchsorted(xs, x), np.searchsorted(ys, y)
@@ -127,13 +128,15 @@ def _region_figure(table: pa.Table, x_name: str, y_name: str | None) -> Figure:
     crosses = feasible & (n_par > 0)
     idx, note = _subset(x.size)
     fig, ax = plt.subplots(figsize=(7, 5))
-    for mask, label, style in (
-        (free, "no parallel singularity along the motion", {"c": "tab:green", "marker": "o"}),
-        (crosses, "crosses a parallel singularity", {"c": "tab:red", "marker": "x"}),
-        (~feasible, "infeasible (see the error column)", {"c": "0.6", "marker": "."}),
+    for mask, label, colour, marker in (
+        (free, "no parallel singularity along the motion", "tab:green", "o"),
+        (crosses, "crosses a parallel singularity", "tab:red", "x"),
+        (~feasible, "infeasible (see the error column)", "0.6", "."),
     ):
         m = mask[idx]
-        ax.scatter(x[idx][m], y[idx][m], s=14, label=f"{label} ({int(mask.sum())})", rasterized=True, **style)
+        ax.scatter(
+            x[idx][m], y[idx][m], s=14, c=colour, marker=marker, label=f"{label} ({int(mask.sum())})", rasterized=True
+        )
     ax.set_xlabel(x_name)
     if y_name:
         ax.set_ylabel(y_name)
@@ -174,8 +177,14 @@ def render_convergence(history: dict[str, Any], objective: str) -> bytes:
     obj = np.asarray(history["objective"], dtype=float)
     ok = np.asarray(history["feasible"], dtype=bool) & np.isfinite(obj)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.scatter(gen[~ok & np.isfinite(obj)], obj[~ok & np.isfinite(obj)], s=8, c="0.7", marker="x",
-               label="candidates violating a constraint")
+    ax.scatter(
+        gen[~ok & np.isfinite(obj)],
+        obj[~ok & np.isfinite(obj)],
+        s=8,
+        c="0.7",
+        marker="x",
+        label="candidates violating a constraint",
+    )
     ax.scatter(gen[ok], obj[ok], s=8, c="tab:blue", alpha=0.5, label="feasible candidates")
     gens = np.unique(gen)
     best, so_far = [], np.inf

@@ -51,7 +51,10 @@ def capped_workers(requested: int | None, option: str = "--workers", say: Callab
         raise InputError(f"{option} {requested}: must be >= 1")
     if requested > cores:
         if say is not None:
-            say(f"{option} {requested} capped at {cores}: this machine has {cores} cores (more worker processes would only compete for them)")
+            say(
+                f"{option} {requested} capped at {cores}: this machine has {cores} cores (more worker processes "
+                "would only compete for them)"
+            )
         return cores
     return requested
 
@@ -221,6 +224,10 @@ def _connect_scheduler(address: str, timeout_s: float) -> Engine:
         ) from None
     except (ValueError, TypeError) as exc:
         raise InputError(f"--scheduler {address!r} is not a scheduler address such as tcp://host:8786: {exc}") from None
+    except Exception as exc:  # something answered, but not a Dask scheduler (e.g. a garbled handshake)
+        raise InputError(
+            f"the server at {address!r} did not answer as a Dask scheduler ({type(exc).__name__}: {exc})"
+        ) from None
     try:
         _check_workers(client, address)
     except BaseException:

@@ -128,8 +128,8 @@ class _Problem:
         budget: int,
         evaluate: Callable[..., list[DesignResult]],
     ) -> None:
-        self.base, self.names, self.objective, self.law, self.engine, self.tol = base, names, objective, law, engine, tol
-        self.progress, self.budget, self.evaluate_fn = progress, budget, evaluate
+        self.base, self.names, self.objective, self.law = base, names, objective, law
+        self.engine, self.tol, self.progress, self.budget, self.evaluate_fn = engine, tol, progress, budget, evaluate
         self.cache: dict[bytes, tuple[DesignResult, np.ndarray]] = {}
         self.generation = 0
         self.history: dict[str, list[Any]] = {
@@ -226,9 +226,7 @@ def optimize_design(
     names = tuple(b.name for b in bounds)
     runner = engine or Engine()
     n_pop = max(5, popsize * len(names))  # scipy's population size
-    problem = _Problem(
-        base, names, objective, law, runner, tolerances, progress, n_pop * (maxiter + 1), evaluate
-    )
+    problem = _Problem(base, names, objective, law, runner, tolerances, progress, n_pop * (maxiter + 1), evaluate)
     result = differential_evolution(
         problem.objective_values,
         [(b.lo, b.hi) for b in bounds],

@@ -124,13 +124,13 @@ def resolve_parameter(name: str, what: str = "--grid") -> tuple[str, str]:
     return known[name]
 
 
-def design_config(base: RunConfig, names: Sequence[str], values: Sequence[float]) -> RunConfig:
+def design_config(base: RunConfig, names: Sequence[str], values: Sequence[float] | np.ndarray) -> RunConfig:
     """``base`` with each parameter of ``names`` set to its value.
 
     Raises:
         ParameterError: a value the mechanism or the case study refuses (e.g. rods too short).
     """
-    changes: dict[str, dict[str, float]] = {"mechanism": {}, "case_study": {}}
+    changes: dict[str, dict[str, Any]] = {"mechanism": {}, "case_study": {}}
     for name, value in zip(names, values):
         section, key = resolve_parameter(name)
         changes[section][key] = float(value)
@@ -245,7 +245,7 @@ class SweepSpec:
     def n_designs(self) -> int:
         if self.random is not None:
             return int(self.random)
-        return int(np.prod([a.count for a in self.axes], dtype=np.int64))
+        return math.prod(int(a.count or 1) for a in self.axes)
 
     def batch_size(self, samples_per_design: int) -> int:
         """Designs per task (see :attr:`batch`)."""
@@ -273,7 +273,10 @@ class SweepSpec:
             "axes": [a.to_dict() for a in self.axes],
             "random": self.random,
             "seed": self.seed if self.random is not None else None,
-            "base": {"mechanism": dataclasses.asdict(self.base.mechanism), "case_study": dataclasses.asdict(self.base.case_study)},
+            "base": {
+                "mechanism": dataclasses.asdict(self.base.mechanism),
+                "case_study": dataclasses.asdict(self.base.case_study),
+            },
         }
 
 
@@ -406,9 +409,7 @@ def schema(names: Sequence[str]) -> pa.Schema:
     }
     docs = {**COLUMNS, **{n: f"swept parameter {n} (SI units, see pus3sp.params)" for n in names}}
     required = {"design", "feasible", "valid", "error", *names}
-    fields = [
-        pa.field(n, t, nullable=n not in required, metadata={"description": docs[n]}) for n, t in types.items()
-    ]
+    fields = [pa.field(n, t, nullable=n not in required, metadata={"description": docs[n]}) for n, t in types.items()]
     return pa.schema(fields, metadata={"pus3sp.format": str(FORMAT)})
 
 
@@ -470,7 +471,12 @@ def motion_description(law: MotionLaw | None, base: RunConfig) -> dict[str, Any]
     if law is None:
         return {"law": "case_study", "note": "each design's own case study ([case_study] of the design)"}
     t = law.sample_times()
-    return {"law": type(law).__name__, "t_span_s": list(law.t_span), "samples": len(t), "source": getattr(law, "source", None)}
+    return {
+        "law": type(law).__name__,
+        "t_span_s": list(law.t_span),
+        "samples": len(t),
+        "source": getattr(law, "source", None),
+    }
 
 
 def _samples_per_design(law: MotionLaw | None, base: RunConfig) -> int:
@@ -517,7 +523,9 @@ def _locked(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            raise OutputError(f"another sweep is writing into {str(out)!r}: wait for it or choose another folder") from None
+            raise OutputError(
+                f"another sweep is writing into {str(out)!r}: wait for it or choose another folder"
+            ) from None
         yield
     finally:
         fh.close()
@@ -654,9 +662,9 @@ def run_sweep(
                 f"--grid {', '.join(fixed)}: case-study parameters do not change a motion given as a law (--motion)"
             )
     if figure_axes is not None:
-        for n in figure_axes:
-            if n not in spec.names:
-                raise InputError(f"figure axis {n!r} is not a swept parameter ({', '.join(spec.names)})")
+        for axis in figure_axes:
+            if axis not in spec.names:
+                raise InputError(f"figure axis {axis!r} is not a swept parameter ({', '.join(spec.names)})")
     out = Path(out)
     n = spec.n_designs
     batch = spec.batch_size(_samples_per_design(law, spec.base))
