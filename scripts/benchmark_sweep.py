@@ -12,6 +12,7 @@ into a Parquet dataset by ``run_sweep`` exactly as ``pus3sp sweep`` does.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import sys
@@ -46,15 +47,18 @@ def _warm_up(engine: Engine) -> None:
             run_sweep(replace(spec, batch=1), Path(tmp) / str(k), engine=engine, figures=False)
 
 
-def _sweep_rate(spec: SweepSpec, engine: Engine, out: Path) -> float:
-    t = time.perf_counter()
+def _sweep_rate(spec: SweepSpec, engine: Engine, out: Path, cpu: list[float] | None = None) -> float:
+    """Designs per second (wall clock); ``cpu`` collects this process's CPU time per design [ms]."""
+    t, c = time.perf_counter(), time.process_time()
     run_sweep(spec, out, engine=engine, figures=False)
+    if cpu is not None:
+        cpu.append((time.process_time() - c) / spec.n_designs * 1e3)
     return spec.n_designs / (time.perf_counter() - t)
 
 
 def _task_overhead_ms(engine: Engine, tasks: int) -> float:
     t = time.perf_counter()
-    for _ in engine.imap_unordered(_noop, ((k,) for k in range(tasks))):
+    for _ in engine.imap_unordered(_noop, ((k,) for k in range(tasks)), in_flight=4 * engine.slots):
         pass
     return (time.perf_counter() - t) / tasks * 1e3
 
@@ -85,6 +89,7 @@ def main() -> int:
     n_long = 1_000_001
     long_cfg = replace(RunConfig(), case_study=replace(RunConfig().case_study, dt=4.0 / (n_long - 1)))
     per_design: dict[int, float] = {}
+    cpu_ms = [float("nan")]
     for workers in (1, 2):
         t0 = time.perf_counter()
         engine = connect(workers)
@@ -92,10 +97,14 @@ def main() -> int:
         print(f"{f'start-up and warm-up of {workers} worker(s) [s]':<52} {time.perf_counter() - t0:10.3f}")
         with engine, tempfile.TemporaryDirectory() as tmp:
             folders = (Path(tmp) / str(k) for k in range(10**6))
-            rates = _repeat(lambda e=engine, f=folders: _sweep_rate(spec, e, next(f)), args.repeat)
+            cpu: list[float] = []
+            rates = _repeat(lambda e=engine, f=folders, c=cpu: _sweep_rate(spec, e, next(f), c), args.repeat)
             per_design[workers] = statistics.median(rates)
             label = f"sweep, {args.designs} designs, batch {spec.batch_size(4001)}, {workers} worker(s) [designs/s]"
             print(f"{label:<52} {_stats(rates)}")
+            if workers == 1:  # everything runs in this process: its CPU time is the cost of a design
+                cpu_ms[0] = statistics.median(cpu)
+                print(f"{'  CPU time per design, this process [ms]':<52} {_stats(cpu)}")
             one = replace(spec, batch=1)
             rates = _repeat(lambda s=one, e=engine, f=folders: _sweep_rate(s, e, next(f)), args.repeat)
             print(f"{'  the same, batch 1 (a task per design) [designs/s]':<52} {_stats(rates)}")
@@ -108,12 +117,13 @@ def main() -> int:
     speedup = per_design[2] / per_design[1]
     print(f"{'sweep speed-up, 2 workers over 1':<52} {speedup:10.2f}")
     study = 20**5
-    hours = study / per_design[1] / 3600
+    core_hours = study * cpu_ms[0] / 1e3 / 3600
     print(
-        f"a study of 20^5 = {study} designs: {hours:.0f} core-hours at {per_design[1]:.2f} designs/s on one core; "
-        f"{study / per_design[2] / 3600:.0f} h on this machine's 2 workers; {hours / 64:.1f} h on 64 cores at "
-        "ideal scaling"
+        f"a study of 20^5 = {study} designs: {core_hours:.0f} core-hours of CPU ({cpu_ms[0]:.0f} ms a design); "
+        f"at this run's wall-clock rates {study / per_design[1] / 3600:.0f} h with 1 worker, "
+        f"{study / per_design[2] / 3600:.0f} h with 2; {core_hours / 64:.1f} h on 64 free cores"
     )
+    print(f"load average at the end (1, 5, 15 min): {os.getloadavg()}")
     return 0
 
 

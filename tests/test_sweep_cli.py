@@ -157,3 +157,14 @@ def test_every_option_has_help(command):
     for action in sub._actions:
         assert action.help, f"{command} {action.option_strings} has no help"
     assert sub.description
+
+
+def test_a_sweep_on_an_existing_scheduler_equals_the_one_in_this_process(tmp_path):
+    """A cluster started outside pus3sp (as `dask scheduler` and `dask worker` would), reached by its address."""
+    from distributed import LocalCluster
+
+    argv = ["sweep", "--config", str(_fast_config(tmp_path)), "--grid", "a=0.18:0.20:3", "--batch", "1"]
+    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None) as cluster:
+        assert cli.main([*argv, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "remote")]) == 0
+    assert cli.main([*argv, "--workers", "1", "--out", str(tmp_path / "here")]) == 0
+    assert read_sweep(tmp_path / "remote").equals(read_sweep(tmp_path / "here"))

@@ -135,7 +135,7 @@ class Engine:
         limit = in_flight or 2 * self.slots
         todo = enumerate(args)
         submitted: dict[Any, tuple[int, Any]] = {}
-        running = as_completed()
+        running = as_completed(with_results=True)  # results gathered as tasks finish: no round trip each
 
         def submit(k: int, a: tuple[Any, ...]) -> None:
             assert self.client is not None
@@ -148,9 +148,8 @@ class Engine:
                 submit(k, a)
                 if len(submitted) >= limit:
                     break
-            for f in running:
+            for f, result in running:
                 k, _ = submitted.pop(f.key)
-                result = f.result()
                 nxt = next(todo, None)
                 if nxt is not None:
                     submit(*nxt)

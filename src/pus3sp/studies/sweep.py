@@ -694,7 +694,8 @@ def run_sweep(
             k0, k1 = i * batch, min(n, (i + 1) * batch)
             return (spec.base, names, np.arange(k0, k1), spec.values(k0, k1), law, tol)
 
-        for j, results in runner.imap_unordered(partition_task, (task_args(i) for i in todo)):
+        tasks = (task_args(i) for i in todo)  # results are small: keep the workers busy with 4 tasks each
+        for j, results in runner.imap_unordered(partition_task, tasks, in_flight=4 * runner.slots):
             i = todo[j]
             k0, k1 = i * batch, min(n, (i + 1) * batch)
             table = results_table(names, np.arange(k0, k1), spec.values(k0, k1), results)
