@@ -247,3 +247,22 @@ def test_a_given_motion_law_is_followed_by_every_design():
     law = CaseStudyLaw(FAST.case_study, build_mechanism(FAST.mechanism).params)
     configs = [replace(FAST, mechanism=replace(FAST.mechanism, a=a)) for a in (0.19, 0.21)]
     assert sweep(configs, law=law) == sweep(configs)
+
+
+@pytest.mark.parametrize("ordered", [True, False])
+def test_the_engine_keeps_at_most_in_flight_tasks_submitted(cluster, ordered):
+    """Bounded memory: when the first result arrives, no more than in_flight tasks have been taken from the
+    input (plus the one submitted to replace it)."""
+    pulled: list[int] = []
+
+    def args():
+        for k in range(40):
+            pulled.append(k)
+            yield (-k,)
+
+    results = cluster.imap(abs, args(), in_flight=3) if ordered else cluster.imap_unordered(abs, args(), in_flight=3)
+    first = next(results)
+    assert len(pulled) <= 4
+    rest = list(results)
+    values = [first, *rest] if ordered else sorted(r for _, r in [first, *rest])
+    assert values == list(range(40))

@@ -43,7 +43,10 @@ def _png(fig: Figure, dpi: int = 110) -> bytes:
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
     """A column as float (null -> NaN, for plotting only)."""
-    return np.array([np.nan if v is None else v for v in table.column(name).to_pylist()], dtype=float)
+    import pyarrow as pa
+
+    column = table.column(name).cast(pa.float64()).fill_null(float("nan"))
+    return np.asarray(column.to_numpy(), dtype=float)
 
 
 def _subset(n: int) -> tuple[np.ndarray, str]:
@@ -122,7 +125,7 @@ def _peak_figure(table: pa.Table, x_name: str, y_name: str | None, grid: bool, n
 def _region_figure(table: pa.Table, x_name: str, y_name: str | None) -> Figure:
     x = _col(table, x_name)
     y = _col(table, y_name) if y_name else np.zeros_like(x)
-    feasible = np.array(table.column("feasible").to_pylist(), dtype=bool)
+    feasible = _col(table, "feasible") == 1.0
     n_par = _col(table, "n_parallel")
     free = feasible & (n_par == 0)
     crosses = feasible & (n_par > 0)
