@@ -73,6 +73,13 @@ def test_two_workers_give_the_search_of_one():
     assert one.history == two.history and one.best == two.best
 
 
+def test_the_history_counts_the_initial_population_as_generation_0():
+    result = optimize_design([A], base=BASE, popsize=6, maxiter=2, seed=2)
+    generations = np.array(result.history["generation"])
+    assert np.sum(generations == 0) == 6  # popsize x 1 parameter
+    assert set(generations) <= {0, 1, 2}
+
+
 def test_each_candidate_is_computed_once():
     calls: list[int] = []
 

@@ -22,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -198,7 +199,8 @@ def render_convergence(history: dict[str, Any], objective: str) -> bytes:
         best.append(so_far)
     b = np.array(best)
     ax.step(gens[np.isfinite(b)], b[np.isfinite(b)], where="post", c="tab:red", label="best feasible so far")
-    ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("generation (0: the initial population)")
     ax.set_ylabel(f"{objective} [N]")
     ax.set_title("Design search: convergence", fontsize=10)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3, frameon=False)

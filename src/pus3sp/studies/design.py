@@ -168,7 +168,9 @@ class _Problem:
                     h[name].append(float(cv))
                 h["feasible"].append(bool(np.all(c >= 0)))
                 h["error"].append(r.error)
-            self.generation += 1
+            probe = len(keys) == 1 and len(self.history["generation"]) == 1  # scipy's shape probe of the constraint
+            if not probe:  # (population[0], evaluated before the initial population: it belongs to it)
+                self.generation += 1
             if self.progress is not None:
                 self.progress(min(len(self.history["generation"]), self.budget), self.budget)
         return [self.cache[k] for k in keys]
