@@ -3,6 +3,7 @@ exits 2 with the reason."""
 
 from __future__ import annotations
 
+import io
 import os
 import signal
 import socket
@@ -168,3 +169,21 @@ def test_a_sweep_on_an_existing_scheduler_equals_the_one_in_this_process(tmp_pat
         assert cli.main([*argv, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "remote")]) == 0
     assert cli.main([*argv, "--workers", "1", "--out", str(tmp_path / "here")]) == 0
     assert read_sweep(tmp_path / "remote").equals(read_sweep(tmp_path / "here"))
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_progress_bar_counts_designs_on_a_terminal_and_is_silent_elsewhere(monkeypatch):
+    from pus3sp.commands.sweep import design_progress
+
+    for stream, expect_bar in ((_Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        with design_progress() as progress:
+            for done in (0, 3, 7, 10):
+                progress(done, 10)
+        text = stream.getvalue()
+        assert ("10/10" in text and "design" in text) == expect_bar, text
+        assert expect_bar or text == ""
