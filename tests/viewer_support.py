@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import signal
+import time
+from pathlib import Path
 
 import pytest
 
@@ -23,3 +26,80 @@ def alarm_fixture(seconds: int):
         signal.signal(signal.SIGALRM, old)
 
     return _timeout
+
+
+def listening_sockets(pid: int) -> set[tuple[str, int]]:
+    """(address, port) of the TCP sockets in LISTEN state owned by process ``pid`` (from /proc)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    return {s for s, inode in all_listening() if inode in inodes}
+
+
+def all_listening() -> list[tuple[tuple[str, int], str]]:
+    out = []
+    for table, v6 in (("/proc/net/tcp", False), ("/proc/net/tcp6", True)):
+        if not Path(table).exists():
+            continue
+        for line in Path(table).read_text().splitlines()[1:]:
+            f = line.split()
+            if f[3] != "0A":  # LISTEN
+                continue
+            addr_hex, port_hex = f[1].split(":")
+            if v6:
+                raw = bytes.fromhex(addr_hex)
+                words = [raw[i : i + 4][::-1] for i in range(0, 16, 4)]
+                addr = ":".join(b"".join(words)[i : i + 2].hex() for i in range(0, 16, 2))
+            else:
+                addr = ".".join(str(b) for b in bytes.fromhex(addr_hex)[::-1])
+            out.append(((addr, int(port_hex, 16)), f[9]))
+    return out
+
+
+def ports_listening() -> set[int]:
+    return {port for (_, port), _ in all_listening()}
+
+
+def wait_until(condition, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.02)
+
+
+def gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def http_status(port: int, host_header: str, path: str = "/", origin: str | None = None, upgrade: bool = True) -> str:
+    """The status line the server at 127.0.0.1:``port`` answers to a raw request carrying exactly the
+    given Host (and Origin) headers: a websocket handshake (``upgrade``) or a plain GET."""
+    import base64
+    import socket
+
+    lines = [f"GET {path} HTTP/1.1", f"Host: {host_header}"]
+    if upgrade:
+        key = base64.b64encode(os.urandom(16)).decode()
+        lines += ["Upgrade: websocket", "Connection: Upgrade", f"Sec-WebSocket-Key: {key}", "Sec-WebSocket-Version: 13"]
+    else:
+        lines.append("Connection: close")
+    if origin is not None:
+        lines.append(f"Origin: {origin}")
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode("ascii"))
+        data = b""
+        while b"\r\n" not in data:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            data += chunk
+    return data.split(b"\r\n", 1)[0].decode("latin-1")

@@ -117,12 +117,23 @@ def _add_urdf(sub: argparse._SubParsersAction) -> None:
     ur.set_defaults(func=_handler("pus3sp.commands.urdf:run_urdf_command"))
 
 
+def _view_port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} must be in 0-65535 (0: a free port chosen by the system)")
+    return value
+
+
 def _add_view(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "view",
         help="show the case-study motion in meshcat (browser) or export it to HTML",
-        description="Animate the case study in meshcat: both configurations, force arrows, cut joints. "
-        "Without --html: serve on 127.0.0.1 until Ctrl-C. With --html: write an offline page.",
+        description="Animate the case study in meshcat: both configurations, force arrows, cut joints, "
+        "an on-screen legend and time. Without --html: serve on 127.0.0.1 until Ctrl-C (the viewer has "
+        "no authentication: another host needs --allow-remote). With --html: write an offline page.",
     )
     p.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained HTML page and exit")
     p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration (default: the paper's values)")
@@ -135,6 +146,21 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument(
         "--dt", type=_positive_float, default=0.01, help="time step of the animation samples [s] (default 0.01)"
+    )
+    p.add_argument(
+        "--host",
+        default=None,
+        help="address the live viewer listens on (default 127.0.0.1; localhost and ::1 are loopback too; "
+        "any other, e.g. 0.0.0.0, needs --allow-remote)",
+    )
+    p.add_argument(
+        "--port", type=_view_port, default=None, help="port of the live viewer (default 0: a free port chosen by the system)"
+    )
+    p.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="allow a --host other than the loopback names (the viewer has no authentication: anyone who can "
+        "reach the address can watch)",
     )
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 

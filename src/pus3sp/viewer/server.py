@@ -1,11 +1,20 @@
-"""A meshcat server bound to the loopback interface only, run as a child process.
+"""A meshcat server bound to the loopback interface by default, run as a child process.
 
-The stock ``meshcat.servers.zmqserver`` listens for HTTP/websockets on all interfaces and leaks
-its process when the parent is killed. :class:`MeshcatServer` instead starts this module as a
-child (``python -m pus3sp.viewer.server``) that
+The stock ``meshcat.servers.zmqserver`` listens for HTTP/websockets on all interfaces, accepts any
+``Host`` header (a page on another site can reach it through DNS rebinding) and leaks its process
+when the parent is killed. :class:`MeshcatServer` instead starts this module as a child
+(``python -m pus3sp.viewer.server``) that
 
-* binds ZMQ and HTTP to 127.0.0.1 on free ports chosen by the kernel (no 6000/7000 collisions),
-* asks the kernel to SIGKILL it when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``),
+* binds ZMQ (the control channel) to 127.0.0.1 always, on a free port chosen by the kernel;
+* binds HTTP/websockets to ``host`` (127.0.0.1 unless told otherwise: any name other than
+  :data:`LOOPBACK_NAMES` needs ``allow_remote=True``, as the viewer has no authentication) on
+  ``port`` (0: a free port chosen by the kernel, so no 6000/7000 collisions);
+* answers only requests whose ``Host`` header names this server (:func:`host_header_allowed`):
+  a loopback name (127.0.0.1, localhost, [::1]) or the explicitly served host, with the served
+  port; anything else (a rebound DNS name) gets 403, the websocket included. The websocket also
+  keeps tornado's check that ``Origin`` matches ``Host``;
+* serves the viewer page with the pus3sp overlay (:mod:`pus3sp.viewer.overlay`) at ``/static/``;
+* asks the kernel to SIGKILL it when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``);
 * sends a late-connecting browser the scene with every animation *after* the objects, so tracks
   bound to ``<object>`` nodes (colour switches) find their targets.
 
@@ -18,9 +27,11 @@ import argparse
 import contextlib
 import ctypes
 import io
+import ipaddress
 import os
 import selectors
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -31,26 +42,129 @@ from typing import Any
 
 import meshcat
 
-from pus3sp.errors import ServerError
+from pus3sp.errors import InputError, ServerError
 
 LOOPBACK = "127.0.0.1"
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")  # served without --allow-remote
+WILDCARD_HOSTS = ("0.0.0.0", "::")  # every interface
+NO_AUTH_WARNING = (
+    "the viewer has no authentication: anyone who can reach {address} can watch the scene "
+    "(serve on 127.0.0.1, the default, unless you need another machine to see it)"
+)
 PR_SET_PDEATHSIG = 1
 START_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 5.0
 
 
+def _bare(host: str) -> str:
+    """``host`` without IPv6 brackets, lower case, no trailing dot."""
+    h = host.strip().lower()
+    if h.startswith("[") and h.endswith("]"):
+        h = h[1:-1]
+    return h.rstrip(".") if h != "." else h
+
+
+def is_loopback_name(host: str) -> bool:
+    """True for the names served without ``allow_remote``: 127.0.0.1, localhost, ::1."""
+    return _bare(host) in LOOPBACK_NAMES
+
+
+def check_listen_address(host: str, port: int, allow_remote: bool = False) -> None:
+    """Refuse (:class:`InputError`) a malformed host or port, or a non-loopback host without ``allow_remote``."""
+    bare = _bare(host)
+    if not bare or any(c.isspace() or c in "/?#@" for c in bare):
+        raise InputError(f"--host {host!r} is not a host name or IP address")
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise InputError(f"--port {port!r} must be an integer in 0-65535 (0: a free port chosen by the system)")
+    if not is_loopback_name(bare) and not allow_remote:
+        raise InputError(
+            f"--host {host!r} is not a loopback name ({', '.join(LOOPBACK_NAMES)}): the viewer has no "
+            "authentication, so serving beyond this machine needs --allow-remote as well"
+        )
+
+
+def url_host(host: str) -> str:
+    """``host`` as it appears in a URL (IPv6 literals in brackets)."""
+    bare = _bare(host)
+    return f"[{bare}]" if ":" in bare else bare
+
+
+def _is_ip_literal(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def host_header_allowed(header: str, served_host: str, port: int, own_names: tuple[str, ...] = ()) -> bool:
+    """Whether a request's ``Host`` header names this server (the DNS-rebinding check).
+
+    Allowed: a loopback name (127.0.0.1, localhost, [::1]) or the served host itself, with the
+    served ``port`` (a header without a port means 80). A server on every interface (0.0.0.0 or ::)
+    also answers any IP literal (an IP address cannot be rebound, no DNS is involved) and the
+    machine's own names ``own_names``. Any other name (e.g. an attacker's domain rebound to
+    127.0.0.1) is refused.
+    """
+    h = header.strip()
+    if not h:
+        return False
+    if h.startswith("["):
+        name, sep, rest = h[1:].partition("]")
+        if not sep or (rest and not rest.startswith(":")):
+            return False
+        port_text = rest[1:] if rest else ""
+    elif h.count(":") == 1:
+        name, _, port_text = h.partition(":")
+    elif ":" in h:
+        return False  # an unbracketed IPv6 literal is not a valid Host header
+    else:
+        name, port_text = h, ""
+    if port_text:
+        if not port_text.isdigit():
+            return False
+        header_port = int(port_text)
+    else:
+        header_port = 80
+    if header_port != port:
+        return False
+    name = _bare(name)
+    served = _bare(served_host)
+    if name in LOOPBACK_NAMES or name == served:
+        return True
+    if served in WILDCARD_HOSTS:
+        return _is_ip_literal(name) or name in {_bare(n) for n in own_names if n}
+    return False
+
+
 class MeshcatServer:
-    """A loopback-only meshcat server in a child process; a context manager.
+    """A meshcat server in a child process (loopback only by default); a context manager.
+
+    Args:
+        host: the HTTP/websocket listening address; a name other than :data:`LOOPBACK_NAMES`
+            (e.g. ``0.0.0.0``) is refused unless ``allow_remote`` (:class:`InputError`).
+        port: the HTTP/websocket port; 0 lets the system choose a free one.
 
     Attributes (valid while running): ``zmq_url`` (``tcp://127.0.0.1:<port>``), ``web_url``
-    (``http://127.0.0.1:<port>/static/``), ``pid``.
+    (``http://<host>:<port>/static/``; 127.0.0.1 for a server on every interface), ``port``,
+    ``listen_address`` (``<host>:<port>``), ``pid``.
     """
 
-    def __init__(self, host: str = LOOPBACK, start_timeout_s: float = START_TIMEOUT_S) -> None:
-        self.host = host
+    def __init__(
+        self,
+        host: str = LOOPBACK,
+        port: int = 0,
+        allow_remote: bool = False,
+        start_timeout_s: float = START_TIMEOUT_S,
+    ) -> None:
+        check_listen_address(host, port, allow_remote)
+        self.host = _bare(host)
+        self.requested_port = port
+        self.remote = not is_loopback_name(host)
         self.start_timeout_s = start_timeout_s
         self.zmq_url = ""
         self.web_url = ""
+        self.port = 0
         self._proc: subprocess.Popen[bytes] | None = None
         self._log: io.BufferedRandom | None = None
 
@@ -81,6 +195,8 @@ class MeshcatServer:
             "pus3sp.viewer.server",
             "--host",
             self.host,
+            "--port",
+            str(self.requested_port),
             "--parent-pid",
             str(os.getpid()),
         ]
@@ -98,6 +214,19 @@ class MeshcatServer:
             self.stop()
             raise
         self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
+        self.port = int(lines["port"])
+
+    @property
+    def listen_address(self) -> str:
+        """``<host>:<port>`` the HTTP/websocket server listens on."""
+        return f"{url_host(self.host)}:{self.port}"
+
+    @property
+    def warning(self) -> str | None:
+        """The no-authentication warning for a server reachable beyond the loopback names, else None."""
+        if not self.remote:
+            return None
+        return NO_AUTH_WARNING.format(address=f"http://{self.listen_address}/")
 
     def _read_urls(self) -> dict[str, str]:
         assert self._proc is not None and self._proc.stdout is not None
@@ -106,7 +235,7 @@ class MeshcatServer:
         buf = b""
         with selectors.DefaultSelector() as sel:
             sel.register(self._proc.stdout, selectors.EVENT_READ)
-            while len(found) < 2:
+            while len(found) < 3:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise ServerError(
@@ -124,7 +253,10 @@ class MeshcatServer:
                 *done, buf = buf.split(b"\n")
                 for line in done:
                     key, sep, value = line.decode("utf-8", "replace").strip().partition("=")
-                    if sep and key in ("zmq_url", "web_url"):
+                    if sep and key == "error":
+                        self._proc.wait(timeout=STOP_TIMEOUT_S)
+                        raise ServerError(value)
+                    if sep and key in ("zmq_url", "web_url", "port"):
                         found[key] = value
         return found
 
@@ -190,30 +322,86 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _make_bridge(host: str):  # -> ZMQWebSocketBridge subclass instance
+def _make_bridge(host: str, port: int):  # -> ZMQWebSocketBridge subclass instance
+    """The bridge: ZMQ on 127.0.0.1, HTTP/websockets on ``host:port`` behind the Host-header check.
+
+    Raises OSError when ``host:port`` cannot be bound."""
     import tornado.httpserver
     import tornado.ioloop
     import tornado.netutil
+    import tornado.web
     import zmq
     from meshcat.servers.tree import SceneTree, walk
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from meshcat.servers.zmqserver import (
+        VIEWER_ROOT,
+        StaticFileHandlerNoCache,
+        WebSocketHandler,
+        ZMQWebSocketBridge,
+    )
 
-    class LoopbackBridge(ZMQWebSocketBridge):
-        """The stock bridge with both sockets on ``host`` and animations sent last."""
+    from pus3sp.viewer.overlay import live_page
+
+    own_names = (socket.gethostname(), socket.getfqdn())
+    page = live_page().encode("utf-8")
+
+    def guard(handler: tornado.web.RequestHandler, bridge: GuardedBridge) -> None:
+        value = handler.request.headers.get("Host", "")
+        if not host_header_allowed(value, host, bridge.fileserver_port, own_names):
+            print(f"refused a request with Host {value!r} (not a name of this server)", file=sys.stderr)
+            raise tornado.web.HTTPError(403, reason="Host not allowed")
+
+    class GuardedPage(tornado.web.RequestHandler):
+        def initialize(self, bridge: GuardedBridge) -> None:
+            self.bridge = bridge
+
+        def prepare(self) -> None:
+            guard(self, self.bridge)
+
+        def get(self, *_: str) -> None:
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store, no-cache, must-revalidate, max-age=0")
+            self.write(page)
+
+    class GuardedStatic(StaticFileHandlerNoCache):
+        def initialize(self, bridge: GuardedBridge, **kwargs: Any) -> None:
+            self.bridge = bridge
+            super().initialize(**kwargs)
+
+        def prepare(self) -> None:
+            guard(self, self.bridge)
+
+    class GuardedSocket(WebSocketHandler):
+        def prepare(self) -> None:  # before the upgrade; tornado then checks Origin against Host
+            guard(self, self.bridge)
+
+    class GuardedBridge(ZMQWebSocketBridge):
+        """The stock bridge with ZMQ on loopback, HTTP on ``host:port``, the Host check, the overlay page
+        and animations sent last."""
 
         def __init__(self) -> None:  # the parent's __init__ would listen on all interfaces
             self.host = host
+            self.fileserver_port = port
             self.websocket_pool: set[Any] = set()
             self.app = self.make_app()
             self.ioloop = tornado.ioloop.IOLoop.current()
-            self.zmq_socket, self.zmq_stream, _ = self.setup_zmq(f"tcp://{host}:*")
+            self.zmq_socket, self.zmq_stream, _ = self.setup_zmq(f"tcp://{LOOPBACK}:*")
             self.zmq_url = self.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
-            sockets = tornado.netutil.bind_sockets(0, address=host)
+            sockets = tornado.netutil.bind_sockets(port, address=host)
             self.http_server = tornado.httpserver.HTTPServer(self.app)
             self.http_server.add_sockets(sockets)
             self.fileserver_port = sockets[0].getsockname()[1]
-            self.web_url = f"http://{host}:{self.fileserver_port}/static/"
+            shown = LOOPBACK if host in WILDCARD_HOSTS else host
+            self.web_url = f"http://{url_host(shown)}:{self.fileserver_port}/static/"
             self.tree = SceneTree()
+
+        def make_app(self) -> tornado.web.Application:
+            return tornado.web.Application(
+                [
+                    (r"/static/(|index\.html)", GuardedPage, {"bridge": self}),
+                    (r"/static/(.*)", GuardedStatic, {"bridge": self, "path": VIEWER_ROOT}),
+                    (r"/", GuardedSocket, {"bridge": self}),
+                ]
+            )
 
         def send_scene(self, websocket) -> None:
             animations = []
@@ -229,19 +417,26 @@ def _make_bridge(host: str):  # -> ZMQWebSocketBridge subclass instance
             for a in animations:
                 websocket.write_message(a, binary=True)
 
-    return LoopbackBridge()
+    return GuardedBridge()
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description="meshcat server bound to one address (child process)")
     parser.add_argument("--host", default=LOOPBACK)
+    parser.add_argument("--port", type=int, default=0)
     parser.add_argument("--parent-pid", type=int, required=True)
     args = parser.parse_args(argv)
     _die_with_parent(args.parent_pid)
     signal.signal(signal.SIGTERM, lambda *_: os._exit(0))
-    bridge = _make_bridge(args.host)
+    try:
+        bridge = _make_bridge(args.host, args.port)
+    except OSError as err:
+        reason = err.strerror or str(err)
+        print(f"error=cannot listen on {url_host(args.host)}:{args.port}: {reason}", flush=True)
+        sys.exit(1)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+    print(f"port={bridge.fileserver_port}", flush=True)
     with contextlib.suppress(KeyboardInterrupt):
         bridge.run()
 
