@@ -2,37 +2,49 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import pytest
+import umsgpack
 from meshcat.path import Path as MPath
 
 from pus3sp import cli
 from pus3sp.dynamics.kinematics import tree_configurations
 from pus3sp.dynamics.reference import inverse_dynamics
+from pus3sp.errors import InputError
 from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
 from pus3sp.output.atomic import write_text_atomic
 from pus3sp.params import RunConfig
 from pus3sp.viewer.html_export import recording_visualizer, write_html
+from pus3sp.viewer.overlay import OVERLAY_NODE
 from pus3sp.viewer.scene import (
+    CUT,
+    DRIVING,
+    FIXED,
     FREE_COLOUR,
     HEAD_LENGTH_M,
+    LOCKED,
     LOCKED_COLOUR,
+    MIDDLE,
+    PALETTE,
+    SLIDE_LOCK,
     SceneOptions,
     build_scene,
     case_study_trajectory,
+    geometry_roles,
+    round_up_125,
 )
 from pus3sp.viewer.server import MeshcatServer
-from viewer_support import alarm_fixture
+from viewer_support import alarm_fixture, gone, listening_sockets, ports_listening, wait_until
 
 DT = 0.01  # the default: samples fall inside the parallel-singularity bands
 TEST_TIMEOUT_S = 60
@@ -67,8 +79,11 @@ def test_scene_holds_mechanism_arrows_markers_legend(case):
     for node in info.arrow_nodes.values():
         assert {f"/meshcat/{node}/shaft", f"/meshcat/{node}/head"} <= objects
     assert [n.split("/")[-1] for n in info.marker_nodes] == ["S_A1", "S_A2", "S_A3"]
-    for node in (*info.marker_nodes, *info.legend_nodes, "slide_lock"):
+    for node in (*info.marker_nodes, "slide_lock"):
         assert f"/meshcat/{node}" in objects
+    assert not any("legend" in path for path in objects)  # no 3-D text: the legend is an HTML overlay
+    overlay = [c for c in window.commands if c.type == "set_property" and c.path == OVERLAY_NODE]
+    assert len(overlay) == 1
     assert {n.split("/")[-1] for n in info.slide_nodes} == {"mid_sleeve_1", "platform_1"}
     ordered = window.ordered()
     assert [c.type for c in ordered].count("set_animation") == 1 and ordered[-1].type == "set_animation"
@@ -164,58 +179,6 @@ def test_cut_joint_markers_follow_the_closure(case):
 
 
 # --- server -------------------------------------------------------------------------------------
-
-
-def listening_sockets(pid: int) -> set[tuple[str, int]]:
-    """(address, port) of the TCP sockets in LISTEN state owned by process ``pid`` (from /proc)."""
-    inodes = set()
-    for fd in Path(f"/proc/{pid}/fd").iterdir():
-        try:
-            target = os.readlink(fd)
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[8:-1])
-    return {s for s, inode in all_listening() if inode in inodes}
-
-
-def all_listening() -> list[tuple[tuple[str, int], str]]:
-    out = []
-    for table, v6 in (("/proc/net/tcp", False), ("/proc/net/tcp6", True)):
-        if not Path(table).exists():
-            continue
-        for line in Path(table).read_text().splitlines()[1:]:
-            f = line.split()
-            if f[3] != "0A":  # LISTEN
-                continue
-            addr_hex, port_hex = f[1].split(":")
-            if v6:
-                raw = bytes.fromhex(addr_hex)
-                words = [raw[i : i + 4][::-1] for i in range(0, 16, 4)]
-                addr = ":".join(b"".join(words)[i : i + 2].hex() for i in range(0, 16, 2))
-            else:
-                addr = ".".join(str(b) for b in bytes.fromhex(addr_hex)[::-1])
-            out.append(((addr, int(port_hex, 16)), f[9]))
-    return out
-
-
-def ports_listening() -> set[int]:
-    return {port for (_, port), _ in all_listening()}
-
-
-def wait_until(condition, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.02)
-
-
-def gone(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] in ("Z", "X")
-    except FileNotFoundError:
-        return True
 
 
 def test_server_listens_on_loopback_only_and_is_cleaned_up():
@@ -326,3 +289,191 @@ def _ppid(pid: int) -> int:
         return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
     except (FileNotFoundError, IndexError, ValueError):
         return -1
+
+
+# --- palette, arrow scales, hidden arrows, the overlay's data --------------------------------------
+
+
+def unpacked(window, type_: str, path: str) -> list[dict]:
+    return [umsgpack.unpackb(c.packed) for c in window.commands if c.type == type_ and c.path == path]
+
+
+def material_rgb(window, path: str) -> tuple[float, float, float]:
+    """The colour (RGB in [0, 1]) of the one material of the object set at ``path`` (below /meshcat)."""
+    (cmd,) = unpacked(window, "set_object", f"/meshcat/{path}")
+    (mat,) = cmd["object"]["materials"]
+    c = int(mat["color"])
+    return ((c >> 16) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255)
+
+
+HEX_STEP = 1e-12  # the palette is 8-bit exact: hex materials carry it without rounding
+
+
+def test_each_palette_colour_means_one_thing():
+    colours = [np.array(s.colour) for s in PALETTE.values()]
+    meanings = [s.meaning for s in PALETTE.values()]
+    assert len(set(meanings)) == len(meanings)
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(colours) for b in colours[i + 1 :]]
+    assert min(gaps) > 0.15  # no two roles share (or nearly share) a colour
+
+
+def test_every_body_has_its_role_colour_and_the_post_below_s_is_fixed_base(case):
+    mech, _, info, window = case
+    roles = geometry_roles(mech)
+    assert roles["base_4"] == FIXED  # the post below S: part of the base, not of the slide
+    assert {roles[n.split("/")[-1]] for n in info.slide_nodes} == {"slide"}
+    for node in info.visual_nodes:
+        name = node.split("/")[-1]
+        want = LOCKED_COLOUR if roles[name] == "slide" else PALETTE[roles[name]].colour
+        np.testing.assert_allclose(material_rgb(window, node), want, atol=HEX_STEP)
+        np.testing.assert_allclose(info.colours[node], want)
+    colour_tracks = {path.lower() for path, clip in info.animation.clips.items() if "material.color" in clip.tracks}
+    assert colour_tracks == {f"/meshcat/{n}/<object>" for n in info.slide_nodes}  # only the slide switches
+
+
+def test_arrows_markers_and_collar_have_their_palette_colours(case):
+    _, _, info, window = case
+    for key, node in info.arrow_nodes.items():
+        kind = DRIVING if key.startswith("Fd") else MIDDLE
+        for part in ("shaft", "head"):
+            np.testing.assert_allclose(material_rgb(window, f"{node}/{part}"), PALETTE[kind].colour, atol=HEX_STEP)
+    for node in info.marker_nodes:
+        np.testing.assert_allclose(material_rgb(window, node), PALETTE[CUT].colour, atol=HEX_STEP)
+    np.testing.assert_allclose(material_rgb(window, SLIDE_LOCK), PALETTE[LOCKED].colour, atol=HEX_STEP)
+
+
+def test_the_legend_lists_every_colour_once_with_its_meaning(case):
+    _, _, info, _ = case
+    entries = info.overlay["entries"]
+    assert [e["role"] for e in entries] == list(PALETTE)
+    for e in entries:
+        rgb = PALETTE[e["role"]].colour
+        assert e["colour"] == "#{:02x}{:02x}{:02x}".format(*(round(255 * c) for c in rgb))
+        assert e["text"].startswith(PALETTE[e["role"]].meaning)
+    assert len({e["colour"] for e in entries}) == len(entries)
+
+
+@pytest.mark.parametrize(
+    ("x", "want"),
+    [(9.9, 10.0), (11.6, 20.0), (91.5, 100.0), (1.0, 1.0), (2.0, 2.0), (2.01, 5.0), (5.0, 5.0), (5.01, 10.0),
+     (0.031, 0.05), (0.0099, 0.01), (4.4e5, 5e5), (1e-3, 1e-3)],
+)  # fmt: skip
+def test_round_up_125(x, want):
+    assert round_up_125(x) == want
+
+
+@pytest.mark.parametrize("x", [0.0, -1.0, float("nan"), float("inf")])
+def test_round_up_125_refuses_non_positive(x):
+    with pytest.raises(InputError):
+        round_up_125(x)
+
+
+def test_arrow_scales_are_round_and_fit_the_reference_force(case):
+    _, traj, info, _ = case
+    opts = SceneOptions()
+    regular = traj.singular == ""
+    for kind, scale in info.scales.items():
+        n = scale.newton_per_unit
+        mantissa = n / 10 ** np.floor(np.log10(n))
+        assert any(np.isclose(mantissa, m, rtol=1e-12) for m in (1.0, 2.0, 5.0)), n
+        assert scale.metres_per_newton == pytest.approx(0.1 / n, rel=1e-15)
+        mags = np.concatenate([np.linalg.norm(s.vector[regular], axis=1) for s in traj.forces if s.kind == kind])
+        ref_len = np.percentile(mags, opts.reference_percentile) * scale.metres_per_newton
+        # the next 1-2-5 step is at most 2.5 times the last: the reference arrow is 0.4-1 x arrow_length_m
+        assert 0.4 * opts.arrow_length_m <= ref_len <= opts.arrow_length_m
+        assert scale.clip_newton == pytest.approx(opts.arrow_clip_m / scale.metres_per_newton)
+        entry = next(e for e in info.overlay["entries"] if e["role"] == kind)
+        assert f"10 cm = {n:g} N" in entry["text"]
+
+
+def test_grid_and_axes_are_hidden_and_the_grid_lies_flat_at_the_floor(case):
+    _, _, info, window = case
+    for node in ("/Grid", "/Axes"):
+        (cmd,) = unpacked(window, "set_property", node)
+        assert cmd["property"] == "visible" and cmd["value"] is False
+    (grid,) = unpacked(window, "set_transform", "/Grid")
+    T = np.array(grid["matrix"]).reshape(4, 4).T
+    np.testing.assert_allclose(T[:3, 1], [0.0, 0.0, 1.0], atol=1e-7)  # three.js' grid normal (y) along z_O
+    np.testing.assert_allclose(T[:3, 3], info.offset + np.array([0.0, 0.0, -0.02]), atol=1e-6)
+
+
+def with_gaps(traj, nan_at: slice, tiny_at: slice, tiny_key: str = "F4"):
+    """The trajectory with no force at ``nan_at`` (flagged 'parallel', as at a parallel instant) and
+    the ``tiny_key`` force scaled down to 1e-9 of itself at ``tiny_at``."""
+    singular = traj.singular.copy()
+    singular[nan_at] = "parallel"
+    forces = []
+    for s in traj.forces:
+        v = s.vector.copy()
+        v[nan_at] = np.nan
+        if s.key == tiny_key:
+            v[tiny_at] *= 1e-9
+        forces.append(dataclasses.replace(s, vector=v))
+    return dataclasses.replace(traj, singular=singular, forces=tuple(forces))
+
+
+def visible_tracks(info) -> dict[str, np.ndarray]:
+    return {key: track(info, node, "visible")[1].astype(bool) for key, node in info.arrow_nodes.items()}
+
+
+def test_hidden_arrows_are_counted_with_their_reasons_as_the_page_hides_them(case):
+    mech, traj, _, _ = case
+    gappy = with_gaps(traj, slice(10, 13), slice(50, 55))
+    vis, _ = recording_visualizer()
+    info = build_scene(vis, mech, gappy)
+    hidden_in_page = sum(int(np.sum(~v)) for v in visible_tracks(info).values())
+    flagged_before = int(np.sum(np.isin(traj.singular, ["parallel"])))
+    assert info.hidden.total == hidden_in_page == 4 * 3 + 5
+    assert info.hidden.no_force == {"parallel": 12}
+    assert info.hidden.too_short == {"middle": 5}
+    assert info.hidden.flagged == {"parallel": flagged_before}  # band samples with forces: drawn, flagged
+    report = info.arrow_report()
+    assert f"Force arrows hidden: 17 of {4 * len(traj.t)} (4 arrows x {len(traj.t)} samples):" in report
+    assert "12 where no force exists" in report and "parallel singularity" in report
+    assert f"5 shorter than 0.1 mm (F4 below {info.scales['middle'].min_newton:.3g} N)" in report
+    assert f"Drawn but flagged: {flagged_before} of {len(traj.t)} samples" in report
+    assert info.overlay["notes"][: len(info.hidden.lines())] == info.hidden.lines()
+    status = np.array(info.overlay["status"])
+    texts = info.overlay["status_text"]
+    assert {texts[i] for i in status[10:13]} == {"No force arrow here: parallel singularity: no finite force exists."}
+    assert all(texts[i] == "" for i in status[20:40])
+
+
+def test_nothing_hidden_is_said_too(case):
+    _, traj, info, _ = case
+    assert sum(int(np.sum(~v)) for v in visible_tracks(info).values()) == 0 == info.hidden.total
+    assert info.arrow_report().startswith(f"Force arrows hidden: 0 of {4 * len(traj.t)}")
+    vis, _ = recording_visualizer()
+    off = build_scene(vis, case[0], traj, SceneOptions(forces=False))
+    assert off.arrow_report() == "Force arrows: off (no forces computed or drawn)."
+
+
+def test_scale_comes_from_flagged_samples_when_none_is_regular(case):
+    mech, traj, _, _ = case
+    all_flagged = dataclasses.replace(traj, singular=np.full(len(traj.t), "parallel", dtype="<U13"))
+    vis, _ = recording_visualizer()
+    info = build_scene(vis, mech, all_flagged)
+    assert all(s.from_flagged and s.metres_per_newton > 0 for s in info.scales.values())
+    assert info.hidden.total == 0 and info.hidden.flagged == {"parallel": len(traj.t)}
+    assert all("from flagged samples" in e["text"] for e in info.overlay["entries"][:2])
+
+
+def test_overlay_data_follows_the_trajectory(case):
+    _, traj, info, _ = case
+    d = info.overlay
+    np.testing.assert_array_equal(d["t"], traj.t)
+    np.testing.assert_array_equal(d["config"], traj.config)
+    assert d["t0"] == traj.t[0] and d["speed"] == 1.0 and d["decimals"] == 3  # dt = 0.01 s
+    flagged = np.flatnonzero(np.isin(traj.singular, ["parallel"]))
+    assert flagged.size == 4
+    for k in flagged:
+        assert "near a parallel singularity" in d["status_text"][d["status"][k]]
+    assert umsgpack.unpackb(umsgpack.packb(d)) == d  # it travels as a meshcat property
+
+
+def test_view_says_how_many_arrows_are_hidden(tmp_path, capsys):
+    assert cli.main(["view", "--html", str(tmp_path / "v.html"), "--dt", "0.05"]) == 0
+    err = capsys.readouterr().err
+    assert "Force arrows hidden: 0 of 324 (4 arrows x 81 samples)." in err
+    assert cli.main(["view", "--html", str(tmp_path / "w.html"), "--dt", "0.05", "--no-forces"]) == 0
+    assert "Force arrows: off" in capsys.readouterr().err

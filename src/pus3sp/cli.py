@@ -154,7 +154,10 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         "any other, e.g. 0.0.0.0, needs --allow-remote)",
     )
     p.add_argument(
-        "--port", type=_view_port, default=None, help="port of the live viewer (default 0: a free port chosen by the system)"
+        "--port",
+        type=_view_port,
+        default=None,
+        help="port of the live viewer (default 0: a free port chosen by the system)",
     )
     p.add_argument(
         "--allow-remote",

@@ -7,12 +7,12 @@ import os
 import sys
 from pathlib import Path
 
-from pus3sp.errors import OutputError, ServerError
+from pus3sp.errors import InputError, OutputError, ServerError
 from pus3sp.model.mechanism import Mechanism
 from pus3sp.params import RunConfig, load_config
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.scene import SceneOptions, ViewTrajectory, build_scene, case_study_trajectory
-from pus3sp.viewer.server import MeshcatServer
+from pus3sp.viewer.server import LOOPBACK, MeshcatServer
 
 
 def _check_writable(path: Path) -> str | None:
@@ -28,6 +28,7 @@ def _check_writable(path: Path) -> str | None:
 
 def run_view(args: argparse.Namespace) -> int:
     """Run ``pus3sp view`` (the URL on stdout, messages on stderr); errors are raised."""
+    server = _server_options(args)
     config = load_config(args.config) if args.config is not None else RunConfig()
     options = SceneOptions(forces=args.forces, speed=args.speed)
     if args.html is not None:
@@ -37,22 +38,38 @@ def run_view(args: argparse.Namespace) -> int:
     mech, traj = case_study_trajectory(config, dt=args.dt, forces=args.forces)
     if args.html is not None:
         return _export(args.html, mech, traj, options)
-    return _serve(mech, traj, options)
+    return _serve(mech, traj, options, server)
+
+
+def _server_options(args: argparse.Namespace) -> MeshcatServer:
+    """The (not yet started) server of the live viewer, checked before any work; refuses server options
+    with --html."""
+    host, port, remote = getattr(args, "host", None), getattr(args, "port", None), getattr(args, "allow_remote", False)
+    if args.html is not None:
+        given = [name for name, v in (("--host", host), ("--port", port), ("--allow-remote", remote)) if v]
+        if given:
+            raise InputError(f"{', '.join(given)} apply to the live viewer, not to --html (an offline page)")
+    return MeshcatServer(host=LOOPBACK if host is None else host, port=port or 0, allow_remote=remote)
 
 
 def _export(path: Path, mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
     vis, window = recording_visualizer()
-    build_scene(vis, mech, traj, options)
+    info = build_scene(vis, mech, traj, options)
     write_html(path, window, title="pus3sp: 3PUS-S(P) case study")
+    print(info.arrow_report(), file=sys.stderr)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
     return 0
 
 
-def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
+def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions, server: MeshcatServer) -> int:
     try:
-        with MeshcatServer() as server:  # SIGTERM arrives as KeyboardInterrupt (pus3sp.cli.main)
-            build_scene(server.visualizer(), mech, traj, options)
-            print(f"meshcat viewer (this machine only): {server.web_url}", flush=True)
+        with server:  # SIGTERM arrives as KeyboardInterrupt (pus3sp.cli.main)
+            info = build_scene(server.visualizer(), mech, traj, options)
+            print(info.arrow_report(), file=sys.stderr)
+            if server.warning:
+                print(f"warning: {server.warning}", file=sys.stderr, flush=True)
+            reach = f"listening on {server.listen_address}" if server.warning else "this machine only"
+            print(f"meshcat viewer ({reach}): {server.web_url}", flush=True)
             print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
             code = server.wait()
         raise ServerError(f"the meshcat server exited unexpectedly (code {code})")

@@ -6,7 +6,8 @@ Here a :class:`RecordingWindow` stands in for the server: build the scene into
 ``recording_visualizer()``, then :func:`write_html` embeds the viewer JS from the installed meshcat
 wheel and every recorded command (msgpack, base64), replays them synchronously in recording order
 with every ``set_animation`` moved to the end, and sets ``window.__scene_ready = true``
-(``window.__scene_error`` holds the message if a command throws).
+(``window.__scene_error`` holds the message if a command throws). The page carries the same HTML
+overlay (legend, time, status: :mod:`pus3sp.viewer.overlay`) as the live viewer.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import meshcat
 import umsgpack
 
 from pus3sp.output.atomic import write_text_atomic
+from pus3sp.viewer.overlay import OVERLAY_CSS, OVERLAY_JS
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 
@@ -67,6 +69,7 @@ _PAGE = """<!DOCTYPE html>
 <style>
 body {{ margin: 0; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+{overlay_css}
 </style>
 </head>
 <body>
@@ -94,6 +97,9 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   }}
 }})();
 </script>
+<script>
+{overlay_js}
+</script>
 </body>
 </html>
 """
@@ -105,7 +111,9 @@ def render_html(commands: list[Command], title: str = "pus3sp") -> str:
     if "</script" in js.lower():  # would end the inline script early
         js = js.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
     payload = json.dumps([base64.b64encode(c.packed).decode("ascii") for c in commands])
-    return _PAGE.format(title=html.escape(title), viewer_js=js, commands=payload)
+    return _PAGE.format(
+        title=html.escape(title), viewer_js=js, commands=payload, overlay_css=OVERLAY_CSS, overlay_js=OVERLAY_JS
+    )
 
 
 def write_html(path: str | Path, window: RecordingWindow, title: str = "pus3sp") -> Path:
