@@ -2,12 +2,20 @@
 
 Every request that is not file:, data:, blob: or to 127.0.0.1 is aborted and fails the test. The live
 viewer (loopback server) and the exported HTML must both render 3-D content, hold the mechanism and
-its animation, place a body where Pinocchio does at a seeked time, and switch the slide's colour.
+its animation, place a body where Pinocchio does at a scrubbed time, give every body and arrow its
+palette colour (the slide's switching with the configuration), hide meshcat's grid, and show the
+fixed HTML overlay: the legend (each colour's swatch and meaning, the arrow scales, how many arrows
+are hidden and why), a time display that advances while playing and follows the scrubber, the
+configuration and the force status at that time.
+
+The trajectory is the case study with three samples made force-less (as at a parallel instant) and
+five tiny F4 values, so the pages have hidden arrows to report.
 """
 
 from __future__ import annotations
 
 import io
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +24,23 @@ import pytest
 
 from pus3sp.params import RunConfig
 from pus3sp.viewer.html_export import recording_visualizer, write_html
-from pus3sp.viewer.scene import FREE_COLOUR, LOCKED_COLOUR, VISUALS, build_scene, case_study_trajectory
+from pus3sp.viewer.scene import (
+    CUT,
+    DRIVING,
+    FIXED,
+    FREE_COLOUR,
+    LINK,
+    LOCKED,
+    LOCKED_COLOUR,
+    MIDDLE,
+    PALETTE,
+    SLIDE_LOCK,
+    VISUALS,
+    build_scene,
+    case_study_trajectory,
+)
 from pus3sp.viewer.server import MeshcatServer
-from viewer_support import alarm_fixture
+from viewer_support import alarm_fixture, with_gaps
 
 CHROMIUM = Path("/usr/bin/chromium")
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (PyPI) is not installed")
@@ -51,9 +73,14 @@ ALLOWED = ("file:", "data:", "blob:", "http://127.0.0.1:", "ws://127.0.0.1:")
 _timeout = alarm_fixture(TEST_TIMEOUT_S)
 
 
+NO_FORCE = slice(5, 8)  # t = 0.10-0.14 s: no force (hidden arrows)
+TINY_F4 = slice(20, 25)  # t = 0.40-0.48 s: F4 shorter than 0.1 mm (hidden)
+
+
 @pytest.fixture(scope="module")
 def case():
-    return case_study_trajectory(RunConfig(), dt=DT)
+    mech, traj = case_study_trajectory(RunConfig(), dt=DT)
+    return mech, with_gaps(traj, NO_FORCE, TINY_F4)
 
 
 @pytest.fixture(scope="module")
@@ -109,18 +136,40 @@ JS_HAS_NODES = """(paths) => paths.filter(p => {
   for (const name of ["meshcat", ...p.split("/")]) { node = node.children[name]; if (!node) return false; }
   return true; })"""
 
-JS_STATE_AT = """([t, bodies, slide, arrows]) => {
+JS_STATE_AT = """([t, bodies, slide, arrows, coloured]) => {
   const node = (p) => p.split("/").reduce((n, k) => n.children[k], viewer.scene_tree.children["meshcat"]);
-  viewer.animator.pause(); viewer.animator.seek(t); viewer.render();
+  viewer.animator.pause();
+  viewer.animator.time_scrubber.setValue(t);  // what the Animations scrubber does: seek, and set the time
+  viewer.render();
   viewer.scene.updateMatrixWorld(true);
   const root = viewer.scene_tree.children["meshcat"].object;
   const pos = bodies.map(b => { const obj = node(b).object;
     const v = obj.getWorldPosition(new obj.position.constructor());
     root.worldToLocal(v);  // the /meshcat node's frame is {O}
     return [v.x, v.y, v.z]; });
-  const c = node(slide + "/<object>").object.material.color;
-  return {pos: pos, colour: [c.r, c.g, c.b],
-          arrows: arrows.map(a => node(a).object.visible), time: viewer.animator.time}; }"""
+  const rgb = (p) => { const c = node(p + "/<object>").object.material.color; return [c.r, c.g, c.b]; };
+  return {pos: pos, colour: rgb(slide), colours: coloured.map(rgb),
+          arrows: arrows.map(a => node(a).object.visible)}; }"""
+
+JS_OVERLAY = """() => {
+  const box = document.getElementById("pus3sp-overlay");
+  const r = box.getBoundingClientRect();
+  return {position: getComputedStyle(box).position, rect: [r.left, r.top, r.right, r.bottom],
+          title: box.querySelector(".pus3sp-title").textContent,
+          entries: [...box.querySelectorAll("#pus3sp-legend li")].map(li => ({
+            text: li.querySelector(".pus3sp-text").textContent,
+            swatch: getComputedStyle(li.querySelector(".pus3sp-swatch")).backgroundColor})),
+          notes: [...box.querySelectorAll("#pus3sp-notes div")].map(d => d.textContent),
+          grid: viewer.scene_tree.children["Grid"].object.visible,
+          axes: viewer.scene_tree.children["Axes"].object.visible}; }"""
+
+JS_SHOWN = """([time, config, status]) =>
+  document.getElementById("pus3sp-time").textContent === time &&
+  document.getElementById("pus3sp-config").textContent === config &&
+  document.getElementById("pus3sp-status").textContent === status"""
+
+JS_TIME = "() => document.getElementById('pus3sp-time').textContent"
+TIME_TEXT = re.compile(r"^t = (-?\d+\.\d{3}) s$")
 
 
 def pinocchio_position(mech, q: np.ndarray, geometry: str) -> np.ndarray:
@@ -135,8 +184,55 @@ def pixels(png: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
 
 
+def css_rgb(rgb) -> str:
+    return "rgb({}, {}, {})".format(*(round(255 * c) for c in rgb))
+
+
+def shown_time(pg) -> float:
+    text = pg.evaluate(JS_TIME)
+    m = TIME_TEXT.match(text)
+    assert m, f"time display reads {text!r}"
+    return float(m.group(1))
+
+
+def check_overlay(pg, info) -> None:
+    """The legend is a fixed HTML overlay listing each colour, the round scales and the hidden arrows."""
+    pg.wait_for_function("() => window.__pus3sp_overlay_ready === true")
+    o = pg.evaluate(JS_OVERLAY)
+    assert o["position"] == "fixed"
+    left, top, right, bottom = o["rect"]
+    assert 0 <= left < right <= 900 and 0 <= top < bottom <= 650
+    assert o["title"] == info.overlay["title"]
+    assert [e["text"] for e in o["entries"]] == [e["text"] for e in info.overlay["entries"]]
+    assert [e["swatch"] for e in o["entries"]] == [css_rgb(PALETTE[e["role"]].colour) for e in info.overlay["entries"]]
+    for kind in (DRIVING, MIDDLE):
+        want = f"10 cm = {info.scales[kind].newton_per_unit:g} N"
+        assert any(e["text"].startswith(PALETTE[kind].meaning) and want in e["text"] for e in o["entries"])
+    n = len(info.overlay["t"])
+    assert o["notes"][0] == f"Force arrows hidden: 17 of {4 * n} (4 arrows x {n} samples):"
+    assert o["notes"][: len(info.hidden.lines())] == info.hidden.lines()
+    assert o["grid"] is False and o["axes"] is False  # no stray grid lines
+
+
+def check_time_display_advances(pg, traj) -> None:
+    pg.evaluate("() => { viewer.animator.reset(); viewer.animator.play(); }")
+    pg.wait_for_function(
+        "() => { const m = /^t = (\\d+\\.\\d+) s$/.exec(document.getElementById('pus3sp-time').textContent);"
+        " return m !== null && Number(m[1]) >= 0.2; }"
+    )
+    first = shown_time(pg)
+    assert traj.t[0] + 0.2 <= first < traj.t[-1]
+    pg.wait_for_function(
+        "(t) => Number(document.getElementById('pus3sp-time').textContent.slice(4, -2)) >= t + 0.1", arg=first
+    )
+    assert shown_time(pg) > first
+    pg.evaluate("() => viewer.animator.pause()")
+
+
 def check_page(pg, log: PageLog, mech, traj, info) -> None:
     """The assertions shared by the live viewer and the exported page."""
+    check_overlay(pg, info)
+    check_time_display_advances(pg, traj)
     n_meshes = pg.evaluate(JS_MESH_COUNT)
     assert n_meshes >= len(info.visual_nodes) + 2 * len(info.arrow_nodes) + len(info.marker_nodes)
     wanted = [*info.visual_nodes, *info.arrow_nodes.values(), *info.marker_nodes, *info.slide_nodes]
@@ -144,16 +240,38 @@ def check_page(pg, log: PageLog, mech, traj, info) -> None:
     assert pg.evaluate("viewer.animator.duration") == pytest.approx(traj.duration_s, abs=1e-4)
 
     slide, arrows = info.slide_nodes[0], list(info.arrow_nodes.values())
-    for t, colour in zip(SEEK_T, (LOCKED_COLOUR, FREE_COLOUR)):
+    # Nodes whose colour never changes, and the palette role they show.
+    fixed_colours = {
+        f"{VISUALS}/base_4": FIXED,  # the post below S
+        f"{VISUALS}/rod1_0": LINK,
+        f"{info.arrow_nodes['Fd1']}/shaft": DRIVING,
+        f"{info.arrow_nodes['F4']}/head": MIDDLE,
+        info.marker_nodes[0]: CUT,
+        SLIDE_LOCK: LOCKED,
+    }
+    colour_tol = 0.5 / 255 + 1e-6  # 8-bit exact palette, float32 in the page
+    for t, colour, cfg in zip(SEEK_T, (LOCKED_COLOUR, FREE_COLOUR), (1, 2)):
         k = int(np.argmin(np.abs(traj.t - t)))
-        assert traj.t[k] == pytest.approx(t) and traj.singular[k] == ""
+        assert traj.t[k] == pytest.approx(t) and traj.singular[k] == "" and traj.config[k] == cfg
         state = pg.evaluate(
-            JS_STATE_AT, [float(traj.t[k] - traj.t[0]), [f"{VISUALS}/{b}" for b in BODIES], slide, arrows]
+            JS_STATE_AT,
+            [float(traj.t[k] - traj.t[0]), [f"{VISUALS}/{b}" for b in BODIES], slide, arrows, list(fixed_colours)],
         )
         want = [pinocchio_position(mech, traj.q[k], b) for b in BODIES]
         np.testing.assert_allclose(state["pos"], want, atol=1e-5)
-        np.testing.assert_allclose(state["colour"], colour, atol=2e-3)
+        np.testing.assert_allclose(state["colour"], colour, atol=colour_tol)
+        for got, role in zip(state["colours"], fixed_colours.values()):
+            np.testing.assert_allclose(got, PALETTE[role].colour, atol=colour_tol, err_msg=role)
         assert all(state["arrows"]), "force arrows hidden at a regular sample"
+        config_text = info.overlay["config_text"][str(cfg)]
+        pg.wait_for_function(JS_SHOWN, arg=[f"t = {traj.t[k]:.3f} s", config_text, ""])
+
+    # At a sample without forces the arrows are hidden and the status line says why.
+    k = NO_FORCE.start + 1
+    state = pg.evaluate(JS_STATE_AT, [float(traj.t[k] - traj.t[0]), [], slide, arrows, []])
+    assert not any(state["arrows"])
+    why = "No force arrow here: parallel singularity: no finite force exists."
+    pg.wait_for_function(JS_SHOWN, arg=[f"t = {traj.t[k]:.3f} s", info.overlay["config_text"]["1"], why])
 
     shot = pixels(pg.screenshot())
     pg.evaluate("() => { viewer.scene_tree.children['meshcat'].object.visible = false; viewer.render(); }")

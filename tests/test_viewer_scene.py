@@ -44,7 +44,7 @@ from pus3sp.viewer.scene import (
     round_up_125,
 )
 from pus3sp.viewer.server import MeshcatServer
-from viewer_support import alarm_fixture, gone, listening_sockets, ports_listening, wait_until
+from viewer_support import alarm_fixture, gone, listening_sockets, ports_listening, wait_until, with_gaps
 
 DT = 0.01  # the default: samples fall inside the parallel-singularity bands
 TEST_TIMEOUT_S = 60
@@ -395,21 +395,6 @@ def test_grid_and_axes_are_hidden_and_the_grid_lies_flat_at_the_floor(case):
     T = np.array(grid["matrix"]).reshape(4, 4).T
     np.testing.assert_allclose(T[:3, 1], [0.0, 0.0, 1.0], atol=1e-7)  # three.js' grid normal (y) along z_O
     np.testing.assert_allclose(T[:3, 3], info.offset + np.array([0.0, 0.0, -0.02]), atol=1e-6)
-
-
-def with_gaps(traj, nan_at: slice, tiny_at: slice, tiny_key: str = "F4"):
-    """The trajectory with no force at ``nan_at`` (flagged 'parallel', as at a parallel instant) and
-    the ``tiny_key`` force scaled down to 1e-9 of itself at ``tiny_at``."""
-    singular = traj.singular.copy()
-    singular[nan_at] = "parallel"
-    forces = []
-    for s in traj.forces:
-        v = s.vector.copy()
-        v[nan_at] = np.nan
-        if s.key == tiny_key:
-            v[tiny_at] *= 1e-9
-        forces.append(dataclasses.replace(s, vector=v))
-    return dataclasses.replace(traj, singular=singular, forces=tuple(forces))
 
 
 def visible_tracks(info) -> dict[str, np.ndarray]:

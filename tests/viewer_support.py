@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -103,3 +105,18 @@ def http_status(port: int, host_header: str, path: str = "/", origin: str | None
                 break
             data += chunk
     return data.split(b"\r\n", 1)[0].decode("latin-1")
+
+
+def with_gaps(traj, nan_at: slice, tiny_at: slice, tiny_key: str = "F4"):
+    """The trajectory with no force at ``nan_at`` (flagged 'parallel', as at a parallel instant) and
+    the ``tiny_key`` force scaled down to 1e-9 of itself at ``tiny_at``."""
+    singular = traj.singular.copy()
+    singular[nan_at] = "parallel"
+    forces = []
+    for s in traj.forces:
+        v = s.vector.copy()
+        v[nan_at] = np.nan
+        if s.key == tiny_key:
+            v[tiny_at] *= 1e-9
+        forces.append(dataclasses.replace(s, vector=v))
+    return dataclasses.replace(traj, singular=singular, forces=tuple(forces))
