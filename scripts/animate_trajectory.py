@@ -12,6 +12,12 @@ Conventions (see ``pus3sp.motion.samples``): Z-Y-Z Euler angles phi (N, 3) [rad]
 R = Rz(phi1) Ry(phi2) Rz(phi3) from {Q} to {O}; slide length d (N,) [m] from S to Q;
 config 1 (slide locked, d must stay d0) or 2 (slide free). Inverse dynamics needs the first and
 second time derivatives too: give them analytically, or let ``motion_from_samples`` estimate them.
+
+Mind the conditioning: with zero torsion (phi1 + phi3 = 0) the platform's wrench matrix of this
+mechanism is near-singular (1-norm condition number 5000-7000), so every sample is flagged as lying
+in a parallel-singularity band. Both examples keep a torsion of TORSION_RAD = 0.3 rad, which gives a
+condition number of about 23 throughout. The script prints the median and largest condition number
+and how many force arrows the page hides, and why (the page's legend says the same).
 """
 
 from __future__ import annotations
@@ -26,25 +32,31 @@ from pus3sp.model.mechanism import build_mechanism
 from pus3sp.motion.laws import FunctionLaw, MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import MechanismParams, load_config
+from pus3sp.tolerances import DEFAULT_TOLERANCES
 from pus3sp.viewer import (
     MeshcatServer,
     SceneOptions,
+    ViewTrajectory,
     build_scene,
     recording_visualizer,
     trajectory_from_motion,
     write_html,
 )
 
+TORSION_RAD = 0.3  # phi1 + phi3: away from the near-singular zero-torsion surface of this mechanism
+
 
 def my_motion(t: np.ndarray, mech: MechanismParams) -> PlatformMotion:
     """Example: a slow cone motion in configuration 1 for 2 s, then a slide stroke in configuration 2.
 
-    Vectorised over t (N,) [s]; returns angles and slide length with exact derivatives.
+    The platform normal circles at 15 deg from z_O (precession phi1 = w t, phi3 = TORSION_RAD - w t: a
+    constant torsion phi1 + phi3 keeps the wrench matrix well-conditioned). Vectorised over t (N,) [s];
+    returns angles and slide length with exact derivatives.
     """
     t = np.asarray(t, dtype=float)
     w, amp = np.pi / 2, np.radians(15.0)
     one = np.ones_like(t)
-    phi = np.stack([w * t, amp * one, -w * t], axis=1)  # precession: the platform normal circles
+    phi = np.stack([w * t, amp * one, TORSION_RAD - w * t], axis=1)
     dphi = np.stack([w * one, 0 * one, -w * one], axis=1)
     ddphi = np.zeros_like(phi)
     config = np.where(t >= 2.0, 2, 1)
@@ -78,12 +90,29 @@ def motion_from_samples(t: np.ndarray, phi: np.ndarray, d: np.ndarray, config: n
 
 
 def my_samples(mech: MechanismParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Example sampled data (replace by your measurements): t, phi (N, 3), d (N,), config (N,)."""
+    """Example sampled data (replace by your measurements): t, phi (N, 3), d (N,), config (N,).
+
+    A rocking motion with the torsion phi1 + phi3 = TORSION_RAD throughout."""
     t = np.linspace(0.0, 3.0, 301)
-    phi = np.stack([0.3 * np.sin(np.pi * t), 0.35 + 0.1 * np.sin(2 * np.pi * t), -0.3 * np.sin(np.pi * t)], axis=1)
+    rock = 0.3 * np.sin(np.pi * t)
+    phi = np.stack([rock, 0.35 + 0.1 * np.sin(2 * np.pi * t), TORSION_RAD - rock], axis=1)
     config = np.where(t >= 1.5, 2, 1)
     d = np.where(config == 2, mech.d0 - 0.04 * np.sin(np.pi * (t - 1.5) / 1.5) ** 2, mech.d0)
     return t, phi, d, config
+
+
+def report_conditioning(traj: ViewTrajectory) -> None:
+    """Print the median and largest condition number of the platform's wrench matrix (when forces were
+    computed) and how many samples are flagged: arrows there are large (or absent) near a singularity."""
+    if traj.cond is None:
+        return
+    limit = DEFAULT_TOLERANCES.well_conditioned_cond
+    flagged = int(np.sum(traj.singular != ""))
+    print(
+        f"wrench-matrix condition number: median {np.median(traj.cond):.3g}, max {np.max(traj.cond):.3g} "
+        f"(well-conditioned below {limit:g}); flagged samples: {flagged} of {len(traj.t)}",
+        file=sys.stderr,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,16 +138,19 @@ def main(argv: list[str] | None = None) -> int:
     else:
         motion = motion_from_samples(*my_samples(params))  # samples only: no continuous limit between them
     traj = trajectory_from_motion(mech, motion, forces=args.forces)
-    options = SceneOptions(forces=args.forces, speed=args.speed)
+    report_conditioning(traj)
+    options = SceneOptions(forces=args.forces, speed=args.speed, title="pus3sp: my trajectory")
 
     if args.html:
         vis, window = recording_visualizer()
-        build_scene(vis, mech, traj, options)
+        info = build_scene(vis, mech, traj, options)
         write_html(args.html, window, title="pus3sp: my trajectory")
+        print(info.arrow_report(), file=sys.stderr)
         print(f"wrote {args.html}")
         return 0
     with MeshcatServer() as server:
-        build_scene(server.visualizer(), mech, traj, options)
+        info = build_scene(server.visualizer(), mech, traj, options)
+        print(info.arrow_report(), file=sys.stderr)
         print(f"open {server.web_url}  (Ctrl-C to stop)", flush=True)
         try:
             server.wait()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
 import signal
 import subprocess
@@ -18,12 +19,15 @@ import umsgpack
 from meshcat.path import Path as MPath
 
 from pus3sp import cli
+from pus3sp.dynamics.engines import inverse_dynamics as engine_inverse_dynamics
 from pus3sp.dynamics.kinematics import tree_configurations
 from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.errors import InputError
-from pus3sp.motion.laws import CaseStudyLaw, case_study_motion
+from pus3sp.model.mechanism import build_mechanism
+from pus3sp.motion.laws import CaseStudyLaw, FunctionLaw, case_study_motion
 from pus3sp.output.atomic import write_text_atomic
-from pus3sp.params import RunConfig
+from pus3sp.params import MechanismParams, RunConfig
+from pus3sp.tolerances import DEFAULT_TOLERANCES
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.overlay import OVERLAY_NODE
 from pus3sp.viewer.scene import (
@@ -462,3 +466,61 @@ def test_view_says_how_many_arrows_are_hidden(tmp_path, capsys):
     assert "Force arrows hidden: 0 of 324 (4 arrows x 81 samples)." in err
     assert cli.main(["view", "--html", str(tmp_path / "w.html"), "--dt", "0.05", "--no-forces"]) == 0
     assert "Force arrows: off" in capsys.readouterr().err
+
+
+# --- the example script -----------------------------------------------------------------------------
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "scripts" / "animate_trajectory.py"
+
+
+@pytest.fixture(scope="module")
+def example():
+    spec = importlib.util.spec_from_file_location("animate_trajectory_example", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def example_forces(example, source: str, torsion: float):
+    params = MechanismParams()
+    mech = build_mechanism(params)
+    saved, example.TORSION_RAD = example.TORSION_RAD, torsion
+    try:
+        if source == "function":
+            law = FunctionLaw(lambda t: example.my_motion(t, params), span=(0.0, 4.0), dt=0.02, switches=(2.0,))
+            return law.sample(), engine_inverse_dynamics(mech, law)  # the law: limits at singular instants
+        motion = example.motion_from_samples(*example.my_samples(params))
+        return motion, engine_inverse_dynamics(mech, motion)
+    finally:
+        example.TORSION_RAD = saved
+
+
+@pytest.mark.parametrize("source", ["function", "samples"])
+def test_example_motions_are_well_conditioned(example, source):
+    """Measured median cond: 23.2 (function) and 23.9 (samples) with the 0.3 rad torsion; 7450 and 2910
+    without. Requiring a fifth of the well-conditioned limit (60) leaves margin for edits of the example
+    while failing on the near-singular zero-torsion motion by two orders of magnitude."""
+    motion, ft = example_forces(example, source, example.TORSION_RAD)
+    np.testing.assert_allclose(motion.phi[:, 0] + motion.phi[:, 2], example.TORSION_RAD, atol=1e-12)
+    assert example.TORSION_RAD == 0.3
+    assert np.median(ft.cond) < 0.2 * DEFAULT_TOLERANCES.well_conditioned_cond
+    assert not np.any(ft.singular == "parallel") and ft.determined.all()
+    _, zero = example_forces(example, source, 0.0)  # the old example: near-singular throughout
+    assert np.median(zero.cond) > 2000
+
+
+def test_example_says_how_many_arrows_are_hidden(example, tmp_path, capsys):
+    out = tmp_path / "x.html"
+    assert example.main(["--html", str(out), "--dt", "0.02"]) == 0
+    err = capsys.readouterr().err
+    assert "Force arrows hidden: 0 of 804 (4 arrows x 201 samples)." in err
+    assert "median 23.2" in err and "flagged samples: 0 of 201" in err
+    assert out.stat().st_size > 500_000
+    example.TORSION_RAD = 0.0
+    try:  # the zero-torsion motion is now reported, not silently hidden
+        assert example.main(["--html", str(tmp_path / "y.html"), "--dt", "0.02"]) == 0
+    finally:
+        example.TORSION_RAD = 0.3
+    err = capsys.readouterr().err
+    assert "Force arrows hidden: 0 of 804" in err and "flagged samples: 201 of 201" in err
+    assert "Drawn but flagged: 199 of 201 samples near a parallel singularity" in err

@@ -120,7 +120,9 @@ class ViewTrajectory:
     """What the viewer animates, at N samples.
 
     t (N,) [s]; q (N, nq) tree configurations on the closure; config (N,) 1 or 2;
-    singular (N,) '' / 'removable' / 'parallel'; forces: the arrows (empty when not computed).
+    singular (N,) the samples' singular kinds ('' regular); forces: the arrows (empty when not
+    computed); cond (N,): 1-norm condition number of the platform's wrench matrix (None when the
+    forces were not computed).
     """
 
     t: np.ndarray
@@ -128,6 +130,7 @@ class ViewTrajectory:
     config: np.ndarray
     singular: np.ndarray
     forces: tuple[ForceSeries, ...] = ()
+    cond: np.ndarray | None = None
 
     @property
     def duration_s(self) -> float:
@@ -298,16 +301,18 @@ def trajectory_from_motion(
     q, legs, pk = tree_configurations(mech, samples)
     series: tuple[ForceSeries, ...] = ()
     singular = np.full(len(samples), "", dtype="<U13")
+    cond = None
     if forces:
         ft = inverse_dynamics(mech, motion, samples.t if isinstance(motion, MotionLaw) else None)
         singular = ft.singular.astype("<U13")
+        cond = ft.cond.copy()
         z = np.array([0.0, 0.0, 1.0])
         series = tuple(
             ForceSeries(f"Fd{i + 1}", f"Fd{i + 1}", DRIVING, legs.U[:, i].copy(), ft.Fd[:, i, None] * z)
             for i in range(3)
         )
         series += (ForceSeries("F4", "F4", MIDDLE, pk.Q.copy(), np.einsum("nij,nj->ni", pk.R, ft.F4_Q)),)
-    return ViewTrajectory(samples.t.copy(), q, samples.config.copy(), singular, series)
+    return ViewTrajectory(samples.t.copy(), q, samples.config.copy(), singular, series, cond)
 
 
 def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = True) -> tuple[Mechanism, ViewTrajectory]:
