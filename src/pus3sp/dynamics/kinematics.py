@@ -18,10 +18,10 @@ from pus3sp.closedchain.state import ChainState, Workspace, chain_state
 from pus3sp.errors import ClosureError, UnreachablePoseError
 from pus3sp.model.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
 from pus3sp.model.mechanism import Mechanism
-from pus3sp.motion.euler import angular_acceleration, angular_velocity, euler_rate_matrix, rotation_zyz
+from pus3sp.motion.euler import _trig, angular_rates_components, euler_rate_matrix, rotation_components
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import MechanismParams
-from pus3sp.vectors import cross
+from pus3sp.vectors import cross, cross_c
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,8 @@ class PlatformKinematics:
     """Pose, twist and acceleration of the platform at N samples, all in {O}.
 
     R (N, 3, 3); omega, alpha (N, 3) [rad/s, rad/s^2]; Q, dQ, ddQ (N, 3) [m, m/s, m/s^2]:
-    position, velocity and classical acceleration of the platform centre Q.
+    position, velocity and classical acceleration of the platform centre Q. (The arrays are views of
+    component-major arrays, see :mod:`pus3sp.vectors`: ``pk.omega.T`` is (3, N) with contiguous rows.)
     """
 
     R: np.ndarray
@@ -40,21 +41,42 @@ class PlatformKinematics:
     ddQ: np.ndarray
 
 
+def _rows(x: np.ndarray) -> np.ndarray:
+    """(N, k) samples as a component-major (k, N) array with contiguous rows."""
+    return np.ascontiguousarray(np.asarray(x, dtype=float).T)
+
+
 def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> PlatformKinematics:
     """R, omega, alpha and Q, Q', Q'' from the Euler angles and d (eqs. (1), (10)-(14), corrected).
 
     Q = S + d w; Q' = d' w + d omega x w; Q'' = d'' w + 2 d' omega x w + d (alpha x w + omega x (omega x w)).
     """
-    R = rotation_zyz(motion.phi)
-    w = R[:, :, 2]
-    om = angular_velocity(motion.phi, motion.dphi)
-    al = angular_acceleration(motion.phi, motion.dphi, motion.ddphi)
-    d, dd, ddd = motion.d[:, None], motion.dd[:, None], motion.ddd[:, None]
-    om_w = cross(om, w)
-    Q = np.array([0.0, 0.0, mech.l0]) + d * w
-    dQ = dd * w + d * om_w
-    ddQ = ddd * w + 2.0 * dd * om_w + d * (cross(al, w) + cross(om, om_w))
-    return PlatformKinematics(R, om, al, Q, dQ, ddQ)
+    c, s = _trig(motion.phi)
+    R = rotation_components(c, s)
+    om, al = angular_rates_components(c, s, _rows(motion.dphi), _rows(motion.ddphi))
+    assert al is not None
+    w = R[:, 2]
+    d, dd, ddd = motion.d, motion.dd, motion.ddd
+    om_w = cross_c(om, w)  # dw/dt
+    Q = d * w
+    Q[2] += mech.l0
+    dQ = dd * w
+    dQ += d * om_w
+    acc = cross_c(al, w)
+    acc += cross_c(om, om_w)
+    acc *= d
+    ddQ = ddd * w
+    ddQ += (2.0 * dd) * om_w
+    ddQ += acc
+    return PlatformKinematics(R.transpose(2, 0, 1), om.T, al.T, Q.T, dQ.T, ddQ.T)
+
+
+def platform_rotation_and_centre(motion: PlatformMotion, mech: MechanismParams) -> tuple[np.ndarray, np.ndarray]:
+    """R (3, 3, N) and Q (3, N), component-major: the pose part of :func:`platform_kinematics` alone."""
+    R = rotation_components(*_trig(motion.phi))
+    Q = motion.d * R[:, 2]
+    Q[2] += mech.l0
+    return R, Q
 
 
 @dataclass(frozen=True)
@@ -65,6 +87,7 @@ class LegKinematics:
     A, U: attachment points A_i and U-joint centres U_i, shape (N, 3, 3) [m] (axis 1 = leg);
     e: unit rod vectors from U_i to A_i, shape (N, 3, 3);
     dA, ddA: velocity and acceleration of A_i, shape (N, 3, 3) [m/s, m/s^2].
+    (Views of component-major arrays: ``legs.A.transpose(1, 2, 0)`` is (leg, axis, N).)
     """
 
     p: np.ndarray
@@ -79,15 +102,70 @@ class LegKinematics:
     def rod_length_residuals(self, l1: float) -> np.ndarray:
         """Residuals of the closures |A_i - U_i| = l1 and of their first two time derivatives, each the
         largest over the legs, shape (N, 3) [m, m/s, m/s^2] (U_i moves along z_O at p_i')."""
-        AU = self.A - self.U
-        dAU = self.dA.copy()
-        dAU[..., 2] -= self.dp
-        ddAU = self.ddA.copy()
-        ddAU[..., 2] -= self.ddp
-        pos = np.linalg.norm(AU, axis=2) - l1
-        vel = np.einsum("nki,nki->nk", AU, dAU) / l1
-        acc = (np.einsum("nki,nki->nk", dAU, dAU) + np.einsum("nki,nki->nk", AU, ddAU)) / l1
-        return np.stack([np.max(np.abs(x), axis=1) for x in (pos, vel, acc)], axis=1)
+        A, U = _legs_major(self.A), _legs_major(self.U)
+        dA, ddA = _legs_major(self.dA), _legs_major(self.ddA)
+        AU = A - U  # (leg, axis, N)
+        dz = dA[:, 2] - self.dp.T
+        ddz = ddA[:, 2] - self.ddp.T
+        x, y, z = AU[:, 0], AU[:, 1], AU[:, 2]
+        pos = x * x
+        pos += y * y
+        pos += z * z
+        np.sqrt(pos, out=pos)
+        pos -= l1
+        vel = x * dA[:, 0]
+        vel += y * dA[:, 1]
+        vel += z * dz
+        acc = dA[:, 0] * dA[:, 0]
+        acc += dA[:, 1] * dA[:, 1]
+        acc += dz * dz
+        acc += x * ddA[:, 0]
+        acc += y * ddA[:, 1]
+        acc += z * ddz
+        out = np.empty((3, pos.shape[1]))
+        for k, r in enumerate((pos, vel, acc)):
+            np.abs(r, out=r)
+            np.maximum(np.maximum(r[0], r[1], out=out[k]), r[2], out=out[k])
+        out[1:] /= l1
+        return out.T
+
+
+def _legs_major(x: np.ndarray) -> np.ndarray:
+    """(N, leg, axis) as (leg, axis, N) (a view when x is one of :class:`LegKinematics`' arrays)."""
+    return x.transpose(1, 2, 0)
+
+
+def rod_geometry(
+    mech: Mechanism, R: np.ndarray, Q: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Closed-form leg inverse kinematics at position level, component-major.
+
+    Args: R (3, 3, N), Q (3, N) of the platform; t (N,) [s] (for the error message).
+    Returns: r = A_i - Q (leg, axis, N), k = A_i - B_i (leg, axis, N), h = (A_i - U_i)_z (leg, N) and
+        p (leg, N) [m].
+
+    Raises:
+        UnreachablePoseError: naming the first leg and time at which l1^2 < k_i1^2 + k_i2^2.
+    """
+    p_ = mech.params
+    B = base_points(p_)
+    Aq = platform_points(p_)
+    # r_i = R A_i^Q: (leg, axis, N)
+    r = Aq[:, 0, None, None] * R[None, :, 0]
+    r += Aq[:, 1, None, None] * R[None, :, 1]
+    r += Aq[:, 2, None, None] * R[None, :, 2]
+    k = r + Q[None]
+    k -= B[:, :, None]
+    rad = k[:, 0] * k[:, 0]
+    rad += k[:, 1] * k[:, 1]
+    np.subtract(p_.l1**2, rad, out=rad)
+    if not np.all(rad > 0.0):
+        leg, n = np.argwhere(~(rad > 0.0))[np.argmin(np.argwhere(~(rad > 0.0))[:, 1])]
+        margin = float(np.hypot(k[leg, 0, n], k[leg, 1, n]) - p_.l1)
+        raise UnreachablePoseError(int(leg) + 1, float(t[n]), margin, int(n))
+    h = np.sqrt(rad, out=rad)
+    p = k[:, 2] - h
+    return r, k, h, p
 
 
 def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> LegKinematics:
@@ -101,30 +179,46 @@ def leg_kinematics(mech: Mechanism, pk: PlatformKinematics, t: np.ndarray) -> Le
         UnreachablePoseError: naming the first leg and time at which l1^2 < k_i1^2 + k_i2^2.
     """
     p_ = mech.params
+    R = pk.R.transpose(1, 2, 0)
+    Q, dQ, ddQ, om, al = (x.T for x in (pk.Q, pk.dQ, pk.ddQ, pk.omega, pk.alpha))
+    r, k, h, p = rod_geometry(mech, R, Q, t)
     B = base_points(p_)
-    r = np.einsum("nij,kj->nki", pk.R, platform_points(p_))  # R A_i^Q, (N, 3 legs, 3)
-    A = pk.Q[:, None, :] + r
-    k = A - B[None]
-    rad = p_.l1**2 - k[..., 0] ** 2 - k[..., 1] ** 2
-    if np.any(rad <= 0.0):
-        n, leg = np.argwhere(rad <= 0.0)[0]
-        margin = float(np.hypot(k[n, leg, 0], k[n, leg, 1]) - p_.l1)
-        raise UnreachablePoseError(int(leg) + 1, float(t[n]), margin, int(n))
-    h = np.sqrt(rad)
-    p = k[..., 2] - h
-    U = B[None] + p[..., None] * np.array([0.0, 0.0, 1.0])
-    AU = A - U
-    dA = pk.dQ[:, None, :] + cross(pk.omega[:, None, :], r)
-    ddA = (
-        pk.ddQ[:, None, :]
-        + cross(pk.alpha[:, None, :], r)
-        + cross(pk.omega[:, None, :], cross(pk.omega[:, None, :], r))
+    A = r + Q[None]
+    U = np.empty_like(A)
+    U[:, :2] = B[:, :2, None]
+    np.add(B[:, 2, None], p, out=U[:, 2])
+    e = np.empty_like(A)  # (A - U) / l1 = (k_x, k_y, h) / l1
+    np.divide(k[:, :2], p_.l1, out=e[:, :2])
+    np.divide(h, p_.l1, out=e[:, 2])
+    om_l, al_l = om[:, None], al[:, None]  # broadcast over the legs
+    om_r = cross_c(om_l, r.transpose(1, 0, 2)).transpose(1, 0, 2)  # omega x r_i, (leg, axis, N)
+    dA = om_r + dQ[None]
+    ddA = cross_c(al_l, r.transpose(1, 0, 2)).transpose(1, 0, 2)
+    ddA += cross_c(om_l, om_r.transpose(1, 0, 2)).transpose(1, 0, 2)
+    ddA += ddQ[None]
+    # p' = (A - U).A' / h and p'' = (|A' - U'|^2 + (A - U).A'') / h, with A - U = (k_x, k_y, h)
+    dp = k[:, 0] * dA[:, 0]
+    dp += k[:, 1] * dA[:, 1]
+    dp /= h
+    dp += dA[:, 2]
+    dz = dA[:, 2] - dp
+    ddp = dA[:, 0] * dA[:, 0]
+    ddp += dA[:, 1] * dA[:, 1]
+    ddp += dz * dz
+    ddp += k[:, 0] * ddA[:, 0]
+    ddp += k[:, 1] * ddA[:, 1]
+    ddp /= h
+    ddp += ddA[:, 2]
+    return LegKinematics(
+        p.T,
+        dp.T,
+        ddp.T,
+        A.transpose(2, 0, 1),
+        U.transpose(2, 0, 1),
+        e.transpose(2, 0, 1),
+        dA.transpose(2, 0, 1),
+        ddA.transpose(2, 0, 1),
     )
-    dp = np.einsum("nki,nki->nk", AU, dA) / h
-    dAU = dA.copy()
-    dAU[..., 2] -= dp
-    ddp = (np.einsum("nki,nki->nk", dAU, dAU) + np.einsum("nki,nki->nk", AU, ddA)) / h
-    return LegKinematics(p, dp, ddp, A, U, AU / p_.l1, dA, ddA)
 
 
 def middle_leg_angles(R: np.ndarray) -> np.ndarray:

@@ -180,53 +180,70 @@ def classify_samples(
     Args: arrays of shape (N,): t [s], d, dd, ddd [m, m/s, m/s^2], Fw [N].
     """
     t, d, dd, ddd, Fw = (np.asarray(x, dtype=float) for x in (t, d, dd, ddd, Fw))
-    n = t.shape[0]
-    regime = np.empty(n, dtype=object)
-    consistent = np.zeros(n, dtype=bool)
-    margin = np.full(n, np.nan)
-    reason = np.empty(n, dtype=object)
     determined = np.isfinite(Fw)
     d_end = law.d_end_stop
-    for k in range(n):
-        at_d0 = abs(d[k] - law.d0) <= length_tol and abs(dd[k]) <= rate_tol
-        at_stop = abs(d[k] - d_end) <= length_tol and abs(dd[k]) <= rate_tol
-        if d[k] > law.d0 + length_tol:
-            regime[k], reason[k], margin[k] = Regime.SPRING.value, "d > d0: beyond the preload stop", -np.inf
-        elif d[k] < d_end - length_tol:
-            regime[k], reason[k], margin[k] = Regime.END_STOP.value, "d < d_end_stop: through the end stop", -np.inf
-        elif at_d0 and ddd[k] > rate_tol:
-            regime[k], reason[k], margin[k] = Regime.LOCKED.value, "d'' > 0 at d0: pulls through the stop", -np.inf
-        elif at_d0 and ddd[k] >= -rate_tol:
-            regime[k] = Regime.LOCKED.value
-            margin[k] = law.F_pre - Fw[k]
-            consistent[k] = margin[k] >= -force_tol
-            reason[k] = "locked: Fw <= F_pre" if consistent[k] else "locked but Fw > F_pre: the slide would unlock"
-        elif at_d0:
-            regime[k] = Regime.SPRING.value
-            err = abs(Fw[k] - law.F_pre)
-            margin[k] = np.inf if err <= force_tol else -err
-            consistent[k] = err <= force_tol
-            reason[k] = (
-                "leaving d0: locking force would exceed F_pre (unlock)"
-                if consistent[k]
-                else "leaving d0 but Fw != F_pre"
-            )
-        elif at_stop:
-            regime[k] = Regime.END_STOP.value
-            margin[k] = Fw[k] - law.F_max
-            ok = margin[k] >= -force_tol and (ddd[k] >= -rate_tol or margin[k] > force_tol)
-            consistent[k] = ok
-            reason[k] = "end stop: Fw >= F_max" if ok else "at the end stop but Fw < F_max"
-        else:
-            regime[k] = Regime.SPRING.value
-            err = abs(Fw[k] - law.spring_force(d[k]))
-            margin[k] = -err
-            consistent[k] = err <= force_tol
-            reason[k] = "spring: Fw = F_spring(d)" if consistent[k] else "spring but Fw != F_spring(d)"
-        if not determined[k]:
-            consistent[k] = False
-            reason[k] = "undetermined: no finite force (parallel singularity)"
-    return LawClassification(t, regime.astype(str), consistent, determined, margin, reason.astype(str))
+    still = np.abs(dd) <= rate_tol
+    at_d0 = (np.abs(d - law.d0) <= length_tol) & still
+    at_stop = (np.abs(d - d_end) <= length_tol) & still
+    # the rules in order: the first that applies decides (np.select)
+    beyond = d > law.d0 + length_tol
+    through = ~beyond & (d < d_end - length_tol)
+    free = ~beyond & ~through
+    pulls = free & at_d0 & (ddd > rate_tol)
+    locked = free & at_d0 & ~pulls & (ddd >= -rate_tol)
+    leaving = free & at_d0 & ~pulls & ~locked
+    stop = free & ~at_d0 & at_stop
+    spring = free & ~at_d0 & ~at_stop
+    with np.errstate(invalid="ignore"):
+        lock_margin = law.F_pre - Fw
+        lock_ok = lock_margin >= -force_tol
+        leave_err = np.abs(Fw - law.F_pre)
+        leave_ok = leave_err <= force_tol
+        stop_margin = Fw - law.F_max
+        stop_ok = (stop_margin >= -force_tol) & ((ddd >= -rate_tol) | (stop_margin > force_tol))
+        spring_err = np.abs(Fw - law.spring_force(d))
+        spring_ok = spring_err <= force_tol
+    cases = [beyond, through, pulls, locked, leaving, stop, spring]
+    regime = np.select(cases, [_SPRING, _END_STOP, _LOCKED, _LOCKED, _SPRING, _END_STOP, _SPRING])
+    margin = np.select(
+        cases,
+        [-np.inf, -np.inf, -np.inf, lock_margin, np.where(leave_ok, np.inf, -leave_err), stop_margin, -spring_err],
+    )
+    consistent = np.select(cases[3:], [lock_ok, leave_ok, stop_ok, spring_ok], False) & determined
+    ok = np.select(cases[3:], [lock_ok, leave_ok, stop_ok, spring_ok], False)
+    reason = np.select(
+        cases,
+        [0, 1, 2, np.where(ok, 3, 4), np.where(ok, 5, 6), np.where(ok, 7, 8), np.where(ok, 9, 10)],
+    )
+    reason[~determined] = 11
+    return LawClassification(t, _texts(_REGIMES, regime), consistent, determined, margin, _texts(_REASONS, reason))
+
+
+_LOCKED, _SPRING, _END_STOP = 0, 1, 2
+_REGIMES = np.array([Regime.LOCKED.value, Regime.SPRING.value, Regime.END_STOP.value])
+_REASONS = np.array(
+    [
+        "d > d0: beyond the preload stop",
+        "d < d_end_stop: through the end stop",
+        "d'' > 0 at d0: pulls through the stop",
+        "locked: Fw <= F_pre",
+        "locked but Fw > F_pre: the slide would unlock",
+        "leaving d0: locking force would exceed F_pre (unlock)",
+        "leaving d0 but Fw != F_pre",
+        "end stop: Fw >= F_max",
+        "at the end stop but Fw < F_max",
+        "spring: Fw = F_spring(d)",
+        "spring but Fw != F_spring(d)",
+        "undetermined: no finite force (parallel singularity)",
+    ]
+)
+
+
+def _texts(names: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """names[codes] as a string array as wide as its longest entry."""
+    out = names[codes]
+    width = max((len(names[c]) for c in np.unique(codes)), default=1)
+    return out.astype(f"<U{width}")
 
 
 def classify_inverse_dynamics(law: SlideLaw, ft, motion) -> LawClassification:

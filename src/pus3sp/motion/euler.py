@@ -16,21 +16,35 @@ from pus3sp.errors import MotionError
 DEGENERATE_S2 = 1e-7  # |sin phi2| below which only phi1 + phi3 is defined (euler_zyz_near)
 
 
+def _trig(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the angles, component-major: two arrays of shape (3, N), rows contiguous."""
+    ang = np.ascontiguousarray(np.asarray(phi, dtype=float).T)
+    return np.cos(ang), np.sin(ang)
+
+
+def rotation_components(c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """R = Rz(phi1) Ry(phi2) Rz(phi3) from cos and sin of the angles (3, N), component-major: shape
+    (3, 3, N) with R[i, j] the entry (i, j) of every sample (rows contiguous)."""
+    c1, c2, c3 = c
+    s1, s2, s3 = s
+    R = np.empty((3, 3, c.shape[1]))
+    c1c2 = c1 * c2
+    s1c2 = s1 * c2
+    np.subtract(c1c2 * c3, s1 * s3, out=R[0, 0])
+    np.subtract(-c1c2 * s3, s1 * c3, out=R[0, 1])
+    np.multiply(c1, s2, out=R[0, 2])
+    np.add(s1c2 * c3, c1 * s3, out=R[1, 0])
+    np.add(-s1c2 * s3, c1 * c3, out=R[1, 1])
+    np.multiply(s1, s2, out=R[1, 2])
+    np.multiply(-s2, c3, out=R[2, 0])
+    np.multiply(s2, s3, out=R[2, 1])
+    R[2, 2] = c2
+    return R
+
+
 def rotation_zyz(phi: np.ndarray) -> np.ndarray:
     """R = Rz(phi1) Ry(phi2) Rz(phi3), shape (N, 3, 3) (paper eq. (1), entries k1..k9)."""
-    c1, c2, c3 = np.cos(phi).T
-    s1, s2, s3 = np.sin(phi).T
-    R = np.empty((phi.shape[0], 3, 3))
-    R[:, 0, 0] = c1 * c2 * c3 - s1 * s3
-    R[:, 0, 1] = -c1 * c2 * s3 - s1 * c3
-    R[:, 0, 2] = c1 * s2
-    R[:, 1, 0] = s1 * c2 * c3 + c1 * s3
-    R[:, 1, 1] = -s1 * c2 * s3 + c1 * c3
-    R[:, 1, 2] = s1 * s2
-    R[:, 2, 0] = -s2 * c3
-    R[:, 2, 1] = s2 * s3
-    R[:, 2, 2] = c2
-    return R
+    return rotation_components(*_trig(phi)).transpose(2, 0, 1)
 
 
 def euler_rate_matrix(phi: np.ndarray) -> np.ndarray:
@@ -44,9 +58,44 @@ def euler_rate_matrix(phi: np.ndarray) -> np.ndarray:
     return E
 
 
+def angular_rates_components(
+    c: np.ndarray, s: np.ndarray, dphi: np.ndarray, ddphi: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """omega = E dphi and alpha = E ddphi + (dE/dt) dphi in {O}, component-major (3, N) each (alpha None
+    without ``ddphi``), from cos and sin of the angles (3, N) and the rates (3, N).
+
+    With the node axis n = (-s1, c1, 0) and w = (c1 s2, s1 s2, c2) (the third column of R):
+    omega = dphi1 z + dphi2 n + dphi3 w, and alpha is its time derivative (eqs. (10), (11), corrected
+    x rows).
+    """
+    c1, c2 = c[0], c[1]
+    s1, s2 = s[0], s[1]
+    d1, d2, d3 = dphi
+    wx, wy = c1 * s2, s1 * s2
+    om = np.empty((3, c.shape[1]))
+    np.add(-s1 * d2, wx * d3, out=om[0])
+    np.add(c1 * d2, wy * d3, out=om[1])
+    np.add(d1, c2 * d3, out=om[2])
+    if ddphi is None:
+        return om, None
+    e1, e2, e3 = ddphi
+    d1d2 = d1 * d2
+    al = np.empty_like(om)
+    np.add(-s1 * e2, wx * e3, out=al[0])
+    al[0] -= c1 * d1d2
+    al[0] += d3 * (c1 * c2 * d2 - wy * d1)
+    np.add(c1 * e2, wy * e3, out=al[1])
+    al[1] -= s1 * d1d2
+    al[1] += d3 * (s1 * c2 * d2 + wx * d1)
+    np.add(e1, c2 * e3, out=al[2])
+    al[2] -= s2 * d2 * d3
+    return om, al
+
+
 def angular_velocity(phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
     """Platform angular velocity omega in {O}, shape (N, 3) [rad/s] (eq. (10), corrected x row)."""
-    return np.einsum("nij,nj->ni", euler_rate_matrix(phi), dphi)
+    c, s = _trig(phi)
+    return angular_rates_components(c, s, np.ascontiguousarray(np.asarray(dphi, dtype=float).T), None)[0].T
 
 
 def angular_acceleration(phi: np.ndarray, dphi: np.ndarray, ddphi: np.ndarray) -> np.ndarray:
@@ -54,16 +103,11 @@ def angular_acceleration(phi: np.ndarray, dphi: np.ndarray, ddphi: np.ndarray) -
 
     d/dt (E dphi) = E ddphi + dE/dt dphi.
     """
-    c1, c2 = np.cos(phi[:, 0]), np.cos(phi[:, 1])
-    s1, s2 = np.sin(phi[:, 0]), np.sin(phi[:, 1])
-    d1, d2 = dphi[:, 0], dphi[:, 1]
-    dE = np.zeros((phi.shape[0], 3, 3))
-    dE[:, 0, 1] = -c1 * d1
-    dE[:, 0, 2] = -s1 * s2 * d1 + c1 * c2 * d2
-    dE[:, 1, 1] = -s1 * d1
-    dE[:, 1, 2] = c1 * s2 * d1 + s1 * c2 * d2
-    dE[:, 2, 2] = -s2 * d2
-    return np.einsum("nij,nj->ni", euler_rate_matrix(phi), ddphi) + np.einsum("nij,nj->ni", dE, dphi)
+    c, s = _trig(phi)
+    d, dd = (np.ascontiguousarray(np.asarray(x, dtype=float).T) for x in (dphi, ddphi))
+    al = angular_rates_components(c, s, d, dd)[1]
+    assert al is not None
+    return al.T
 
 
 def euler_zyz_from_rotation(R: np.ndarray) -> np.ndarray:
