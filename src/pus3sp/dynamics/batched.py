@@ -20,6 +20,7 @@ Illinois variant of regula falsi on det W(t).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,8 +28,6 @@ import numpy as np
 
 from pus3sp.closedchain.singular import SingularKind, inconsistency, removable_limit
 from pus3sp.dynamics.kinematics import (
-    LegKinematics,
-    PlatformKinematics,
     leg_kinematics,
     platform_kinematics,
     platform_rotation_and_centre,
@@ -43,11 +42,14 @@ from pus3sp.dynamics.singularities import (
     kind_of,
     sign_change_brackets,
 )
-from pus3sp.dynamics.wrench import WrenchFactor, wrench_blocks, wrench_factor
+from pus3sp.dynamics.wrench import wrench_blocks, wrench_factor
 from pus3sp.errors import InputError, SingularityError
+from pus3sp.model.geometry import base_points, platform_points
 from pus3sp.model.mechanism import Mechanism
+from pus3sp.model.slide_law import SlideLaw
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
+from pus3sp.params import MechanismParams
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 from pus3sp.vectors import cross_c
 
@@ -55,27 +57,47 @@ ENGINE = "fast"
 
 
 @dataclass(frozen=True)
-class _System:
-    """The 6 x 6 systems of N samples, component-major (see :mod:`pus3sp.dynamics.wrench`)."""
+class _Evaluation:
+    """The regular-sample arithmetic of N samples (either backend), sample-major arrays.
 
-    factor: WrenchFactor  # W (6, 6, N) and its closed-form factorisation
-    b: np.ndarray  # (6, N)
-    pk: PlatformKinematics
-    legs: LegKinematics
-    F_spring: np.ndarray  # (N,)
+    W (N, 6, 6), b (N, 6): the systems; x (N, 6): W^-1 b (non-finite where det W = 0); det, cond (N,);
+    F_spring (N,); p, ddp, e_z (N, 3): slider heights, their accelerations, the rods' z components;
+    closure (N, 3): rod-length residuals; Fd, F4, M4 (N, 3), F_ext, residual (N,): from x.
+    """
 
-    @property
-    def W(self) -> np.ndarray:
-        """(N, 6, 6)."""
-        return self.factor.W.transpose(2, 0, 1)
+    W: np.ndarray
+    b: np.ndarray
+    x: np.ndarray
+    det: np.ndarray
+    cond: np.ndarray
+    F_spring: np.ndarray
+    p: np.ndarray
+    ddp: np.ndarray
+    e_z: np.ndarray
+    closure: np.ndarray
+    Fd: np.ndarray
+    F4: np.ndarray
+    M4: np.ndarray
+    F_ext: np.ndarray
+    residual: np.ndarray
 
-    @property
-    def b_rows(self) -> np.ndarray:
-        """(N, 6)."""
-        return self.b.T
+
+def _use_kernel() -> bool:
+    """True when the compiled pass is available (numba installed, not disabled by PUS3SP_NUMBA=0)."""
+    from pus3sp.dynamics import _kernel
+
+    return _kernel.AVAILABLE
 
 
-def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
+def _evaluate(mech: Mechanism, motion: PlatformMotion, config: np.ndarray, kernel: bool | None = None) -> _Evaluation:
+    """The regular-sample arithmetic at every sample of ``motion``, in configuration ``config`` (N,):
+    compiled (:mod:`pus3sp.dynamics._kernel`) or numpy (:func:`_evaluate_numpy`), the same bits."""
+    if kernel is None:
+        kernel = _use_kernel()
+    return _evaluate_kernel(mech, motion, config) if kernel else _evaluate_numpy(mech, motion, config)
+
+
+def _evaluate_numpy(mech: Mechanism, motion: PlatformMotion, config: np.ndarray) -> _Evaluation:
     p = mech.params
     pk = platform_kinematics(motion, p)
     legs = leg_kinematics(mech, pk, motion.t)
@@ -86,7 +108,7 @@ def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
     np.multiply(p.m, pk.ddQ.T, out=b[:3])
     b[2] += p.m * p.g
     F_spring = np.asarray(mech.slide_law.spring_force(motion.d), dtype=float)
-    cfg2 = motion.config == 2
+    cfg2 = config == 2
     if cfg2.any():
         b[:3] -= np.where(cfg2, F_spring, 0.0) * R[:, 2]
     # I_O alpha + omega x I_O omega with I_O = R I R^T, over a
@@ -97,7 +119,109 @@ def _system(mech: Mechanism, motion: PlatformMotion) -> _System:
     mom = _rotate(R, _const_mv(I_Q, _rotate(Rt, al)))
     mom += cross_c(om, I_om)
     np.multiply(mom, 1.0 / p.a, out=b[3:])
-    return _System(wrench_factor(W, major=True), b, pk, legs, F_spring)
+    factor = wrench_factor(W, major=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = factor.solve(b)
+    ddp, e_z = legs.ddp.T, legs.e[..., 2].T
+    Fd, F4, M4, F_ext, resid = _forces(p, x, W, b, motion.d, cfg2, F_spring, ddp, e_z)
+    return _Evaluation(
+        W.transpose(2, 0, 1),
+        b.T,
+        x.T,
+        factor.det,
+        factor.condition(),
+        F_spring,
+        legs.p,
+        ddp.T,
+        e_z.T,
+        legs.rod_length_residuals(p.l1),
+        Fd.T,
+        F4.T,
+        M4.T,
+        F_ext,
+        resid,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _kernel_constants(p: MechanismParams, law: SlideLaw) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled pass's constant inputs: scalars, B_i, A_i^Q and the inertia, by parameter set."""
+    consts = np.array([p.l0, p.l1, p.l1**2, 1.0 / p.a, p.m, p.m * p.g, p.m_d, p.g, law.F_pre, law.K, law.d0])
+    return consts, base_points(p), platform_points(p), np.ascontiguousarray(p.inertia_matrix)
+
+
+def _evaluate_kernel(mech: Mechanism, motion: PlatformMotion, config: np.ndarray) -> _Evaluation:
+    from pus3sp.dynamics import _kernel
+
+    p = mech.params
+    n = len(motion)
+    consts, B, Aq, I_Q = _kernel_constants(p, mech.slide_law)
+    cfg2 = np.ascontiguousarray(config == 2)
+    f64 = [np.ascontiguousarray(a, dtype=float) for a in (motion.dphi, motion.ddphi, motion.d, motion.dd, motion.ddd)]
+    out = _Evaluation(
+        W=np.empty((n, 6, 6)),
+        b=np.empty((n, 6)),
+        x=np.empty((n, 6)),
+        det=np.empty(n),
+        cond=np.empty(n),
+        F_spring=np.empty(n),
+        p=np.empty((n, 3)),
+        ddp=np.empty((n, 3)),
+        e_z=np.empty((n, 3)),
+        closure=np.empty((n, 3)),
+        Fd=np.empty((n, 3)),
+        F4=np.empty((n, 3)),
+        M4=np.empty((n, 3)),
+        F_ext=np.empty(n),
+        residual=np.empty(n),
+    )
+    bad = _kernel.evaluate(
+        np.cos(motion.phi),
+        np.sin(motion.phi),
+        *f64,
+        cfg2,
+        bool(cfg2.any()),
+        consts,
+        B,
+        Aq,
+        I_Q,
+        *(getattr(out, name) for name in out.__dataclass_fields__),
+    )
+    if bad >= 0:  # let the numpy path name the leg and the time
+        platform = platform_rotation_and_centre(motion, p)
+        rod_geometry(mech, *platform, motion.t)
+    return out
+
+
+def _forces(
+    p: MechanismParams,
+    x: np.ndarray,
+    W: np.ndarray,
+    b: np.ndarray,
+    d: np.ndarray,
+    cfg2: np.ndarray,
+    F_spring: np.ndarray,
+    ddp: np.ndarray,
+    e_z: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Fd, F4, M4 (3, n), F_ext and the dynamics residual (n,) from solutions x (6, n), component-major
+    (W (6, 6, n), b (6, n), ddp and e_z (3, n)). NaN where no force is determined."""
+    n = x.shape[1]
+    F4 = np.empty((3, n))
+    F4[:2] = x[3:5]
+    np.copyto(F4[2], x[5])
+    if cfg2.any():
+        np.copyto(F4[2], F_spring, where=cfg2)
+    unknown = ~np.isfinite(x[5])
+    F4[:, unknown] = np.nan
+    M4 = np.empty((3, n))
+    np.multiply(d, F4[1], out=M4[0])
+    np.multiply(-d, F4[0], out=M4[1])
+    M4[2] = np.where(unknown, np.nan, 0.0)
+    Fd = ddp + p.g
+    Fd *= p.m_d
+    Fd += x[:3] * e_z
+    return Fd, F4, M4, np.where(cfg2, x[5], 0.0), _residuals(W, x, b)
 
 
 def _rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -116,69 +240,66 @@ def _const_mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _with_config(motion: PlatformMotion, config: np.ndarray) -> PlatformMotion:
-    return PlatformMotion(motion.t, motion.phi, motion.dphi, motion.ddphi, motion.d, motion.dd, motion.ddd, config)
-
-
-def _systems_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarray) -> _System:
-    """The 6 x 6 systems at times t, each in the given configuration's law (one batched evaluation)."""
-    return _system(mech, _with_config(law(np.asarray(t, dtype=float)), np.asarray(config)))
+def _evaluate_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarray) -> _Evaluation:
+    """The systems at times t, each in the given configuration's law (one batched evaluation)."""
+    return _evaluate(mech, law(np.asarray(t, dtype=float)), np.asarray(config))
 
 
 def _det_at(mech: Mechanism, law: MotionLaw, t: np.ndarray) -> np.ndarray:
-    """det W at times t, shape (n,): W depends on the pose alone, so only the positions are computed."""
+    """det W at times t, shape (n,): W depends on the pose alone, so only the positions are computed
+    (numpy path; the compiled pass computes everything, which costs less than numpy's positions)."""
     motion = law(np.asarray(t, dtype=float))
+    if _use_kernel():
+        return _evaluate_kernel(mech, motion, motion.config).det
     R, Q = platform_rotation_and_centre(motion, mech.params)
     r, k, h, _ = rod_geometry(mech, R, Q, motion.t)
     e = np.empty_like(r)
     np.divide(k[:, :2], mech.params.l1, out=e[:, :2])
     np.divide(h, mech.params.l1, out=e[:, 2])
-    return wrench_factor(wrench_blocks(mech.params, R, Q, r, e), major=True).det
+    A = r + Q[None]  # r = A - Q as the full path computes it, for the same bits
+    return wrench_factor(wrench_blocks(mech.params, R, Q, A - Q[None], e), major=True).det
 
 
-def _singular_samples(
-    mech: Mechanism, motion: PlatformMotion, sys_: _System, idx: np.ndarray, law: MotionLaw | None, tol: Tolerances
-) -> tuple[np.ndarray, list[SingularKind], list[float], np.ndarray]:
-    """Solutions at exactly singular samples: the limit where removable, NaN otherwise.
+def _removable_limits(
+    W: np.ndarray,
+    b: np.ndarray,
+    idx: np.ndarray,
+    kinds: list[SingularKind],
+    rem: np.ndarray,
+    W_st: np.ndarray,
+    b_st: np.ndarray,
+    weights: np.ndarray,
+    cond_st: np.ndarray,
+    tol: Tolerances,
+) -> tuple[np.ndarray, list[SingularKind]]:
+    """Solutions x (n, 6) at the exactly singular samples idx (NaN but at the removable ones rem, where
+    they are the continuous limit) and their kinds: ``indeterminate`` where the singularity is sustained
+    over the stencil or not crossed at first order.
 
-    Returns (x (n, 6), kinds, inconsistencies, null directions (n, 6), NaN but where indeterminate).
+    W_st, b_st: the systems at the 5-point stencils of the removable samples, (5 n_rem, 6, 6) and
+    (5 n_rem, 6), and their condition numbers (5 n_rem,).
     """
+    kinds = list(kinds)
     x = np.full((idx.size, 6), np.nan)
-    null = np.full((idx.size, 6), np.nan)
-    W, b = sys_.W, sys_.b_rows
-    incons = [inconsistency(W[n], b[n], tol.rcond) for n in idx]
-    kinds = [kind_of(c, tol) for c in incons]
-    rem = [j for j, k in enumerate(kinds) if k is SingularKind.REMOVABLE]
-    if rem and law is None:
-        n = idx[rem[0]]
-        raise SingularityError(
-            f"sample {n} (t = {float(motion.t[n])!r} s) is singular "
-            "; pass the motion as a MotionLaw to take the continuous limit"
-        )
-    if rem:
-        assert law is not None
-        times, weights = _stencils(law, motion.t[idx[rem]], motion.config[idx[rem]], tol)
-        s = _systems_at(mech, law, times.reshape(-1), np.repeat(motion.config[idx[rem]], 5))
-        Ws, bs = s.W.reshape(len(rem), 5, 6, 6), s.b_rows.reshape(len(rem), 5, 6)
-        dW = weights[:, 0, None, None] * Ws[:, 0]  # term by term, in a fixed order: the same bits in any batch
-        db = weights[:, 0, None] * bs[:, 0]
-        for k in range(1, 5):
-            dW += weights[:, k, None, None] * Ws[:, k]
-            db += weights[:, k, None] * bs[:, k]
-        around = s.factor.condition().reshape(len(rem), 5)
-        sustained = np.all((around > tol.singular_cond) | (weights == 0.0), axis=1)
-        for r, j in enumerate(rem):
-            n = idx[j]
-            if not sustained[r]:
-                try:
-                    x[j] = removable_limit(W[n], b[n], dW[r], db[r], tol.rcond)
-                    continue
-                except np.linalg.LinAlgError:  # not crossed at first order: the limit is not determined
-                    pass
-            kinds[j] = SingularKind.INDETERMINATE
-            v = np.linalg.svd(W[n])[2][-1]
-            null[j] = v * np.sign(v[np.argmax(np.abs(v))])
-    return x, kinds, incons, null
+    n_rem = rem.size
+    Ws, bs = W_st.reshape(n_rem, 5, 6, 6), b_st.reshape(n_rem, 5, 6)
+    dW = weights[:, 0, None, None] * Ws[:, 0]  # term by term, in a fixed order: the same bits in any batch
+    db = weights[:, 0, None] * bs[:, 0]
+    for k in range(1, 5):
+        dW += weights[:, k, None, None] * Ws[:, k]
+        db += weights[:, k, None] * bs[:, k]
+    cond_st = cond_st.reshape(n_rem, 5)
+    sustained = np.all((cond_st > tol.singular_cond) | (weights == 0.0), axis=1)
+    for r, j in enumerate(rem):
+        n = idx[j]
+        if not sustained[r]:
+            try:
+                x[j] = removable_limit(W[n], b[n], dW[r], db[r], tol.rcond)
+                continue
+            except np.linalg.LinAlgError:  # not crossed at first order: the limit is not determined
+                pass
+        kinds[j] = SingularKind.INDETERMINATE
+    return x, kinds
 
 
 _CENTRAL = np.array([1.0, -8.0, 0.0, 8.0, -1.0])  # 12 h d/dt at the middle of 5 points, step h
@@ -219,6 +340,8 @@ def _stencils(law: MotionLaw, t: np.ndarray, config: np.ndarray, tol: Tolerances
 
 
 _NODES = 10  # interior Chebyshev points per bracket in the first evaluation of _refine
+_X = np.cos(np.pi * np.arange(_NODES + 1, -1, -1) / (_NODES + 1))  # the nodes on [-1, 1], ascending, ends included
+_TO_COEFFS = np.linalg.inv(np.polynomial.chebyshev.chebvander(_X, _NODES + 1))  # values at _X -> coefficients
 
 
 def _refine(
@@ -241,43 +364,69 @@ def _refine(
     """
     t_lo, t_hi, f_lo, f_hi = (np.array(x, dtype=float) for x in (t_lo, t_hi, f_lo, f_hi))
     n = t_lo.size
-    x = np.cos(np.pi * np.arange(_NODES + 1, -1, -1) / (_NODES + 1))  # ascending, -1 and 1 included
     mid, half = 0.5 * (t_lo + t_hi), 0.5 * (t_hi - t_lo)
-    ts = mid[:, None] + half[:, None] * x[None]
+    ts = mid[:, None] + half[:, None] * _X[None]
     ts[:, 0], ts[:, -1] = t_lo, t_hi
     fs = np.empty_like(ts)
     fs[:, 0], fs[:, -1] = f_lo, f_hi
     fs[:, 1:-1] = _det_at(mech, law, ts[:, 1:-1].reshape(-1)).reshape(n, _NODES)
-    out = np.full(n, np.nan)
-    a, b, fa, fb = (np.empty(n) for _ in range(4))
-    for j in range(n):
-        change = np.flatnonzero((np.sign(fs[j, :-1]) * np.sign(fs[j, 1:])) <= 0)
-        i = int(change[0])
-        if fs[j, i] == 0.0 or fs[j, i + 1] == 0.0:
-            out[j] = ts[j, i] if fs[j, i] == 0.0 else ts[j, i + 1]
-            continue
-        a[j], b[j], fa[j], fb[j] = ts[j, i], ts[j, i + 1], fs[j, i], fs[j, i + 1]
-        roots = np.polynomial.chebyshev.chebroots(np.polynomial.chebyshev.chebfit(x, fs[j], _NODES + 1))
-        real = roots.real[np.abs(roots.imag) <= 1e-9]
-        real = real[(real >= x[i]) & (real <= x[i + 1])]
-        if real.size == 1:
-            out[j] = mid[j] + half[j] * real[0]
-    guess = np.flatnonzero(np.isfinite(out) & np.isfinite(a))
-    todo = np.flatnonzero(~np.isfinite(out))
+    rows = np.arange(n)
+    i = np.argmax(np.sign(fs[:, :-1]) * np.sign(fs[:, 1:]) <= 0, axis=1)  # the first interval with a sign change
+    a, b, fa, fb = ts[rows, i], ts[rows, i + 1], fs[rows, i], fs[rows, i + 1]
+    out = np.where(fa == 0.0, a, np.where(fb == 0.0, b, np.nan))
+    guess = np.flatnonzero(np.isnan(out))
+    x = _polynomial_zero(fs[guess] @ _TO_COEFFS.T, _X[i[guess]], _X[i[guess] + 1], fa[guess], fb[guess])
+    out[guess] = mid[guess] + half[guess] * x
+    todo = guess[~np.isfinite(out[guess])]
+    guess = guess[np.isfinite(out[guess])]
     if guess.size:
         delta = 0.5 * tol
         g = _det_at(mech, law, np.concatenate([out[guess] - delta, out[guess] + delta])).reshape(2, -1)
-        left_ok = np.sign(g[0]) == np.sign(fa[guess])
-        right_ok = np.sign(g[1]) == np.sign(fb[guess])
         hit = (g[0] == 0.0) | (g[1] == 0.0)
         out[guess[hit]] = np.where(g[0] == 0.0, out[guess] - delta, out[guess] + delta)[hit]
-        bad = ~((left_ok & right_ok) | hit)
-        todo = np.concatenate([todo, guess[bad]])
-        out[guess[bad]] = np.nan
-    todo = np.sort(todo[~np.isfinite(out[todo])])
+        good = hit | ((np.sign(g[0]) == np.sign(fa[guess])) & (np.sign(g[1]) == np.sign(fb[guess])))
+        todo = np.sort(np.concatenate([todo, guess[~good]]))
     if todo.size:
         out[todo] = _illinois(mech, law, a[todo], b[todo], fa[todo], fb[todo], tol)
     return out
+
+
+def _polynomial_zero(
+    coeffs: np.ndarray, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray, max_iter: int = 100
+) -> np.ndarray:
+    """Zeros in [a, b] of Chebyshev series (coeffs (n, k), one series a row) whose values at a and b are
+    taken as fa and fb (opposite signs), by the Illinois variant of regula falsi, all at once, to the
+    resolution of x in [-1, 1]; shape (n,) (NaN where it does not converge)."""
+    a, b, fa, fb = (np.array(v, dtype=float) for v in (a, b, fa, fb))
+    x = np.full(a.size, np.nan)
+    side = np.zeros(a.size)
+    active = np.ones(a.size, dtype=bool)
+    c = coeffs.T
+    for _ in range(max_iter):
+        k = np.flatnonzero(active)
+        if not k.size:
+            break
+        x[k] = (a[k] * fb[k] - b[k] * fa[k]) / (fb[k] - fa[k])
+        f = _chebval(x[k], c[:, k])
+        upper = np.sign(f) == np.sign(fb[k])
+        ku, kl = k[upper], k[~upper]
+        fa[ku] = np.where(side[ku] == 1, 0.5 * fa[ku], fa[ku])
+        b[ku], fb[ku], side[ku] = x[ku], f[upper], 1
+        fb[kl] = np.where(side[kl] == -1, 0.5 * fb[kl], fb[kl])
+        a[kl], fa[kl], side[kl] = x[kl], f[~upper], -1
+        active[k[(f == 0.0) | (b[k] - a[k] <= 4e-16)]] = False
+    x[active] = np.nan
+    return x
+
+
+def _chebval(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """sum_j c[j, i] T_j(x[i]) for every i (Clenshaw's recurrence), shape (n,)."""
+    b1 = np.zeros_like(x)
+    b2 = np.zeros_like(x)
+    two_x = 2.0 * x
+    for j in range(c.shape[0] - 1, 0, -1):
+        b1, b2 = two_x * b1 - b2 + c[j], b1
+    return x * b1 - b2 + c[0]
 
 
 def _illinois(
@@ -347,28 +496,28 @@ def inverse_dynamics(
         law, samples = None, motion
     check_locked_slide(samples, p.d0)
     N = len(samples)
-    sys_ = _system(mech, samples)
-    factor, legs = sys_.factor, sys_.legs
-    cond = factor.condition()
+    ev = _evaluate(mech, samples, samples.config)
+    cond, x, W, b = ev.cond, ev.x, ev.W, ev.b
     exact = cond > tol.singular_cond
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = factor.solve(sys_.b)  # (6, N)
-    x = xc.T
     singular = np.full(N, "", dtype=object)
     instants: list[SingularInstant] = []
     null_dir = np.full((N, 6), np.nan)
-    if exact.any():
-        idx = np.flatnonzero(exact)
-        x[idx], kinds, incons, null_dir[idx] = _singular_samples(mech, samples, sys_, idx, law, tol)
-        singular[idx] = [k.value for k in kinds]
-        instants += [
-            SingularInstant(float(samples.t[n]), k, int(samples.config[n]), c)
-            for n, k, c in zip(idx, kinds, incons)
-            if k is not SingularKind.INDETERMINATE
-        ]
-        instants += group_indeterminate(samples.t, samples.config, singular)
-    det = factor.det
-    brackets = np.array(sign_change_brackets(np.sign(det), singular, samples.config), dtype=int)
+
+    # Exactly singular samples: the kind from the inconsistency of the singular system.
+    idx = np.flatnonzero(exact)
+    incons = [inconsistency(W[n], b[n], tol.rcond) for n in idx]
+    kinds = [kind_of(c, tol) for c in incons]
+    rem = np.array([j for j, k in enumerate(kinds) if k is SingularKind.REMOVABLE], dtype=int)
+    if rem.size and law is None:
+        n = idx[rem[0]]
+        raise SingularityError(
+            f"sample {n} (t = {float(samples.t[n])!r} s) is singular "
+            "; pass the motion as a MotionLaw to take the continuous limit"
+        )
+    # Sign changes of det W between two regular samples: a rank loss in between.
+    det = ev.det
+    brackets = np.array(sign_change_brackets(np.sign(det), exact, samples.config), dtype=int)
+    located = np.zeros(0)
     if brackets.size and law is None:  # neither located nor classified: a neighbour's system says nothing
         instants += [
             SingularInstant(
@@ -381,58 +530,76 @@ def inverse_dynamics(
         ]
     elif brackets.size:
         assert law is not None
-        cfg = samples.config[brackets]
-        t_s = _refine(
-            mech,
-            law,
-            samples.t[brackets],
-            samples.t[brackets + 1],
-            det[brackets],
-            det[brackets + 1],
-            tol=tol.instant_s,
+        located = _refine(
+            mech, law, samples.t[brackets], samples.t[brackets + 1], det[brackets], det[brackets + 1], tol.instant_s
         )
-        at = _systems_at(mech, law, t_s, cfg)
-        W_at, b_at = at.W, at.b_rows
-        for j in range(brackets.size):
-            c = inconsistency(W_at[j], b_at[j], tol.rcond)
-            instants.append(SingularInstant(float(t_s[j]), kind_of(c, tol), int(cfg[j]), c))
+    # One batched evaluation of the systems at the removable samples' stencils and at the located instants.
+    if rem.size or located.size:
+        assert law is not None
+        times, weights = np.zeros((0, 5)), np.zeros((0, 5))
+        if rem.size:
+            times, weights = _stencils(law, samples.t[idx[rem]], samples.config[idx[rem]], tol)
+        located_cfg = samples.config[brackets] if located.size else np.zeros(0, dtype=int)
+        configs = np.concatenate([np.repeat(samples.config[idx[rem]], 5), located_cfg])
+        around = _evaluate_at(mech, law, np.concatenate([times.reshape(-1), located]), configs)
+        n_st = times.size
+        W_at, b_at = around.W, around.b
+        for j in range(located.size):
+            c = inconsistency(W_at[n_st + j], b_at[n_st + j], tol.rcond)
+            instants.append(SingularInstant(float(located[j]), kind_of(c, tol), int(configs[n_st + j]), c))
+        if rem.size:
+            x[idx], kinds = _removable_limits(
+                W, b, idx, kinds, rem, W_at[:n_st], b_at[:n_st], weights, around.cond[:n_st], tol
+            )
+    x[idx[[k is not SingularKind.REMOVABLE for k in kinds]]] = np.nan
+    for j, n in enumerate(idx):
+        if kinds[j] is SingularKind.INDETERMINATE:
+            v = np.linalg.svd(W[n])[2][-1]
+            null_dir[n] = v * np.sign(v[np.argmax(np.abs(v))])
+    singular[idx] = [k.value for k in kinds]
+    instants += [
+        SingularInstant(float(samples.t[n]), k, int(samples.config[n]), c)
+        for n, k, c in zip(idx, kinds, incons)
+        if k is not SingularKind.INDETERMINATE
+    ]
+    instants += group_indeterminate(samples.t, samples.config, singular)
     instants = dedupe_instants(instants, samples.t)
     flag_parallel_bands(instants, samples.t, cond, singular, tol.band_cond)
 
     cfg2 = samples.config == 2
-    f = xc[:3].T
-    F4 = np.empty((3, N))
-    F4[:2] = xc[3:5]
-    np.copyto(F4[2], xc[5])
-    if cfg2.any():
-        np.copyto(F4[2], sys_.F_spring, where=cfg2)
-    unknown = ~np.isfinite(xc[5])
-    F4[:, unknown] = np.nan
-    d = samples.d
-    M4 = np.empty((3, N))
-    np.multiply(d, F4[1], out=M4[0])
-    np.multiply(-d, F4[0], out=M4[1])
-    M4[2] = np.where(unknown, np.nan, 0.0)
-    e_z = legs.e[..., 2].T
-    Fd = legs.ddp.T + p.g
-    Fd *= p.m_d
-    Fd += xc[:3] * e_z
+    Fd, F4, M4, F_ext, resid = ev.Fd, ev.F4, ev.M4, ev.F_ext, ev.residual
+    if idx.size:  # the forces of the exactly singular samples from their limits (or NaN)
+        forces = _forces(
+            p,
+            x[idx].T,
+            W[idx].transpose(1, 2, 0),
+            b[idx].T,
+            samples.d[idx],
+            cfg2[idx],
+            ev.F_spring[idx],
+            ev.ddp[idx].T,
+            ev.e_z[idx].T,
+        )
+        for arr, new in zip((Fd, F4, M4), forces[:3]):
+            arr[idx] = new.T
+        F_ext[idx], resid[idx] = forces[3], forces[4]
+    f = x[:, :3]
     if progress is not None:
         progress(N, N)
     return ForceTrajectory(
         t=samples.t.copy(),
         config=samples.config.copy(),
-        p=legs.p,
-        Fd=Fd.T,
+        p=ev.p,
+        Fd=Fd,
         rod_force=f,
         rod_lateral=np.where(np.isfinite(f), 0.0, np.nan),
-        F4_Q=F4.T,
-        M4_Q=M4.T,
-        F_spring=sys_.F_spring,
-        F_ext=np.where(cfg2, xc[5], 0.0),
+        F4_Q=F4,
+        M4_Q=M4,
+        F_spring=ev.F_spring,
+        F_ext=F_ext,
         cond=cond,
-        dynamics_residual=_residuals(factor.W, xc, sys_.b),
-        closure_residual=legs.rod_length_residuals(p.l1),
+        dynamics_residual=resid,
+        closure_residual=ev.closure,
         closure_measure=ClosureMeasure.ROD_LENGTH,
         singular=singular.astype(str),
         singularities=tuple(sorted(instants, key=lambda s: s.t_s)),
