@@ -36,7 +36,7 @@ def run_dir(tmp_path_factory):
     return out
 
 
-def test_case_study_writes_table_dictionary_summary_and_five_figures(run_dir):
+def test_case_study_writes_table_dictionary_summary_and_six_figures(run_dir):
     names = sorted(p.name for p in run_dir.iterdir())
     assert names == sorted(
         [
@@ -48,6 +48,7 @@ def test_case_study_writes_table_dictionary_summary_and_five_figures(run_dir):
             "fig5_platform_constraint_forces_config1.png",
             "fig6_platform_constraint_forces_config2.png",
             "fig7_external_and_spring_force_config2.png",
+            "fig8_rod_forces_and_middle_leg_moment.png",
         ]
     )
     assert all((run_dir / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names if n.endswith(".png"))
@@ -135,7 +136,7 @@ def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch, ca
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(plots.plt.Figure, "savefig", boom)
+    monkeypatch.setattr(plots.Figure, "savefig", boom)
     out = tmp_path / "o"
     assert cli.main(["case-study", "--dt", "0.05", "--out", str(out)]) == 3  # an OS error: exit 3, one line
     assert "disk full" in capsys.readouterr().err

@@ -22,13 +22,9 @@ Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
-try:
-    __version__ = version("pus3sp")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree that is not installed
-    __version__ = "0+unknown"
+from pus3sp._version import __version__
 
 _EXPORTS = {
     "MechanismParams": "params",

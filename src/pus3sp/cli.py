@@ -62,13 +62,44 @@ def _handler(target: str) -> Callable[[argparse.Namespace], int]:
     return run
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive integer")
+    return value
+
+
+def _add_output_formats(p: argparse.ArgumentParser) -> None:
+    """--format (tables), --figure-format and --dpi (figures)."""
+    p.add_argument(
+        "--format",
+        choices=("csv", "parquet"),
+        default="csv",
+        help="format of the tables: csv (text, the default) or parquet (binary columns through pyarrow, "
+        "with each column's unit, frame and meaning in the file's metadata; much faster for long runs)",
+    )
+    p.add_argument(
+        "--figure-format",
+        choices=("png", "svg", "pdf"),
+        default="png",
+        help="format of the figures (default: %(default)s); named --figure-format because --format "
+        "is the tables' format",
+    )
+    p.add_argument(
+        "--dpi", type=_positive_int, default=110, help="resolution of PNG figures [dots/inch] (default: %(default)s)"
+    )
+
+
 def _add_case_study(sub: argparse._SubParsersAction) -> None:
     cs = sub.add_parser(
         "case-study",
         help="the paper's case study: forces in both configurations",
         description="Inverse dynamics along the paper's case-study motion (configuration 1 "
-        "before t_switch = 2 s, configuration 2 after). Writes case_study.csv, "
-        "case_study_columns.json, summary.json and the Figs. 3-7 PNGs.",
+        "before t_switch = 2 s, configuration 2 after). Writes case_study.csv (or .parquet), "
+        "case_study_columns.json, summary.json and Figs. 3-8 (PNG, SVG or PDF).",
     )
     cs.add_argument("--config", metavar="FILE", help="TOML file with [mechanism] and [case_study] tables")
     cs.add_argument("--out", metavar="DIR", default="out/case_study", help="output folder (default: %(default)s)")
@@ -89,9 +120,10 @@ def _add_case_study(sub: argparse._SubParsersAction) -> None:
     cs.add_argument(
         "--stream",
         action="store_true",
-        help="long runs: stream the CSV chunk by chunk with bounded memory (no figures; "
+        help="long runs: stream the table chunk by chunk with bounded memory (no figures; "
         "summary.json lists the singular instants only)",
     )
+    _add_output_formats(cs)
     cs.set_defaults(func=_handler("pus3sp.commands.case_study:run_case_study_command"))
 
 
@@ -183,6 +215,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--loads", type=Path, default=None, help="replay: CSV load profile to apply instead")
     p.add_argument("--start-state", type=Path, default=None, help="replay: JSON start state {q, v}")
+    _add_output_formats(p)
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +17,17 @@ from pus3sp.params import RunConfig
 if TYPE_CHECKING:
     from pus3sp.studies.case_study import CaseStudyResult
 
-CSV, COLUMNS, SUMMARY = "case_study.csv", "case_study_columns.json", "summary.json"
+CSV, PARQUET, COLUMNS, SUMMARY = "case_study.csv", "case_study.parquet", "case_study_columns.json", "summary.json"
+TABLES = {"csv": CSV, "parquet": PARQUET}
+#: A streamed CSV run longer than this many samples suggests Parquet.
+SUGGEST_PARQUET_SAMPLES = 200_000
+
+
+def _known_names() -> list[str]:
+    """Every file name a case-study run may write (any table or figure format)."""
+    from pus3sp.output.figures import FIGURE_FORMATS, figure_names
+
+    return [CSV, PARQUET, COLUMNS, SUMMARY, *(n for fmt in FIGURE_FORMATS for n in figure_names(fmt))]
 
 
 def run_case_study_command(args: argparse.Namespace) -> int:
@@ -31,20 +42,26 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         raise ParameterError(
             f"--engine fast assumes massless rods, but m_rod = {config.mechanism.m_rod} kg; use --engine reference"
         )
-    from pus3sp.output.figures import FIGURES
-
-    folder = OutputFolder(args.out, (CSV, COLUMNS, SUMMARY, *FIGURES))
+    fmt = getattr(args, "format", "csv")
+    fig_fmt, dpi = getattr(args, "figure_format", "png"), getattr(args, "dpi", 110)
+    folder = OutputFolder(args.out, _known_names())
     t0 = time.perf_counter()
     with folder as stage:
         if args.stream:
-            n = _stream(config, stage, args.jobs)
+            n = _stream(config, stage, args.jobs, fmt)
         else:
-            result, summary, names = _full(config, args.engine, args.jobs, stage)
+            result, summary, names = _full(config, args.engine, args.jobs, stage, fmt, fig_fmt, dpi)
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
-        for name in (CSV, COLUMNS, SUMMARY):
+        for name in (TABLES[fmt], COLUMNS, SUMMARY):
             print(f"  {Path(args.out) / name}")
+        if fmt == "csv" and n > SUGGEST_PARQUET_SAMPLES:
+            print(
+                f"  tip: {n} samples: --format parquet writes the same table (same values, the column "
+                "dictionary inside) several times faster and smaller than CSV text",
+                file=sys.stderr,
+            )
         return 0
     from pus3sp.output.report import print_report
 
@@ -52,7 +69,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
+def _full(
+    config: RunConfig, engine: str, jobs: int, stage: Path, fmt: str, fig_fmt: str, dpi: int
+) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
     and the file names."""
     from pus3sp.output.figures import render_figures
@@ -68,9 +87,9 @@ def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseS
         result = run_case_study(config, progress=progress_bar)
     summary = build_summary(result)
     rendered: dict[str, str | bytes] = {
-        **render_case_study_table(result),
+        **render_case_study_table(result, fmt),
         SUMMARY: summary_json(summary),
-        **render_figures(result),
+        **render_figures(result, fig_fmt, dpi),
     }
     for name, content in rendered.items():
         if isinstance(content, str):
@@ -80,18 +99,20 @@ def _full(config: RunConfig, engine: str, jobs: int, stage: Path) -> tuple[CaseS
     return result, summary, list(rendered)
 
 
-def _stream(config: RunConfig, stage: Path, jobs: int) -> int:
-    """Write the long run's table chunk by chunk, its column dictionary and a summary; returns the sample count."""
+def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
+    """Write the long run's table chunk by chunk (CSV text or Parquet row groups), its column dictionary
+    and a summary; returns the sample count."""
     from pus3sp.output.summary import provenance, summary_json
     from pus3sp.output.tables import columns_json, stream_case_study_table
     from pus3sp.studies.long_run import iter_case_study, n_samples
 
-    instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / CSV)
+    instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / TABLES[fmt], fmt)
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
     summary = {
         "samples": n_samples(config),
         "engine": "fast",
         "jobs": jobs,
+        "table_format": fmt,
         "singularities": [
             {"t_s": s.t_s, "kind": str(s.kind), "config": s.config, "inconsistency": s.inconsistency} for s in instants
         ],

@@ -17,8 +17,8 @@ from pus3sp.model.mechanism import build_mechanism
 from pus3sp.model.slide_law import SlideLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.output.atomic import OutputFolder
-from pus3sp.output.figures import render_regime, render_shock, render_tracking
-from pus3sp.output.tables import csv_text
+from pus3sp.output.figures import FIGURE_FORMATS, figure_name, render_regime, render_shock, render_tracking
+from pus3sp.output.tables import FORMATS, table_bytes
 from pus3sp.params import RunConfig, load_config
 from pus3sp.simulation.forward import regularised_mechanism
 from pus3sp.simulation.loads import LoadProfile
@@ -26,6 +26,7 @@ from pus3sp.simulation.report import events_json, simulation_table
 from pus3sp.simulation.scenarios import ShockSpec, reference_motion, run_replay, run_shock
 
 LOAD_COLUMNS = ("t_s", "Fd1_N", "Fd2_N", "Fd3_N", "F_ext_N")
+_TABLES = ("simulation", "simulation_locked", "loads", "law_check", "shock_comparison")
 
 
 def read_load_profile(path: Path) -> LoadProfile:
@@ -98,13 +99,14 @@ def _replay(args: argparse.Namespace, config: RunConfig) -> dict[str, str | byte
         )
     }
     title = f"replay {t0}-{t1} s, {integrator}, dt = {args.dt} s"
+    fmt, fig, dpi = _formats(args)
     files: dict[str, str | bytes] = {
-        "simulation.csv": csv_text(cols),
+        f"simulation.{fmt}": table_bytes(cols, fmt),
         "events.json": events_json(sim.events),
-        "loads.csv": csv_text(loads),
-        "law_check.csv": csv_text(check),
-        "tracking.png": render_tracking(cols, f"Tracking: {title}"),
-        "regime.png": render_regime(cols, law, sim.events, f"Slide regime: {title}"),
+        f"loads.{fmt}": table_bytes(loads, fmt),
+        f"law_check.{fmt}": table_bytes(check, fmt),
+        f"tracking.{fig}": render_tracking(cols, f"Tracking: {title}", fig, dpi),
+        f"regime.{fig}": render_regime(cols, law, sim.events, f"Slide regime: {title}", fig, dpi),
     }
     err_d = float(np.max(np.abs(cols["d_m"] - cols["d_ref_m"])))
     err_rot = float(np.max(cols["rot_err_rad"]))
@@ -153,18 +155,21 @@ def _shock(args: argparse.Namespace, config: RunConfig) -> dict[str, str | bytes
     }
     title = f"shock {spec.amplitude_N:g} N, {1e3 * spec.duration:g} ms at r_Q = {spec.point_Q}"
     sw = c.switchable.sim
+    fmt, fig, dpi = _formats(args)
     files: dict[str, str | bytes] = {
-        "simulation.csv": csv_text(tabs["switchable"]),
-        "simulation_locked.csv": csv_text(tabs["locked"]),
+        f"simulation.{fmt}": table_bytes(tabs["switchable"], fmt),
+        f"simulation_locked.{fmt}": table_bytes(tabs["locked"], fmt),
         "events.json": events_json(sw.events),
-        "shock_comparison.csv": csv_text(table),
-        "shock.png": render_shock(
+        f"shock_comparison.{fmt}": table_bytes(table, fmt),
+        f"shock.{fig}": render_shock(
             [("switchable", sw), ("locked", c.locked.sim)],
             title,
-            window=(spec.t_start - spec.duration, spec.t_start + 3 * spec.duration),
+            (spec.t_start - spec.duration, spec.t_start + 3 * spec.duration),
+            fig,
+            dpi,
         ),
-        "tracking.png": render_tracking(tabs["switchable"], f"Held pose: {title}"),
-        "regime.png": render_regime(tabs["switchable"], law, sw.events, f"Slide regime: {title}"),
+        f"tracking.{fig}": render_tracking(tabs["switchable"], f"Held pose: {title}", fig, dpi),
+        f"regime.{fig}": render_regime(tabs["switchable"], law, sw.events, f"Slide regime: {title}", fig, dpi),
     }
     print(f"shock: {title}")
     print(f"  {'quantity':36s} {'switchable':>12s} {'locked':>12s}")
@@ -175,6 +180,19 @@ def _shock(args: argparse.Namespace, config: RunConfig) -> dict[str, str | bytes
     return files
 
 
+def _formats(args: argparse.Namespace) -> tuple[str, str, int]:
+    """(table format, figure format, dpi) of the command line (defaults: csv, png, 110)."""
+    return getattr(args, "format", "csv"), getattr(args, "figure_format", "png"), getattr(args, "dpi", 110)
+
+
+#: Every file name a simulate run may write, in any table or figure format.
+KNOWN_NAMES = (
+    "events.json",
+    *(f"{stem}.{fmt}" for stem in _TABLES for fmt in FORMATS),
+    *(figure_name(f"{stem}.png", fmt) for stem in ("tracking", "regime", "shock") for fmt in FIGURE_FORMATS),
+)
+
+
 def run_simulate(args: argparse.Namespace) -> int:
     """Run the subcommand; errors are raised (a failed simulation is a SimulationError, exit 1)."""
     start = time.perf_counter()
@@ -183,7 +201,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if not args.dt > 0:
         raise InputError(f"--dt = {args.dt} s must be > 0")
     config = load_config(args.config) if args.config else RunConfig()
-    folder = OutputFolder(args.out)
+    folder = OutputFolder(args.out, KNOWN_NAMES)
     with folder as stage:
         try:
             files = _replay(args, config) if args.scenario == "replay" else _shock(args, config)

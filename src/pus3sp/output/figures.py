@@ -1,5 +1,12 @@
-"""Every figure of the package, rendered to PNG bytes (matplotlib, Agg backend): the paper's Figs. 3-7
-from a case-study run, and the tracking, regime and shock plots of a forward simulation.
+"""Every figure of the package, rendered to bytes (matplotlib's Agg, SVG or PDF canvases, without pyplot):
+the paper's Figs. 3-7 and Fig. 8 (rod forces and the middle leg's moment) from a case-study run, and the
+tracking, regime and shock plots of a forward simulation.
+
+One pipeline for all of them (:func:`encode`): a fixed layout (no ``tight_layout`` pass, which drew
+every figure twice), legends outside the axes (they never cover data), curves decimated to what the
+axes can show (:func:`envelope`: the minimum and maximum of every pixel column, so a spike one
+sample wide still reaches its height) and the figures of one run drawn in parallel processes where
+there are enough of them to pay for it (:func:`render_all`).
 
 Parallel-singularity bands are shaded, removable singular instants drawn as dotted lines. The y
 axes are set from the 2nd-98th percentiles of each curve (padded), not auto-scaled to the spikes
@@ -9,19 +16,25 @@ next to the singularities; curves leaving the axes are clipped and the plot says
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from pus3sp.dynamics.singularities import band_of
 from pus3sp.model.slide_law import Regime, SlideLaw
-from pus3sp.simulation.forward import SimulationEvent, SimulationResult
-from pus3sp.studies.case_study import CaseStudyResult
+
+if TYPE_CHECKING:
+    from pus3sp.simulation.forward import SimulationEvent, SimulationResult
+    from pus3sp.studies.case_study import CaseStudyResult
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+DEFAULT_DPI = 110
 
 FIGURES = {
     "fig3_driving_forces_config1.png": ("Fig. 3  Driving forces, configuration 1", 1, "Fd"),
@@ -41,45 +54,142 @@ FIGURES = {
         2,
         "ext",
     ),
+    "fig8_rod_forces_and_middle_leg_moment.png": (
+        "Fig. 8  Rod forces and the middle leg's moment about Q, both configurations",
+        0,
+        "rods",
+    ),
 }
+
+
+def figure_name(name: str, fmt: str) -> str:
+    """A figure's file name in the format ``fmt`` (``fig3_....png`` -> ``fig3_....svg``)."""
+    return f"{os.path.splitext(name)[0]}.{fmt}"
+
+
+def figure_names(fmt: str = "png") -> list[str]:
+    """The case-study figures' file names in the format ``fmt``."""
+    return [figure_name(n, fmt) for n in FIGURES]
+
+
+# --- one pipeline ------------------------------------------------------------------------------
+
+_LEFT, _RIGHT, _BOTTOM, _TOP = 0.08, 0.70, 0.11, 0.90  # fixed margins: the legend sits right of the axes
+
+
+def new_figure(width: float = 11.0, height: float = 4.5, rows: int = 1, cols: int = 1, **kw: Any) -> tuple[Figure, Any]:
+    """A figure with its axes on a fixed layout that leaves the right side for the legends."""
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, squeeze=False, **kw)
+    fig.subplots_adjust(left=_LEFT, right=_RIGHT, bottom=_BOTTOM, top=_TOP, hspace=0.25, wspace=0.3)
+    return fig, axes
+
+
+def legend_outside(ax: Any, **kw: Any) -> None:
+    """The axes' legend to their right, outside the data (nothing to draw: no legend)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9, borderaxespad=0.0, **kw)
+
+
+def encode(fig: Figure, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
+    """The figure as PNG, SVG or PDF bytes (drawn once)."""
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"figure format {fmt!r}: choose one of {', '.join(FIGURE_FORMATS)}")
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
+    return buf.getvalue()
+
+
+_METADATA: dict[str, dict[str, Any]] = {
+    "png": {"Software": "pus3sp"},
+    "svg": {"Date": None, "Creator": "pus3sp"},  # no date: the same run gives the same file
+    "pdf": {"CreationDate": None, "Creator": "pus3sp"},
+}
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) decimated to at most 2 points per bin of ``bins`` equal time bins: the minimum and the
+    maximum of y in each bin, in time order, so the drawn curve covers every pixel the full curve
+    covers (spikes keep their height). NaN gaps stay gaps. Unchanged when there are few points."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if t.size <= 4 * bins:
+        return t, y
+    finite = np.isfinite(y)
+    lo_t, hi_t = float(t[0]), float(t[-1])
+    span = hi_t - lo_t if hi_t > lo_t else 1.0
+    b = np.minimum(((t - lo_t) / span * bins).astype(np.int64), bins - 1)
+    # a new segment at every bin change and at every change between finite and NaN
+    start = np.flatnonzero(np.concatenate([[True], (b[1:] != b[:-1]) | (finite[1:] != finite[:-1])]))
+    end = np.append(start[1:], t.size)
+    seg_finite = finite[start]
+    yf = np.where(finite, y, 0.0)
+    i_min = _arg_reduce(yf, start, end, np.minimum)
+    i_max = _arg_reduce(yf, start, end, np.maximum)
+    first, second = np.minimum(i_min, i_max), np.maximum(i_min, i_max)
+    idx = np.stack([first, second], axis=1)
+    idx[~seg_finite] = start[~seg_finite, None]  # a NaN segment: one NaN point keeps the gap
+    idx = idx.reshape(-1)
+    keep = np.ones(idx.size, dtype=bool)
+    keep[1::2] = idx[1::2] != idx[0::2]
+    idx = idx[keep]
+    return t[idx], np.where(finite[idx], y[idx], np.nan)
+
+
+def _arg_reduce(y: np.ndarray, start: np.ndarray, end: np.ndarray, op: np.ufunc) -> np.ndarray:
+    """Index of the first extreme (op = np.minimum or np.maximum) of y in each segment [start, end)."""
+    ext = op.reduceat(y, start)
+    seg = np.repeat(np.arange(start.size), end - start)
+    where = np.where(y == ext[seg], np.arange(y.size), y.size)
+    return np.minimum.reduceat(where, start)
+
+
+def _bins(fig: Figure, dpi: int) -> int:
+    """Pixel columns of an axes of the fixed layout at ``dpi`` (at least the 110-dpi count)."""
+    width_px = fig.get_figwidth() * (_RIGHT - _LEFT) * max(dpi, DEFAULT_DPI)
+    return int(width_px)
+
+
+def _plot(ax: Any, t: np.ndarray, y: np.ndarray, bins: int, **style: Any) -> None:
+    ax.plot(*envelope(t, y, bins), **style)
+
+
+# --- the case study ----------------------------------------------------------------------------
 
 
 def _robust_limits(curves: list[np.ndarray]) -> tuple[float, float]:
     vals = np.concatenate([c[np.isfinite(c)] for c in curves])
+    if not vals.size:
+        return -1.0, 1.0
     lo, hi = np.percentile(vals, [2.0, 98.0])
     pad = 0.25 * max(hi - lo, 1e-6 * max(abs(lo), abs(hi), 1.0))
     return float(lo - pad), float(hi + pad)
 
 
-def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
+def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> dict[str, np.ndarray]:
     f = result.forces
-    sel = f.config == cfg
-    t = f.t[sel]
     band = f.singular[sel] == "parallel"  # not drawn: the forces are unbounded there
 
     def masked(y: np.ndarray) -> np.ndarray:
         return np.where(band, np.nan, y)
 
     if kind == "Fd":
-        curves = {f"$F_{{d{k + 1}}}$ (actuator on slider {k + 1}, +z$_O$)": masked(f.Fd[sel, k]) for k in range(3)}
-    elif kind == "F4":
+        return {f"$F_{{d{k + 1}}}$ (actuator on slider {k + 1}, +z$_O$)": masked(f.Fd[sel, k]) for k in range(3)}
+    if kind == "F4":
         curves = {f"$F_{a}$": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
-        curves["$F_{pre}$"] = np.full(t.shape, result.config.mechanism.F_pre)
-    else:
-        curves = {
-            "$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
-            "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel],
-        }
-    fig, ax = plt.subplots(figsize=(8.0, 4.5), dpi=110)
-    for label, y in curves.items():
-        style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == "$F_{pre}$" else {"lw": 1.4}
-        ax.plot(t, y, label=label, **style)
-    ylo, yhi = _robust_limits(list(curves.values()))
-    ax.set_ylim(ylo, yhi)
-    clipped = any(np.nanmax(y) > yhi or np.nanmin(y) < ylo for y in curves.values())
+        curves["$F_{pre}$"] = np.full(int(sel.sum()), result.config.mechanism.F_pre)
+        return curves
+    return {
+        "$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
+        "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel],
+    }
+
+
+def _singularity_marks(ax: Any, result: CaseStudyResult, t: np.ndarray, cfg: int) -> None:
+    f = result.forces
     first_band = True
     for s in f.singularities:
-        if s.config != cfg:
+        if cfg and s.config != cfg:
             continue
         if s.kind == "parallel":
             lo, hi = band_of(s, f.t, f.singular) or (s.t_s, s.t_s)
@@ -95,98 +205,198 @@ def _figure(result: CaseStudyResult, title: str, cfg: int, kind: str):
             first_band = False
         else:
             ax.axvline(s.t_s, color="0.3", ls=":", lw=1.0)
-    if any(s.kind == "removable" and s.config == cfg for s in f.singularities):
+    if any(s.kind == "removable" and (not cfg or s.config == cfg) for s in f.singularities):
         ax.plot([], [], color="0.3", ls=":", lw=1.0, label="removable singularity (continuous limit)")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("force [N]" if kind != "F4" else "force of the middle leg on the platform, in {Q} [N]")
-    ax.set_title(title, fontsize=10)
+
+
+def _curves_axes(ax: Any, t: np.ndarray, curves: dict[str, np.ndarray], bins: int, ylabel: str) -> None:
+    for label, y in curves.items():
+        style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == "$F_{pre}$" else {"lw": 1.4}
+        _plot(ax, t, y, bins, label=label, **style)
+    ylo, yhi = _robust_limits(list(curves.values()))
+    ax.set_ylim(ylo, yhi)
+    if any(np.nanmax(y) > yhi or np.nanmin(y) < ylo for y in curves.values() if np.isfinite(y).any()):
+        note = "curves clipped near the singular bands"
+        ax.text(0.01, 0.02, note, transform=ax.transAxes, fontsize=8, color="tab:red")
+    ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    if clipped:
-        ax.text(
-            0.01, 0.02, "curves clipped near the singular bands", transform=ax.transAxes, fontsize=8, color="tab:red"
-        )
-    ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
-    fig.tight_layout()
+
+
+def case_study_figure(result: CaseStudyResult, name: str, dpi: int = DEFAULT_DPI) -> Figure:
+    """One of the case-study figures (a key of :data:`FIGURES`)."""
+    title, cfg, kind = FIGURES[figure_name(name, "png")]
+    f = result.forces
+    if kind == "rods":
+        return _rods_figure(result, title, dpi)
+    sel = f.config == cfg
+    t = f.t[sel]
+    fig, axes = new_figure()
+    ax = axes[0, 0]
+    bins = _bins(fig, dpi)
+    ylabel = "force [N]" if kind != "F4" else "force of the middle leg\non the platform, in {Q} [N]"
+    _curves_axes(ax, t, _case_study_curves(result, sel, kind), bins, ylabel)
+    _singularity_marks(ax, result, t, cfg)
+    ax.set_xlabel("t [s]")
+    ax.set_title(title, fontsize=10)
+    legend_outside(ax)
     return fig
 
 
-def _png(fig: Figure, dpi: int = 110) -> bytes:
-    """The figure as PNG bytes; the figure is closed."""
+def _rods_figure(result: CaseStudyResult, title: str, dpi: int) -> Figure:
+    """Fig. 8: the rods' axial forces and the moment of the middle leg's force about Q, over the run."""
+    f = result.forces
+    band = f.singular == "parallel"
+    fig, axes = new_figure(height=7.0, rows=2, sharex=True)
+    bins = _bins(fig, dpi)
+    rods = {f"$f_{k + 1}$ (rod {k + 1}, > 0 compression)": np.where(band, np.nan, f.rod_force[:, k]) for k in range(3)}
+    _curves_axes(axes[0, 0], f.t, rods, bins, "rod force [N]")
+    moments = {f"$M_{a}$ (about Q, along {a})": np.where(band, np.nan, f.M4_Q[:, k]) for k, a in enumerate("uv")}
+    _curves_axes(axes[1, 0], f.t, moments, bins, "middle-leg moment\nabout Q, in {Q} [N m]")
+    for ax in axes[:, 0]:
+        _singularity_marks(ax, result, f.t, 0)
+        ax.axvline(result.config.case_study.t_switch, color="k", lw=0.8, ls="-.")
+    axes[0, 0].plot([], [], color="k", lw=0.8, ls="-.", label="switch to configuration 2")
+    axes[1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(title, fontsize=10)
+    for ax in axes[:, 0]:
+        legend_outside(ax)
+    return fig
+
+
+def render_figures(result: CaseStudyResult, fmt: str = "png", dpi: int = DEFAULT_DPI) -> dict[str, bytes]:
+    """The case-study figures as bytes in the format ``fmt``, by file name (nothing is written)."""
+    names = [n for n, (_, cfg, _) in FIGURES.items() if not cfg or np.any(result.forces.config == cfg)]
+    jobs = [(case_study_figure, (result, n, dpi)) for n in names]
+    return dict(zip((figure_name(n, fmt) for n in names), render_all(jobs, fmt, dpi)))
+
+
+_JOBS: list[tuple[Callable[..., Figure], tuple[Any, ...]]] = []
+
+
+def _render_job(k: int, fmt: str, dpi: int) -> bytes:
+    make, args = _JOBS[k]
+    return encode(make(*args), fmt, dpi)
+
+
+def render_all(
+    jobs: Sequence[tuple[Callable[..., Figure], tuple[Any, ...]]], fmt: str = "png", dpi: int = DEFAULT_DPI
+) -> list[bytes]:
+    """Draw and encode every (make_figure, args) job, in order. With 4 or more jobs and more than one
+    core, in two forked processes that inherit the data (no pickling of the results, a figure costs
+    about 10 times a fork); otherwise, or where fork is unavailable, in this process."""
+    if len(jobs) < 4 or (os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods():
+        return [encode(make(*args), fmt, dpi) for make, args in jobs]
+    _JOBS[:] = list(jobs)
     try:
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=dpi)
-        return buf.getvalue()
+        with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
+            return list(pool.map(_render_job, range(len(jobs)), [fmt] * len(jobs), [dpi] * len(jobs)))
     finally:
-        plt.close(fig)
-
-
-def render_figures(result: CaseStudyResult) -> dict[str, bytes]:
-    """The five figures as PNG bytes, by file name (nothing is written)."""
-    out = {}
-    for name, (title, cfg, kind) in FIGURES.items():
-        if not np.any(result.forces.config == cfg):
-            continue
-        out[name] = _png(_figure(result, title, cfg, kind))
-    return out
+        _JOBS.clear()
 
 
 # --- forward simulation ----------------------------------------------------------------------
 
 
-def render_tracking(cols: dict[str, np.ndarray], title: str) -> bytes:
+def render_tracking(cols: dict[str, np.ndarray], title: str, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
     """d and the Euler angles against the reference, and the tracking errors."""
-    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    fig, axes = new_figure(height=9.0, rows=3, sharex=True)
+    ax = axes[:, 0]
+    bins = _bins(fig, dpi)
     t = cols["t_s"]
-    ax[0].plot(t, cols["d_m"], label="d (simulated)")
-    ax[0].plot(t, cols["d_ref_m"], "--", label="d_ref")
+    _plot(ax[0], t, cols["d_m"], bins, label="d (simulated)")
+    _plot(ax[0], t, cols["d_ref_m"], bins, ls="--", label="d_ref")
     ax[0].set_ylabel("d [m]")
-    ax[0].legend()
     for i in range(3):
-        ax[1].plot(t, cols[f"phi{i + 1}_rad"], label=f"phi{i + 1}")
-        ax[1].plot(t, cols[f"phi{i + 1}_ref_rad"], "k--", lw=0.8)
-    ax[1].set_ylabel("Z-Y-Z angles [rad] (dashed: ref)")
-    ax[1].legend()
+        _plot(ax[1], t, cols[f"phi{i + 1}_rad"], bins, label=f"phi{i + 1}")
+        _plot(ax[1], t, cols[f"phi{i + 1}_ref_rad"], bins, color="k", ls="--", lw=0.8)
+    ax[1].plot([], [], color="k", ls="--", lw=0.8, label="reference")
+    ax[1].set_ylabel("Z-Y-Z angles [rad]")
     floor = 1e-16
-    ax[2].semilogy(t, np.abs(cols["d_m"] - cols["d_ref_m"]) + floor, label="|d - d_ref| [m]")
-    ax[2].semilogy(t, cols["rot_err_rad"] + floor, label="rotation error [rad]")
-    ax[2].semilogy(t, cols["loop_residual_m"] + floor, label="loop residual [m]")
+    errors = (("d", "|d - d_ref| [m]"), ("rot_err_rad", "rotation error [rad]"), ("loop_residual_m", "loop [m]"))
+    for key, label in errors:
+        y = np.abs(cols["d_m"] - cols["d_ref_m"]) if key == "d" else cols[key]
+        _plot(ax[2], t, y + floor, bins, label=label)
+    ax[2].set_yscale("log")
     ax[2].set_xlabel("t [s]")
-    ax[2].legend()
+    for a in ax:
+        legend_outside(a)
     fig.suptitle(title)
-    fig.tight_layout()
-    return _png(fig)
+    return encode(fig, fmt, dpi)
 
 
-def render_regime(cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[SimulationEvent], title: str) -> bytes:
-    """The slide's regime, its force Fw against F_pre and F_max, and d, over time."""
+def _force_limits(y: np.ndarray, keep: Sequence[float]) -> tuple[float, float] | None:
+    """y limits that keep the lines ``keep`` and the bulk of y readable, or None when y fits anyway
+    (its full range is less than 5 times that view)."""
+    finite = y[np.isfinite(y)]
+    if not finite.size:
+        return None
+    lo, hi = np.percentile(finite, [1.0, 99.0])
+    lo, hi = min(lo, *keep), max(hi, *keep)
+    pad = 0.15 * max(hi - lo, 1.0)
+    lo, hi = lo - pad, hi + pad
+    if finite.max() - finite.min() <= 5.0 * (hi - lo):
+        return None
+    return float(lo), float(hi)
+
+
+def render_regime(
+    cols: dict[str, np.ndarray],
+    law: SlideLaw,
+    events: Sequence[SimulationEvent],
+    title: str,
+    fmt: str = "png",
+    dpi: int = DEFAULT_DPI,
+) -> bytes:
+    """The slide's regime, its force Fw against F_pre and F_max, and d, over time. When a spike (the
+    relock impact) dwarfs the rest, the force axes keep F_pre, F_max and the bulk of Fw readable and an
+    inset shows the whole range."""
     order = [Regime.LOCKED.value, Regime.SPRING.value, Regime.END_STOP.value]
     t = cols["t_s"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = new_figure(height=8.0, rows=3, sharex=True)
+    ax = axes[:, 0]
+    bins = _bins(fig, dpi)
     ax[0].step(t, [order.index(r) for r in cols["regime"]], where="post")
     ax[0].set_yticks(range(3), order)
     ax[0].set_ylabel("regime")
-    ax[1].plot(t, cols["Fw_N_Q"], label="Fw (middle leg on platform, +w; at an event: the force that triggers it)")
+    Fw = np.asarray(cols["Fw_N_Q"], dtype=float)
+    label = "Fw (middle leg on platform, +w;\nat an event: the force that triggers it)"
+    _plot(ax[1], t, Fw, bins, label=label)
     ax[1].axhline(law.F_pre, color="g", ls="--", label="F_pre")
     ax[1].axhline(law.F_max, color="r", ls="--", label="F_max")
     ax[1].set_ylabel("force [N]")
-    ax[1].legend()
-    ax[2].plot(t, cols["d_m"], label="d")
+    limits = _force_limits(Fw, (law.F_pre, law.F_max))
+    if limits is not None:
+        ax[1].set_ylim(*limits)
+        inset = ax[1].inset_axes((1.03, -0.05, 0.42, 0.5))
+        _plot(inset, t, Fw, bins // 3, lw=0.8)
+        inset.axhline(law.F_pre, color="g", ls="--", lw=0.8)
+        inset.axhline(law.F_max, color="r", ls="--", lw=0.8)
+        inset.set_title(f"whole range: {np.nanmin(Fw):.3g} .. {np.nanmax(Fw):.3g} N", fontsize=7)
+        inset.tick_params(labelsize=6)
+        ax[1].text(
+            0.01, 0.03, "Fw clipped here (see the inset)", transform=ax[1].transAxes, fontsize=8, color="tab:red"
+        )
+    _plot(ax[2], t, cols["d_m"], bins, label="d")
     ax[2].axhline(law.d0, color="g", ls="--", label="d0")
     ax[2].axhline(law.d_end_stop, color="r", ls="--", label="d_end_stop")
     ax[2].set_ylabel("d [m]")
     ax[2].set_xlabel("t [s]")
-    ax[2].legend()
     for e in events:
         for a in ax:
             a.axvline(e.t_s, color="0.6", lw=0.8)
         ax[0].annotate(e.kind, (e.t_s, 2.2), fontsize=8, rotation=90, va="top")
+    for a in ax:
+        legend_outside(a)
     fig.suptitle(title)
-    fig.tight_layout()
-    return _png(fig)
+    return encode(fig, fmt, dpi)
 
 
 def render_shock(
-    runs: Sequence[tuple[str, SimulationResult]], title: str, window: tuple[float, float] | None = None
+    runs: Sequence[tuple[str, SimulationResult]],
+    title: str,
+    window: tuple[float, float] | None = None,
+    fmt: str = "png",
+    dpi: int = DEFAULT_DPI,
 ) -> bytes:
     """Actuator forces, middle-leg force and spring energy of several shock runs.
 
@@ -194,23 +404,24 @@ def render_shock(
     pulse window [s] alone, on its own scale, where the two slides are compared under the load.
     """
     ncol = 1 if window is None else 2
-    fig, axes = plt.subplots(3, ncol, figsize=(8 * ncol, 9), sharex="col", squeeze=False)
+    fig, axes = new_figure(width=8.0 * ncol + 3.0, height=9.0, rows=3, cols=ncol, sharex="col")
+    fig.subplots_adjust(right=0.80)
+    bins = _bins(fig, dpi) // ncol
     for c in range(ncol):
         ax = axes[:, c]
         for label, sim in runs:
             sel = (
                 np.ones(sim.t.shape, bool) if window is None or c == 0 else (sim.t >= window[0]) & (sim.t <= window[1])
             )
-            ax[0].plot(sim.t[sel], np.max(np.abs(sim.Fd[sel]), axis=1), label=f"{label}: max_i |Fd_i|")
-            ax[1].plot(sim.t[sel], sim.Fw[sel], label=f"{label}: Fw (middle leg on platform, +w)")
-            ax[2].plot(sim.t[sel], sim.E_spring[sel], label=f"{label}: spring energy")
+            _plot(ax[0], sim.t[sel], np.max(np.abs(sim.Fd[sel]), axis=1), bins, label=f"{label}: max_i |Fd_i|")
+            _plot(ax[1], sim.t[sel], sim.Fw[sel], bins, label=f"{label}: Fw (middle leg on platform, +w)")
+            _plot(ax[2], sim.t[sel], sim.E_spring[sel], bins, label=f"{label}: spring energy")
         ax[0].set_ylabel("driving force [N]")
         ax[1].set_ylabel("middle-leg force [N]")
         ax[2].set_ylabel("spring energy [J]")
         ax[2].set_xlabel("t [s]")
         ax[0].set_title("whole run (incl. the relock impact)" if c == 0 else "pulse window", fontsize=10)
-        for a in ax:
-            a.legend(fontsize=8)
+    for a in axes[:, -1]:
+        legend_outside(a)
     fig.suptitle(title)
-    fig.tight_layout()
-    return _png(fig)
+    return encode(fig, fmt, dpi)

@@ -1,10 +1,21 @@
-"""The case-study table: columns with units, frames and signs, written as CSV plus a column dictionary."""
+"""The case-study table: columns with units, frames and signs, written as CSV or Parquet plus a column
+dictionary.
+
+CSV (the default) is the package's one text format (:func:`csv_text`): floats as their shortest
+round-trip repr, non-finite values as empty cells, booleans as true/false. Parquet (``--format
+parquet``, through pyarrow) holds the same values in binary columns: float64 with nulls where the CSV
+has empty cells, int64 configurations, booleans, strings; each field carries its unit, frame and
+meaning from :data:`COLUMNS` in its metadata, and the file's schema metadata holds the whole column
+dictionary (``pus3sp.columns``, the JSON of ``case_study_columns.json``). Writing Parquet costs a
+small fraction of formatting CSV text: use it for long runs.
+"""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -130,11 +141,18 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
             )
 
 
+_NON_FINITE = frozenset({"nan", "inf", "-inf"})
+
+
 def _cells(values: np.ndarray) -> list[str]:
     """One column as CSV cells: floats as their shortest round-trip repr, non-finite ones empty, booleans
     as true/false, text quoted where it holds a comma or a quote."""
     if values.dtype.kind == "f":
-        return [repr(x) if x == x and abs(x) != float("inf") else "" for x in values.tolist()]
+        # repr of a list of floats is repr of each float, joined by ", " in C: one call for the column
+        cells = repr(values.tolist())[1:-1].split(", ") if values.size else []
+        if not np.all(np.isfinite(values)):
+            cells = ["" if c in _NON_FINITE else c for c in cells]
+        return cells
     if values.dtype.kind == "b":
         return ["true" if x else "false" for x in values.tolist()]
     cells = [str(x) for x in values.tolist()]
@@ -164,18 +182,103 @@ def columns_json() -> str:
     return json.dumps(meta, indent=2) + "\n"
 
 
-def render_case_study_table(result: CaseStudyResult) -> dict[str, str]:
-    """``case_study.csv`` and ``case_study_columns.json`` as text, by file name (nothing is written)."""
-    return {"case_study.csv": format_csv(case_study_rows(result)), "case_study_columns.json": columns_json()}
+FORMATS = ("csv", "parquet")
+#: The file name of the case-study table in each format.
+TABLE_NAMES = {"csv": "case_study.csv", "parquet": "case_study.parquet"}
 
 
-def stream_case_study_table(chunks: Iterable[CaseStudyResult], path: Path) -> list[SingularInstant]:
-    """Write ``case_study.csv`` to ``path`` chunk by chunk (bounded memory); returns the singular instants
-    of all chunks. Write into a staging folder (:class:`~pus3sp.output.atomic.OutputFolder`): a failure
-    leaves a partial file there, never in the output folder."""
+def _check_format(fmt: str) -> None:
+    if fmt not in FORMATS:
+        raise ValueError(f"table format {fmt!r}: choose one of {', '.join(FORMATS)}")
+
+
+def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, str, str]]) -> Any:
+    """The columns as a pyarrow Table: float columns with nulls where the CSV has empty cells, text as
+    strings; every field with the unit, frame and meaning of ``meta`` in its metadata."""
+    import pyarrow as pa
+
+    arrays, fields = [], []
+    for name, values in cols.items():
+        v = np.asarray(values)
+        if v.dtype.kind == "f":
+            arr = pa.array(v, mask=~np.isfinite(v))
+        elif v.dtype.kind in "OUS":
+            arr = pa.array(v.astype(str).tolist(), type=pa.string())
+        else:
+            arr = pa.array(v)
+        unit, frame, desc = meta.get(name, ("", "", ""))
+        arrays.append(arr)
+        fields.append(pa.field(name, arr.type, metadata={"unit": unit, "frame": frame, "description": desc}))
+    schema = pa.schema(fields, metadata={"pus3sp.columns": _dictionary_json(cols, meta)})
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _dictionary_json(cols: Iterable[str], meta: Mapping[str, tuple[str, str, str]]) -> str:
+    return json.dumps({n: dict(zip(("unit", "frame", "description"), meta[n])) for n in cols if n in meta})
+
+
+def parquet_bytes(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, str, str]] | None = None) -> bytes:
+    """Any table (named columns of equal length) as Parquet bytes, with the column dictionary ``meta``
+    (default :data:`COLUMNS`) in its schema metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(_arrow_table(cols, COLUMNS if meta is None else meta), sink)
+    return bytes(sink.getvalue().to_pybytes())
+
+
+def table_bytes(cols: Mapping[str, np.ndarray], fmt: str = "csv") -> str | bytes:
+    """Any table in the format ``fmt``: CSV text (:func:`csv_text`) or Parquet bytes (:func:`parquet_bytes`)."""
+    _check_format(fmt)
+    return csv_text(dict(cols)) if fmt == "csv" else parquet_bytes(cols)
+
+
+def render_case_study_table(result: CaseStudyResult, fmt: str = "csv") -> dict[str, str | bytes]:
+    """``case_study.csv`` (or ``.parquet``) and ``case_study_columns.json``, by file name (nothing is written)."""
+    _check_format(fmt)
+    cols = case_study_rows(result)
+    table: str | bytes = format_csv(cols) if fmt == "csv" else _checked_parquet(cols)
+    return {TABLE_NAMES[fmt]: table, "case_study_columns.json": columns_json()}
+
+
+def _checked_parquet(cols: dict[str, np.ndarray]) -> bytes:
+    _check_finite(cols)
+    return parquet_bytes(cols)
+
+
+def stream_case_study_table(
+    chunks: Iterable[CaseStudyResult], path: Path, fmt: str = "csv", on_chunk: Any = None
+) -> list[SingularInstant]:
+    """Write the case-study table to ``path`` chunk by chunk (bounded memory): CSV text, or Parquet with
+    one row group per chunk. Returns the singular instants of all chunks. Write into a staging folder
+    (:class:`~pus3sp.output.atomic.OutputFolder`): a failure leaves a partial file there, never in the
+    output folder. ``on_chunk(n)`` is called with each chunk's sample count."""
+    _check_format(fmt)
     instants: list[SingularInstant] = []
-    with open(path, "w", encoding="utf-8", newline="") as fh:
-        for k, chunk in enumerate(chunks):
-            fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
+    if fmt == "csv":
+        with open(path, "w", encoding="utf-8", newline="") as fh:
+            for k, chunk in enumerate(chunks):
+                fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
+                instants.extend(chunk.forces.singularities)
+                if on_chunk is not None:
+                    on_chunk(len(chunk.forces))
+        return instants
+    import pyarrow.parquet as pq
+
+    writer = None
+    try:
+        for chunk in chunks:
+            cols = case_study_rows(chunk)
+            _check_finite(cols)
+            table = _arrow_table(cols, COLUMNS)
+            if writer is None:
+                writer = pq.ParquetWriter(str(path), table.schema)
+            writer.write_table(table)
             instants.extend(chunk.forces.singularities)
+            if on_chunk is not None:
+                on_chunk(len(chunk.forces))
+    finally:
+        if writer is not None:
+            writer.close()
     return instants
