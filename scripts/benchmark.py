@@ -1,138 +1,355 @@
-"""Benchmark: one closed-loop inverse-dynamics sample against one ``pin.rnea`` call, in the same run.
+"""Benchmark: the batched engine per sample against one ``pin.rnea`` call in the same run, long runs,
+table writing, and whole commands timed as processes next to ``python -c "import pinocchio"``.
 
-    python scripts/benchmark.py                 # full: case study, 1e5 and 1e6 samples, --jobs scaling
-    python scripts/benchmark.py --quick         # case study and 1e5 samples only
+    python scripts/benchmark.py                     # everything; writes docs/benchmark.json
+    python scripts/benchmark.py --quick             # without the 1e6-sample runs
+    python scripts/benchmark.py --readme README.md  # ... and renders its speed table
+    python scripts/benchmark.py --render-readme README.md   # only render the table from the JSON
 
-"Per sample" is the whole pipeline of the batched engine over the case-study trajectory (4001 samples):
-motion law -> closed-loop state (platform and leg kinematics) -> forces (platform Newton-Euler, sliders)
--> diagnostics (conditioning, residuals, singular samples and instants), divided by the number of
-samples; medians over repetitions. The last line is exactly
-``per_sample_us=<x> rnea_us=<y> ratio=<x/y>``.
+Every line is the median of --repeat (>= 5) repetitions, printed with its spread (min-max).
+What the engines compute:
+
+* batched engine ("fast"), per case-study sample (4001 samples): the whole pipeline: motion law ->
+  platform and leg kinematics -> the platform's 6 x 6 Newton-Euler system (exact for massless rods and
+  middle-leg links, the paper's model) solved in closed form -> conditioning, residuals -> singular
+  samples (continuous limits) and instants (located to 1e-12 s) -> the slide's joint-law regime and
+  consistency of every sample; divided by the number of samples. The numba-compiled pass is loaded
+  before timing; its compile (or cache-load) time is its own line.
+* reference engine: the generic closed-chain path on Pinocchio sample by sample (RNEA, loop Jacobians
+  and drift, rank-revealing solve), any rod mass; timed on the first 401 case-study samples.
+
+The last line is exactly ``per_sample_us=<x> rnea_us=<y> ratio=<x/y>`` (further fields may follow).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
-import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
-import tracemalloc
-from dataclasses import replace
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import numpy as np
-import pinocchio as pin
-
-from pus3sp.dynamics import batched, reference
-from pus3sp.dynamics.kinematics import tree_states
-from pus3sp.model.mechanism import build_mechanism
-from pus3sp.motion.laws import CaseStudyLaw
-from pus3sp.output.tables import stream_case_study_table
-from pus3sp.params import RunConfig
-from pus3sp.studies.long_run import iter_case_study
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- benchmark:begin -->", "<!-- benchmark:end -->"
 
 
-def _median_time(fn, repeat: int, number: int = 1) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return statistics.median(times)
+# --- statistics and rendering (no heavy imports: the README test uses these) -------------------------
 
 
-def _config_with_samples(n: int) -> RunConfig:
-    cfg = RunConfig()
-    return replace(cfg, case_study=replace(cfg.case_study, dt=cfg.case_study.t_end / (n - 1)))
+def stats(values: list[float]) -> dict[str, float]:
+    """Median and spread of repeated measurements."""
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
 
 
-def _throughput(n: int, jobs: int) -> float:
-    """Samples per second for a run of n samples, no output."""
-    cfg = _config_with_samples(n)
+def _fmt(x: float) -> str:
+    if x >= 1e5:
+        return f"{x:,.0f}".replace(",", " ")
+    if x >= 100:
+        return f"{x:.0f}"
+    if x >= 10:
+        return f"{x:.1f}"
+    return f"{x:.2f}" if x >= 0.1 else f"{x:.3g}"
+
+
+def render_table(data: dict[str, Any]) -> str:
+    """The README block (markers included) for a benchmark JSON."""
+    env = data["environment"]
+    lines = [
+        BEGIN,
+        f"`python scripts/benchmark.py{' --quick' if data.get('quick') else ''}` ({env['date']}, Python "
+        f"{env['python']}, pin {env['pin']}, numpy {env['numpy']}, numba {env['numba']}, {env['machine']}, "
+        f"{env['cores']} cores, shared with other work; every line the median of {data['repeat']} runs, "
+        "spread min-max):",
+        "",
+        "| quantity | median | min - max |",
+        "|---|---|---|",
+    ]
+    for row in data["rows"]:
+        s = row["stats"]
+        spread = "" if s["n"] == 1 else f"{_fmt(s['min'])} - {_fmt(s['max'])}"
+        lines.append(f"| {row['label']} [{row['unit']}] | {_fmt(s['median'])} | {spread} |")
+    lines += ["", f"Last line: `{data['last_line']}`", END]
+    return "\n".join(lines)
+
+
+def render_readme(readme: Path, data: dict[str, Any]) -> str:
+    """The README text with the block between the markers replaced by :func:`render_table`."""
+    text = readme.read_text(encoding="utf-8")
+    start, end = text.index(BEGIN), text.index(END) + len(END)
+    return text[:start] + render_table(data) + text[end:]
+
+
+# --- measurements -------------------------------------------------------------------------------------
+
+
+def _repeat(fn: Callable[[], float], repeat: int) -> dict[str, float]:
+    return stats([fn() for _ in range(repeat)])
+
+
+def _timed(fn: Callable[[], object]) -> float:
     t0 = time.perf_counter()
-    count = sum(len(chunk.motion) for chunk in iter_case_study(cfg, jobs=jobs))
-    assert count == n
-    return n / (time.perf_counter() - t0)
+    fn()
+    return time.perf_counter() - t0
 
 
-def _peak_memory(n: int) -> float:
-    """Peak memory traced by Python's allocator during a serial run of n samples [MB] (a separate run:
-    tracing slows numpy's allocations down, so it is not timed)."""
-    tracemalloc.start()
-    for _ in iter_case_study(_config_with_samples(n), jobs=1):
-        pass
-    peak = tracemalloc.get_traced_memory()[1] / 1e6
-    tracemalloc.stop()
-    return peak
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def _process_seconds(cmd: list[str], repeat: int, cwd: str) -> dict[str, float]:
+    """Wall time of a whole process (start-up, imports and exit included), after one warm-up run."""
+    env = _env()
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=cwd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    once()
+    return _repeat(once, repeat)
+
+
+def _phases(engine: str) -> dict[str, float]:
+    """The parts of one ``pus3sp case-study`` run in this (fresh) process [s]: imports, compute, tables and
+    summary, figures, writing."""
+    t0 = time.perf_counter()
+    import pinocchio  # noqa: F401
+
+    from pus3sp.commands import case_study as cmd
+    from pus3sp.output.figures import render_figures
+    from pus3sp.output.summary import build_summary, summary_json
+    from pus3sp.output.tables import render_case_study_table
+    from pus3sp.params import RunConfig
+    from pus3sp.studies.case_study import run_case_study, with_switch_values
+    from pus3sp.studies.long_run import concatenate, iter_case_study
+
+    t1 = time.perf_counter()
+    config = RunConfig()
+    if engine == "fast":
+        result = with_switch_values(concatenate(list(iter_case_study(config))))
+    else:
+        result = run_case_study(config)
+    t2 = time.perf_counter()
+    rendered: dict[str, str | bytes] = {
+        **render_case_study_table(result),
+        "summary.json": summary_json(build_summary(result)),
+    }
+    t3 = time.perf_counter()
+    rendered.update(render_figures(result))
+    t4 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp, cmd.OutputFolder(Path(tmp) / "out", list(rendered)) as stage:
+        for name, content in rendered.items():
+            (stage / name).write_bytes(content.encode() if isinstance(content, str) else content)
+    t5 = time.perf_counter()
+    return {"imports": t1 - t0, "compute": t2 - t1, "tables": t3 - t2, "figures": t4 - t3, "writing": t5 - t4}
+
+
+def _phase_stats(engine: str, repeat: int) -> dict[str, dict[str, float]]:
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run(
+            [sys.executable, __file__, "--phases", engine], env=_env(), check=True, capture_output=True, text=True
+        ).stdout
+        runs.append(json.loads(out.strip().splitlines()[-1]))
+    return {k: stats([r[k] for r in runs]) for k in runs[0]}
+
+
+def _compile_seconds() -> float:
+    """Time of the compiled pass's first call in a fresh process (compiling, or loading numba's cache)."""
+    code = (
+        "from pus3sp.dynamics import _kernel, batched\n"
+        "from pus3sp.model.mechanism import build_mechanism\nfrom pus3sp.params import RunConfig\n"
+        "from pus3sp.motion.laws import CaseStudyLaw\nimport numpy as np\n"
+        "c = RunConfig(); m = build_mechanism(c.mechanism); law = CaseStudyLaw(c.case_study, m.params)\n"
+        "mo = law(np.array([0.5]))\nbatched._evaluate(m, mo, mo.config)\nprint(_kernel.compile_seconds() or 0.0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), check=True, capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def measure(args: argparse.Namespace) -> dict[str, Any]:
+    import numpy as np
+    import pinocchio as pin
+
+    from pus3sp.dynamics import _kernel, batched, reference
+    from pus3sp.dynamics.kinematics import tree_states
+    from pus3sp.model.mechanism import build_mechanism
+    from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
+    from pus3sp.motion.laws import CaseStudyLaw
+    from pus3sp.output.tables import stream_case_study_table
+    from pus3sp.params import RunConfig
+    from pus3sp.studies.long_run import iter_case_study
+
+    rep = args.repeat
+    cores = os.cpu_count() or 1
+    cfg = RunConfig()
+    mech = build_mechanism(cfg.mechanism)
+    law = CaseStudyLaw(cfg.case_study, mech.params)
+    motion = law.sample()
+    n = len(motion)
+    slide = SlideLaw.from_params(cfg.mechanism)
+    rows: list[dict[str, Any]] = []
+
+    def row(key: str, label: str, unit: str, s: dict[str, float]) -> None:
+        rows.append({"key": key, "label": label, "unit": unit, "stats": s})
+        print(f"{label + ' [' + unit + ']':<78} {_fmt(s['median']):>12}   ({_fmt(s['min'])} - {_fmt(s['max'])})")
+
+    def pipeline() -> None:
+        ft = batched.inverse_dynamics(mech, law)
+        classify_inverse_dynamics(slide, ft, motion)
+
+    model = mech.chain.model
+    data = model.createData()
+    q, v, a = (x[0] for x in tree_states(mech, motion.at(np.arange(300, 301))))
+    calls = 20000
+
+    def rnea() -> float:
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            pin.rnea(model, data, q, v, a)
+        return (time.perf_counter() - t0) / calls * 1e6
+
+    pipeline()  # loads the compiled pass (its own line below)
+    # interleaved, so that both see the same machine: one RNEA block, one pipeline run, ...
+    rnea_t, pipe_t = [], []
+    for _ in range(rep):
+        rnea_t.append(rnea())
+        pipe_t.append(_timed(pipeline) / n * 1e6)
+    row("rnea_us", "pin.rnea, one call (mean of 20000 calls)", "us", stats(rnea_t))
+    backend = "numba-compiled pass" if _kernel.AVAILABLE else "numpy path"
+    row("per_sample_us", f"batched engine + joint law, per case-study sample ({backend})", "us", stats(pipe_t))
+    ratios = [p / r for p, r in zip(pipe_t, rnea_t)]
+    row("ratio", "  ratio to one RNEA call (run by run)", "-", stats(ratios))
+    if _kernel.AVAILABLE:
+        row(
+            "compile_s",
+            "  compiled pass: first call in a fresh process (numba cache load)",
+            "s",
+            _repeat(_compile_seconds, rep),
+        )
+    ref_t = law.sample_times()[:401]
+    ref_s = _repeat(lambda: _timed(lambda: reference.inverse_dynamics(mech, law, ref_t)) / ref_t.size * 1e6, rep)
+    row("reference_us", "reference engine (Pinocchio per sample), per sample", "us", ref_s)
+
+    def config_with(samples: int) -> RunConfig:
+        from dataclasses import replace
+
+        return replace(cfg, case_study=replace(cfg.case_study, dt=cfg.case_study.t_end / (samples - 1)))
+
+    sizes = [100_001] if args.quick else [100_001, 1_000_001]
+    for size in sizes:
+        c = config_with(size)
+        for jobs in (1, 2) if cores >= 2 else (1,):
+            s = _repeat(
+                lambda c=c, jobs=jobs, size=size: size / _timed(lambda: sum(1 for _ in iter_case_study(c, jobs=jobs))),
+                rep,
+            )
+            row(f"throughput_{size}_{jobs}", f"throughput, {size:.0e} samples, --jobs {jobs}", "samples/s", s)
+    big = sizes[-1]
+    chunks = list(iter_case_study(config_with(big)))
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt in ("csv", "parquet"):
+            path = Path(tmp) / f"t.{fmt}"
+            s = _repeat(lambda fmt=fmt, path=path: _timed(lambda: stream_case_study_table(chunks, path, fmt)), rep)
+            row(f"write_{fmt}", f"writing the table, {big:.0e} samples, {fmt} (rows, law, format, disk)", "s", s)
+    chunks.clear()
+    row(
+        "compute_big",
+        f"computing it, {big:.0e} samples, --jobs 1 (no output)",
+        "s",
+        _repeat(lambda: _timed(lambda: sum(1 for _ in iter_case_study(config_with(big)))), rep),
+    )
+
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as tmp:
+        row(
+            "import_pinocchio_s",
+            'whole process: python -c "import pinocchio"',
+            "s",
+            _process_seconds([py, "-c", "import pinocchio"], rep, tmp),
+        )
+        row(
+            "version_s",
+            "whole process: pus3sp --version",
+            "s",
+            _process_seconds([py, "-m", "pus3sp.cli", "--version"], rep, tmp),
+        )
+        row(
+            "help_s",
+            "whole process: pus3sp --help",
+            "s",
+            _process_seconds([py, "-m", "pus3sp.cli", "--help"], rep, tmp),
+        )
+        for engine in ("reference", "fast"):
+            cmd = [py, "-m", "pus3sp.cli", "case-study", "--engine", engine, "--out", str(Path(tmp) / engine)]
+            row(
+                f"case_study_{engine}_s",
+                f"whole process: pus3sp case-study --engine {engine}",
+                "s",
+                _process_seconds(cmd, rep, tmp),
+            )
+    for engine in ("reference", "fast"):
+        for part, s in _phase_stats(engine, rep).items():
+            row(f"part_{engine}_{part}", f"  case-study --engine {engine}, part: {part}", "s", s)
+
+    env = {
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "pin": pin.__version__,
+        "numpy": np.__version__,
+        "numba": _numba_version(),
+        "machine": f"{platform.machine()} {platform.system()}",
+        "cores": cores,
+    }
+    med = {r["key"]: r["stats"]["median"] for r in rows}
+    last = f"per_sample_us={med['per_sample_us']:.3f} rnea_us={med['rnea_us']:.3f} ratio={med['ratio']:.3f}"
+    return {"environment": env, "repeat": rep, "quick": args.quick, "rows": rows, "last_line": last}
+
+
+def _numba_version() -> str:
+    try:
+        import numba
+
+        return str(numba.__version__)
+    except ImportError:
+        return "absent (numpy path)"
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="skip the 1e6-sample runs")
-    parser.add_argument("--repeat", type=int, default=7, help="repetitions for the medians (default 7)")
+    parser.add_argument("--repeat", type=int, default=7, help="repetitions behind every median (>= 5; default 7)")
     parser.add_argument(
-        "--jobs", type=int, nargs="*", default=None, help="worker counts for the scaling table (default: 1 .. cores)"
+        "--json", type=Path, default=ROOT / "docs" / "benchmark.json", help="where to write the results"
     )
+    parser.add_argument("--readme", type=Path, default=None, help="render the speed table of this README")
+    parser.add_argument("--render-readme", type=Path, default=None, metavar="README", help="render only, from --json")
+    parser.add_argument("--phases", choices=("reference", "fast"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-    cores = os.cpu_count() or 1
-    jobs_list = args.jobs or list(range(1, cores + 1))
-
-    cfg = RunConfig()
-    cs = cfg.case_study
-    mech = build_mechanism(cfg.mechanism)
-
-    law = CaseStudyLaw(cs, mech.params)
-    motion = law.sample()
-    n = len(motion)
-
-    def pipeline():
-        return batched.inverse_dynamics(mech, law)
-
-    pipeline()
-    per_sample_us = _median_time(pipeline, args.repeat) / n * 1e6
-
-    model = mech.chain.model
-    data = model.createData()
-    q, v, a = tree_states(mech, motion.at(np.arange(300, 301)))
-    q, v, a = q[0], v[0], a[0]
-    rnea_us = _median_time(lambda: pin.rnea(model, data, q, v, a), args.repeat, number=20000) * 1e6
-
-    t0 = time.perf_counter()
-    reference.inverse_dynamics(mech, law)
-    reference_us = (time.perf_counter() - t0) / n * 1e6
-
-    print(
-        f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
-        f"  numpy {np.__version__}  {platform.machine()}  {cores} cores"
-    )
-    print(f"{'quantity':<58} {'value':>14}")
-    print(f"{'pin.rnea, one call (median) [us]':<58} {rnea_us:14.3f}")
-    print(f"{'batched engine, per case-study sample (median) [us]':<58} {per_sample_us:14.3f}")
-    print(f"{'  ratio to one RNEA call':<58} {per_sample_us / rnea_us:14.2f}")
-    print(f"{'reference path (Pinocchio per sample), per sample [us]':<58} {reference_us:14.1f}")
-    print(f"{'  ratio to one RNEA call':<58} {reference_us / rnea_us:14.1f}")
-
-    sizes = [100_001] if args.quick else [100_001, 1_000_001]  # dt = t_end / (n - 1) divides t_switch
-    for size in sizes:
-        for jobs in jobs_list:
-            label = f"throughput, {size:.0e} samples, --jobs {jobs} [samples/s]"
-            print(f"{label:<58} {_throughput(size, jobs):14.0f}")
-        print(f"{f'  peak traced memory, {size:.0e} samples, serial [MB]':<58} {_peak_memory(size):14.1f}")
-    with tempfile.TemporaryDirectory() as tmp:
-        size = sizes[0]
-        t0 = time.perf_counter()
-        stream_case_study_table(iter_case_study(_config_with_samples(size), jobs=1), Path(tmp) / "case_study.csv")
-        rate = size / (time.perf_counter() - t0)
-        print(f"{f'streamed to CSV, {size:.0e} samples, --jobs 1 [samples/s]':<58} {rate:14.0f}")
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"{'peak RSS, this process / largest worker [MB]':<58} {rss:8.0f} / {child:.0f}")
-    print(f"per_sample_us={per_sample_us:.3f} rnea_us={rnea_us:.3f} ratio={per_sample_us / rnea_us:.3f}")
+    if args.phases:
+        print(json.dumps(_phases(args.phases)))
+        return 0
+    if args.render_readme:
+        data = json.loads(args.json.read_text(encoding="utf-8"))
+        args.render_readme.write_text(render_readme(args.render_readme, data), encoding="utf-8")
+        return 0
+    if args.repeat < 5:
+        parser.error("--repeat must be >= 5: every line is a median with its spread")
+    data = measure(args)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    if args.readme:
+        args.readme.write_text(render_readme(args.readme, data), encoding="utf-8")
+    print(data["last_line"])
     return 0
 
 

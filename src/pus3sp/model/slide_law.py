@@ -185,7 +185,7 @@ def classify_samples(
     still = np.abs(dd) <= rate_tol
     at_d0 = (np.abs(d - law.d0) <= length_tol) & still
     at_stop = (np.abs(d - d_end) <= length_tol) & still
-    # the rules in order: the first that applies decides (np.select)
+    # the rules in order: the first that applies decides
     beyond = d > law.d0 + length_tol
     through = ~beyond & (d < d_end - length_tol)
     free = ~beyond & ~through
@@ -203,23 +203,25 @@ def classify_samples(
         stop_ok = (stop_margin >= -force_tol) & ((ddd >= -rate_tol) | (stop_margin > force_tol))
         spring_err = np.abs(Fw - law.spring_force(d))
         spring_ok = spring_err <= force_tol
-    cases = [beyond, through, pulls, locked, leaving, stop, spring]
-    regime = np.select(cases, [_SPRING, _END_STOP, _LOCKED, _LOCKED, _SPRING, _END_STOP, _SPRING])
-    margin = np.select(
-        cases,
-        [-np.inf, -np.inf, -np.inf, lock_margin, np.where(leave_ok, np.inf, -leave_err), stop_margin, -spring_err],
-    )
-    consistent = np.select(cases[3:], [lock_ok, leave_ok, stop_ok, spring_ok], False) & determined
-    ok = np.select(cases[3:], [lock_ok, leave_ok, stop_ok, spring_ok], False)
-    reason = np.select(
-        cases,
-        [0, 1, 2, np.where(ok, 3, 4), np.where(ok, 5, 6), np.where(ok, 7, 8), np.where(ok, 9, 10)],
-    )
+    case = through.astype(np.intp)  # the rules are exclusive: each sample's rule number (beyond: 0)
+    for k, rule in enumerate((pulls, locked, leaving, stop, spring), start=2):
+        case += k * rule
+    ok = (locked & lock_ok) | (leaving & leave_ok) | (stop & stop_ok) | (spring & spring_ok)
+    consistent = ok & determined
+    margin = np.full(t.shape, -np.inf)
+    np.copyto(margin, lock_margin, where=locked)
+    np.copyto(margin, np.where(leave_ok, np.inf, -leave_err), where=leaving)
+    np.copyto(margin, stop_margin, where=stop)
+    np.copyto(margin, -spring_err, where=spring)
+    regime = _CASE_REGIME[case]
+    reason = _CASE_REASON[case] + (~ok & (case >= 3))
     reason[~determined] = 11
     return LawClassification(t, _texts(_REGIMES, regime), consistent, determined, margin, _texts(_REASONS, reason))
 
 
 _LOCKED, _SPRING, _END_STOP = 0, 1, 2
+_CASE_REGIME = np.array([_SPRING, _END_STOP, _LOCKED, _LOCKED, _SPRING, _END_STOP, _SPRING])
+_CASE_REASON = np.array([0, 1, 2, 3, 5, 7, 9])  # the reason of each rule when it holds (+1: when violated)
 _REGIMES = np.array([Regime.LOCKED.value, Regime.SPRING.value, Regime.END_STOP.value])
 _REASONS = np.array(
     [
@@ -241,9 +243,9 @@ _REASONS = np.array(
 
 def _texts(names: np.ndarray, codes: np.ndarray) -> np.ndarray:
     """names[codes] as a string array as wide as its longest entry."""
-    out = names[codes]
-    width = max((len(names[c]) for c in np.unique(codes)), default=1)
-    return out.astype(f"<U{width}")
+    present = np.bincount(codes, minlength=names.size) > 0
+    width = max((len(names[c]) for c in np.flatnonzero(present)), default=1)
+    return names.astype(f"<U{width}")[codes]
 
 
 def classify_inverse_dynamics(law: SlideLaw, ft, motion) -> LawClassification:

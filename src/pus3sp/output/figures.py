@@ -347,6 +347,13 @@ def render_regime(
     fmt: str = "png",
     dpi: int = DEFAULT_DPI,
 ) -> bytes:
+    """:func:`regime_figure` as bytes."""
+    return encode(regime_figure(cols, law, events, title, dpi), fmt, dpi)
+
+
+def regime_figure(
+    cols: dict[str, np.ndarray], law: SlideLaw, events: Sequence[SimulationEvent], title: str, dpi: int = DEFAULT_DPI
+) -> Figure:
     """The slide's regime, its force Fw against F_pre and F_max, and d, over time. When a spike (the
     relock impact) dwarfs the rest, the force axes keep F_pre, F_max and the bulk of Fw readable and an
     inset shows the whole range."""
@@ -388,7 +395,7 @@ def render_regime(
     for a in ax:
         legend_outside(a)
     fig.suptitle(title)
-    return encode(fig, fmt, dpi)
+    return fig
 
 
 def render_shock(

@@ -4,7 +4,7 @@ dictionary.
 CSV (the default) is the package's one text format (:func:`csv_text`): floats as their shortest
 round-trip repr, non-finite values as empty cells, booleans as true/false. Parquet (``--format
 parquet``, through pyarrow) holds the same values in binary columns: float64 with nulls where the CSV
-has empty cells, int64 configurations, booleans, strings; each field carries its unit, frame and
+has empty cells, int64 configurations, booleans (the CSV's true/false), strings; each field carries its unit, frame and
 meaning from :data:`COLUMNS` in its metadata, and the file's schema metadata holds the whole column
 dictionary (``pus3sp.columns``, the JSON of ``case_study_columns.json``). Writing Parquet costs a
 small fraction of formatting CSV text: use it for long runs.
@@ -202,6 +202,8 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
         v = np.asarray(values)
         if v.dtype.kind == "f":
             arr = pa.array(v, mask=~np.isfinite(v))
+        elif v.dtype.kind in "OUS" and v.size and bool(np.all((v == "true") | (v == "false"))):
+            arr = pa.array(v == "true")  # the CSV's true/false as booleans
         elif v.dtype.kind in "OUS":
             arr = pa.array(v.astype(str).tolist(), type=pa.string())
         else:

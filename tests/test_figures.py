@@ -1,0 +1,103 @@
+"""Figures: legends beside the data, curves decimated without losing spikes, the formats and resolution
+asked for, Fig. 8, and a regime plot that keeps F_pre and F_max readable beside the relock spike."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pus3sp import cli
+from pus3sp.model.slide_law import SlideLaw
+from pus3sp.output import figures
+from pus3sp.output.figures import FIGURES, case_study_figure, envelope, regime_figure
+
+
+def test_an_envelope_keeps_every_bins_minimum_and_maximum(rng):
+    t = np.linspace(0.0, 1.0, 100_001)
+    y = np.sin(7 * t) + 0.01 * rng.standard_normal(t.size)
+    y[54_321] = 50.0  # a spike one sample wide
+    td, yd = envelope(t, y, 500)
+    assert td.size <= 2 * 500 + 2 and np.all(np.diff(td) >= 0)
+    assert yd.max() == 50.0 and yd.min() == y.min()
+    bins = np.minimum((t * 500).astype(int), 499)
+    for k in (0, 123, 271, 499):
+        sel = bins == k
+        got = yd[np.minimum((td * 500).astype(int), 499) == k]
+        assert got.max() == y[sel].max() and got.min() == y[sel].min()
+
+
+def test_an_envelope_keeps_nan_gaps_and_leaves_short_curves_alone():
+    t = np.linspace(0.0, 1.0, 10_000)
+    y = np.cos(t)
+    y[4000:4100] = np.nan
+    td, yd = envelope(t, y, 200)
+    gap = np.isnan(yd)
+    assert gap.any() and np.all((td[gap] >= t[4000]) & (td[gap] <= t[4099]))
+    assert not np.isnan(yd[td < t[4000]]).any() and not np.isnan(yd[td > t[4099]]).any()
+    short = envelope(t[:100], y[:100], 200)
+    assert np.array_equal(short[0], t[:100]) and np.array_equal(short[1], y[:100])
+
+
+def _overlaps(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+@pytest.mark.parametrize("name", list(FIGURES))
+def test_legends_sit_outside_the_axes(case_study, name):
+    """The legend's box on the canvas does not overlap any axes' data area."""
+    fig = case_study_figure(case_study, name)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        assert legend is not None
+        box = legend.get_window_extent(renderer)
+        for other in fig.axes:
+            assert not _overlaps(box, other.get_window_extent(renderer)), name
+
+
+def test_fig8_shows_the_rod_forces_and_the_middle_legs_moment(case_study):
+    fig = case_study_figure(case_study, "fig8_rod_forces_and_middle_leg_moment.png")
+    top, bottom = fig.axes[:2]
+    assert len([line for line in top.get_lines() if line.get_label().startswith("$f_")]) == 3
+    moments = {line.get_label()[:4] for line in bottom.get_lines() if line.get_label().startswith("$M")}
+    assert moments == {"$M_u", "$M_v"}
+
+
+@pytest.mark.parametrize(("fmt", "magic"), [("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_case_study_figures_in_the_format_asked_for(tmp_path, fmt, magic):
+    out = tmp_path / fmt
+    assert cli.main(["case-study", "--engine", "fast", "--dt", "0.05", "--figure-format", fmt, "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir() if p.name.startswith("fig"))
+    assert names == sorted(figures.figure_names(fmt))
+    assert all((out / n).read_bytes().startswith(magic) for n in names)
+
+
+def test_dpi_sets_the_png_resolution(case_study):
+    import struct
+
+    sizes = []
+    for dpi in (60, 120):
+        png = figures.encode(case_study_figure(case_study, "fig3_driving_forces_config1.png", dpi), "png", dpi)
+        sizes.append(struct.unpack(">II", png[16:24]))
+    assert sizes[1][0] == 2 * sizes[0][0] and sizes[1][1] == 2 * sizes[0][1]
+
+
+def test_the_regime_plot_keeps_the_preload_and_the_end_stop_readable_beside_a_spike():
+    law = SlideLaw(d0=0.15, K=1000.0, F_pre=40.0, F_max=120.0)
+    t = np.linspace(0.0, 0.6, 6001)
+    Fw = 30.0 + 60.0 * np.sin(10 * t) ** 2
+    Fw[4000] = 5000.0  # the relock impact
+    cols = {"t_s": t, "regime": np.full(t.size, "locked"), "Fw_N_Q": Fw, "d_m": np.full(t.size, 0.15)}
+    fig = regime_figure(cols, law, [], "spike")
+    force_ax = fig.axes[1]
+    lo, hi = force_ax.get_ylim()
+    assert lo < law.F_pre and law.F_max < hi < 1000.0  # the lines and the bulk of Fw fill the axes
+    inset = [a for a in fig.axes if a not in fig.axes[:3]]
+    assert len(inset) == 1 and inset[0].get_ylim()[1] >= 5000.0  # the whole range, spike included
+
+
+def test_parallel_rendering_gives_the_bytes_of_serial_rendering(case_study, monkeypatch):
+    parallel = figures.render_figures(case_study)
+    monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
+    assert figures.render_figures(case_study) == parallel
