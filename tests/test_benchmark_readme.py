@@ -6,7 +6,13 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(
+    not (ROOT / "docs" / "benchmark.json").exists(),
+    reason="no committed benchmark results: run python scripts/benchmark.py --readme README.md",
+)
 
 
 def _benchmark():

@@ -93,7 +93,7 @@ def test_the_regime_plot_keeps_the_preload_and_the_end_stop_readable_beside_a_sp
     force_ax = fig.axes[1]
     lo, hi = force_ax.get_ylim()
     assert lo < law.F_pre and law.F_max < hi < 1000.0  # the lines and the bulk of Fw fill the axes
-    inset = [a for a in fig.axes if a not in fig.axes[:3]]
+    inset = force_ax.child_axes
     assert len(inset) == 1 and inset[0].get_ylim()[1] >= 5000.0  # the whole range, spike included
 
 
