@@ -318,6 +318,30 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 
 
+def _add_inverse_dynamics(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "inverse-dynamics",
+        help="the forces of any platform motion given as a CSV file",
+        description="Inverse dynamics along a platform motion read from a CSV file with columns t_s, phi1_rad, "
+        "phi2_rad, phi3_rad, d_m (Z-Y-Z angles [rad], slide length [m]), optionally config (1 or 2, default 1) "
+        "and the derivatives dphi1_rad_s..dphi3_rad_s, dd_m_s, ddphi1_rad_s2..ddphi3_rad_s2, ddd_m_s2 (all or "
+        "none: without them a quintic spline supplies them, and the run reports the error estimate). Writes "
+        "inverse_dynamics.csv with the case study's columns, inverse_dynamics_columns.json, summary.json and the "
+        "figures.",
+    )
+    p.add_argument("--motion", metavar="FILE", required=True, help="the motion as CSV (columns above)")
+    p.add_argument("--config", metavar="FILE", help="TOML file with the [mechanism] table (default: the prototype)")
+    p.add_argument("--out", metavar="DIR", default="out/inverse_dynamics", help="output folder (default: %(default)s)")
+    p.add_argument(
+        "--engine",
+        choices=("reference", "fast"),
+        default="reference",
+        help="reference: Pinocchio (any rod mass); fast: the batched engine (massless rods)",
+    )
+    _add_output_formats(p)
+    p.set_defaults(func=_handler("pus3sp.commands.inverse_dynamics:run_inverse_dynamics"))
+
+
 def _add_workspace(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "workspace",
@@ -505,6 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (
         _add_case_study,
+        _add_inverse_dynamics,
         _add_urdf,
         _add_mjcf,
         _add_view,

@@ -5,15 +5,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pus3sp.studies.case_study import CaseStudyResult
 from pus3sp.studies.sizing import sizing_rows
 
 
 def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[Path], elapsed_s: float) -> None:
     f = result.forces
+    switches = ", ".join(f"{x:g}" for x in f.t[1:][np.diff(f.config) != 0]) or "none"
+    what = "case study" if "paper_claims" in summary else "inverse dynamics"
     print(
-        f"pus3sp case study: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
-        f"switch at {result.config.case_study.t_switch:g} s (computed in {elapsed_s:.1f} s)"
+        f"pus3sp {what}: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
+        f"switch at {switches} s (computed in {elapsed_s:.1f} s)"
     )
     print()
     print(f"{'quantity [N]':<12} {'config 1 min':>13} {'config 1 max':>13} {'config 2 min':>13} {'config 2 max':>13}")
@@ -35,10 +39,11 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
         band = f", flagged band {s['band_s'][0]:.3f}-{s['band_s'][1]:.3f} s" if "band_s" in s else ""
         print(f"  t = {s['t_s']:.9f} s  {s['kind']:<9} config {s['config']}{band}")
     print()
-    print("paper's claims (section 3):")
-    for c in summary["paper_claims"]:
-        verdict = "n/a  " if c["holds"] is None else ("true " if c["holds"] else "false")
-        print(f"  [{verdict}] {c['claim']}")
+    if "paper_claims" in summary:
+        print("paper's claims (section 3):")
+        for c in summary["paper_claims"]:
+            verdict = "n/a  " if c["holds"] is None else ("true " if c["holds"] else "false")
+            print(f"  [{verdict}] {c['claim']}")
     print()
     print(
         f"max residuals: dynamics {summary['max_dynamics_residual_N']:.2e} N, loop "

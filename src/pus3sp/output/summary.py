@@ -97,27 +97,13 @@ def _holds(verdict: bool, *inputs: float) -> bool | None:
     return None if any(not np.isfinite(x) for x in inputs) else bool(verdict)
 
 
-def build_summary(result: CaseStudyResult) -> dict[str, Any]:
-    """The summary as a JSON-ready dict."""
+def _case_study_claims(
+    result: CaseStudyResult, regular: np.ndarray, calm: np.ndarray
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The jumps at the switch and the paper's section-3 claims checked on a case-study run."""
     f = result.forces
     p = result.config.mechanism
     cs = result.config.case_study
-    regular = f.determined & (f.singular != "parallel")
-    cols = _columns(f)
-
-    def ranges_of(mask: np.ndarray) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for cfg in (1, 2):
-            sel = mask & (f.config == cfg)
-            if sel.any():
-                out[f"config{cfg}"] = {
-                    name: [_round(_min(cols[name][sel])), _round(_max(cols[name][sel]))] for name in RANGE_COLUMNS
-                }
-        return out
-
-    ranges = ranges_of(regular)
-    calm = f.well_conditioned(TOL)
-    ranges_calm = ranges_of(regular & calm)
     if result.at_switch is None:
         raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
     left, right = result.at_switch
@@ -126,20 +112,6 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         name: {"left": _round(lc[name][0]), "right": _round(rc[name][0]), "jump": _round(rc[name][0] - lc[name][0])}
         for name in RANGE_COLUMNS
     }
-
-    bands = []
-    for s in f.singularities:
-        entry: dict[str, Any] = {
-            "t_s": _round(s.t_s),
-            "kind": str(s.kind),
-            "config": s.config,
-            "inconsistency": _round(s.inconsistency),
-        }
-        if s.kind in ("parallel", "indeterminate"):
-            band = band_of(s, f.t, f.singular, f.config)
-            if band is not None:
-                entry["band_s"] = [_round(band[0]), _round(band[1])]
-        bands.append(entry)
 
     c1 = regular & (f.config == 1)
     c2 = regular & (f.config == 2)
@@ -244,6 +216,50 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
             },
         }
     )
+    return jumps, claims
+
+
+def build_summary(result: CaseStudyResult, claims: bool = True) -> dict[str, Any]:
+    """The summary as a JSON-ready dict.
+
+    ``claims``: a case-study run also gets the jumps at the switch and the paper's section-3 claims (they
+    need ``result.at_switch``); any other motion gets the keys that apply to every run.
+    """
+    f = result.forces
+    p = result.config.mechanism
+    cs = result.config.case_study
+    regular = f.determined & (f.singular != "parallel")
+    cols = _columns(f)
+
+    def ranges_of(mask: np.ndarray) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for cfg in (1, 2):
+            sel = mask & (f.config == cfg)
+            if sel.any():
+                out[f"config{cfg}"] = {
+                    name: [_round(_min(cols[name][sel])), _round(_max(cols[name][sel]))] for name in RANGE_COLUMNS
+                }
+        return out
+
+    ranges = ranges_of(regular)
+    calm = f.well_conditioned(TOL)
+    ranges_calm = ranges_of(regular & calm)
+    case_study = claims and result.at_switch is not None
+    jumps, claim_list = _case_study_claims(result, regular, calm) if case_study else ({}, [])
+    bands = []
+    for s in f.singularities:
+        entry: dict[str, Any] = {
+            "t_s": _round(s.t_s),
+            "kind": str(s.kind),
+            "config": s.config,
+            "inconsistency": _round(s.inconsistency),
+        }
+        if s.kind in ("parallel", "indeterminate"):
+            band = band_of(s, f.t, f.singular, f.config)
+            if band is not None:
+                entry["band_s"] = [_round(band[0]), _round(band[1])]
+        bands.append(entry)
+
     law = classify_inverse_dynamics(SlideLaw.from_params(p), f, result.motion)
     bad = law.determined & ~law.consistent
     joint_law = {
@@ -264,8 +280,7 @@ def build_summary(result: CaseStudyResult) -> dict[str, Any]:
         "ranges_well_conditioned_samples (cond < threshold) do not",
         "singularities": bands,
         "parallel_band_cond_threshold": TOL.band_cond,
-        "jumps_at_switch": {"t_s": cs.t_switch, **jumps},
-        "paper_claims": claims,
+        **({"jumps_at_switch": {"t_s": cs.t_switch, **jumps}, "paper_claims": claim_list} if case_study else {}),
         "joint_law": joint_law,
         "sizing": actuator_sizing(f, slider_rates(result.mechanism, result.motion)[0], p.F_pre, TOL),
         "max_dynamics_residual_N": _round(_max(f.dynamics_residual[regular])),

@@ -254,12 +254,15 @@ def table_bytes(
     return csv_text(dict(cols)) if fmt == "csv" else parquet_bytes(cols, meta)
 
 
-def render_case_study_table(result: CaseStudyResult, fmt: str = "csv") -> dict[str, str | bytes]:
-    """``case_study.csv`` (or ``.parquet``) and ``case_study_columns.json``, by file name (nothing is written)."""
+def render_case_study_table(
+    result: CaseStudyResult, fmt: str = "csv", stem: str = "case_study"
+) -> dict[str, str | bytes]:
+    """``<stem>.csv`` (or ``.parquet``) and ``<stem>_columns.json``, by file name (nothing is written); the
+    stem is ``case_study`` for the case study, ``inverse_dynamics`` for a motion from a file."""
     _check_format(fmt)
     cols = case_study_rows(result)
     table: str | bytes = format_csv(cols) if fmt == "csv" else _checked_parquet(cols)
-    return {TABLE_NAMES[fmt]: table, "case_study_columns.json": columns_json()}
+    return {f"{stem}.{fmt}": table, f"{stem}_columns.json": columns_json()}
 
 
 def _checked_parquet(cols: dict[str, np.ndarray]) -> bytes:
