@@ -14,11 +14,12 @@ At an instant t_s where A loses rank:
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
-from pus3sp.errors import InputError
+from pus3sp.errors import InputError, SingularityError
 
 
 class SingularKind(str, Enum):
@@ -48,16 +49,29 @@ class SingularKind(str, Enum):
 NO_FORCE_KINDS = (SingularKind.PARALLEL, SingularKind.UNRESOLVED, SingularKind.INDETERMINATE)
 
 
-def inconsistency(A: np.ndarray, b: np.ndarray, rcond: float, min_nullity: int = 1) -> float:
-    """|M^T b| / |b| for the left null space M of A (at least ``min_nullity`` smallest directions)."""
+def inconsistency(
+    A: np.ndarray, b: np.ndarray, rcond: float, min_nullity: int = 1, max_rank: int | None = None
+) -> float:
+    """|M^T b| / |b| for the left null space M of A (at least ``min_nullity`` smallest directions).
+
+    ``max_rank``: the rank is at most this (default ``A.shape[0] - min_nullity``); for a system whose
+    regular rank r0 is below its size (redundant unknowns) pass r0 - 1.
+    """
     U, s, _ = np.linalg.svd(A)
-    rank = min(int(np.sum(s > rcond * s[0])), A.shape[0] - min_nullity)
+    cap = A.shape[0] - min_nullity if max_rank is None else max_rank
+    rank = min(int(np.sum(s > rcond * s[0])), cap)
     nb = np.linalg.norm(b)
     return float(np.linalg.norm(U[:, rank:].T @ b) / nb) if nb > 0 else 0.0
 
 
 def removable_limit(
-    A0: np.ndarray, b0: np.ndarray, dA: np.ndarray, db: np.ndarray, rcond: float, min_nullity: int = 1
+    A0: np.ndarray,
+    b0: np.ndarray,
+    dA: np.ndarray,
+    db: np.ndarray,
+    rcond: float,
+    min_nullity: int = 1,
+    max_rank: int | None = None,
 ) -> np.ndarray:
     """Limit of x(t) = A(t)^-1 b(t) at a removable singularity t_s.
 
@@ -67,13 +81,17 @@ def removable_limit(
         rcond: relative threshold for the rank of A0.
         min_nullity: treat at least this many smallest singular directions as null (for a sample
             that is only numerically close to t_s).
+        max_rank: the rank is at most this (default ``A0.shape[1] - min_nullity``); for a system
+            with redundant unknowns (regular rank r0 below the number of unknowns) pass r0 - 1:
+            the redundant directions then stay at their minimum-norm value.
 
     Raises:
         np.linalg.LinAlgError: M^T dA N is singular (the crossing is not first-order: a higher-order
             expansion would be needed).
     """
     U, s, Vt = np.linalg.svd(A0)
-    rank = min(int(np.sum(s > rcond * s[0])), A0.shape[1] - min_nullity)
+    cap = A0.shape[1] - min_nullity if max_rank is None else max_rank
+    rank = min(int(np.sum(s > rcond * s[0])), cap)
     Ur, sr, Vr = U[:, :rank], s[:rank], Vt[:rank].T
     N, M = Vt[rank:].T, U[:, rank:]
     x_p = Vr @ ((Ur.T @ b0) / sr)
@@ -107,3 +125,106 @@ def refine_sign_change(
         else:
             t_hi = mid
     return 0.5 * (t_lo + t_hi)
+
+
+def refine_root(
+    value_at: Callable[[float], float],
+    t_lo: float,
+    t_hi: float,
+    f_lo: float,
+    f_hi: float,
+    tol: float = 1e-9,
+    max_iter: int = 100,
+) -> float:
+    """A zero of a continuous scalar f(t) with f(t_lo) = f_lo and f(t_hi) = f_hi of opposite signs (e.g. a
+    determinant along a trajectory), by the Illinois variant of regula falsi: superlinear for a simple
+    zero, never leaving the bracket. Returns the midpoint of the final bracket (width <= tol) or a point
+    where f is exactly 0."""
+    if not f_lo * f_hi < 0.0:
+        raise InputError(f"no sign change between t = {t_lo} and {t_hi}")
+    side = 0
+    for _ in range(max_iter):
+        if t_hi - t_lo <= tol:
+            break
+        t = (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo)
+        if not t_lo < t < t_hi:  # round-off at a tiny bracket: bisect
+            t = 0.5 * (t_lo + t_hi)
+        f = value_at(t)
+        if f == 0.0:
+            return t
+        if f * f_hi < 0.0:  # the zero lies in [t, t_hi]
+            t_lo, f_lo = t, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            t_hi, f_hi = t, f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+    return 0.5 * (t_lo + t_hi)
+
+
+@dataclass(frozen=True)
+class ChainSingularity:
+    """A singular instant of a closed chain's force system along a trajectory.
+
+    Attributes:
+        t_s: its time [s] (located to ``Tolerances.instant_s`` between samples, or a sample's time).
+        kind: what it is (:class:`SingularKind`).
+        inconsistency: |M^T b| / |b| there (M: the left null space of the singular system, b the
+            generalized forces the motion demands): ~0 for ``removable``; NaN when not evaluated.
+        band_s: for ``parallel`` (and ``indeterminate``) instants, the first and last time of the
+            flagged samples around it, or None.
+    """
+
+    t_s: float
+    kind: SingularKind
+    inconsistency: float
+    band_s: tuple[float, float] | None = None
+
+
+def derivative_stencil(t: float, t_span: tuple[float, float], h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (5,) and weights (5,) of a fourth-order finite-difference d/dt at t inside ``t_span``.
+
+    Central differences with step h where both sides fit, else the one-sided stencil towards the
+    inside with step 10 h (it amplifies round-off more; a larger step balances that).
+
+    Raises:
+        SingularityError: the span is too short for either stencil.
+    """
+    lo, hi = t_span
+    if lo <= t - 2 * h and t + 2 * h <= hi:
+        return t + h * np.array([-2.0, -1.0, 0.0, 1.0, 2.0]), np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
+    h = 10.0 * h
+    for side in (1.0, -1.0):
+        if lo <= t + side * 4 * h <= hi:
+            return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+    raise SingularityError(
+        f"cannot take the limit at the singular sample t = {t!r} s: the motion's span {t_span} s is too short "
+        "for a finite difference"
+    )
+
+
+def band_mask(t: np.ndarray, cond: np.ndarray, t_s: float, threshold: float) -> np.ndarray:
+    """(N,) True on the contiguous samples with cond > threshold around the instant t_s (the sample
+    nearest t_s and its neighbours on both sides while the condition stays above the threshold)."""
+    mask = np.zeros(t.size, dtype=bool)
+    k = int(np.argmin(np.abs(t - t_s)))
+    for step in (-1, 1):
+        j = k if step == 1 else k - 1
+        while 0 <= j < t.size and cond[j] > threshold:
+            mask[j] = True
+            j += step
+    return mask
+
+
+def dedupe_singularities(found: list[ChainSingularity], t: np.ndarray) -> list[ChainSingularity]:
+    """Sorted instants, one per kind within half a sample spacing."""
+    dt = float(np.min(np.diff(t))) if t.size > 1 else 1.0
+    kept: list[ChainSingularity] = []
+    for s in sorted(found, key=lambda s: (s.t_s, s.kind.value)):
+        if kept and abs(s.t_s - kept[-1].t_s) < 0.5 * dt and s.kind == kept[-1].kind:
+            continue
+        kept.append(s)
+    return kept

@@ -1,10 +1,15 @@
 """Reference engine: the inverse dynamics of the 3PUS-S(P) on Pinocchio, sample by sample.
 
-For each sample, the generic closed-chain path (:mod:`pus3sp.closedchain`): the tree's state from
-the platform motion (two kinematic passes: Jacobians at q, drifts at (q, v)), one RNEA pass, and the
-force balance A x = b with A = [S^T J^T] (13 x 13), b = RNEA - tau_spring, x = (u, lambda). The
-systems of all samples are then solved together by a batched SVD, which reveals their rank. Rods
-may carry mass (the batched engine, :mod:`pus3sp.dynamics.batched`, is exact for massless rods only).
+The generic closed-chain path of :mod:`pus3sp.closedchain` along the whole motion: the middle leg's
+joints (S_rx, S_ry, S_rz, slide) follow from the platform's motion and are the independent joints;
+the legs' joints are completed by :func:`~pus3sp.closedchain.trajectory.complete_states` (Newton on
+the closure from the closed-form leg inverse kinematics, then the linear closures J v = 0,
+J a + gamma = 0), one
+RNEA pass per sample gives the force balance A x = b with A = [S^T J^T] (13 x 13), b = RNEA -
+tau_spring, x = (u, lambda), and the systems of all samples are solved together
+(:func:`~pus3sp.closedchain.forces.force_systems`; ill-conditioned samples by a rank-revealing SVD).
+Rods may carry mass (the batched engine, :mod:`pus3sp.dynamics.batched`, is exact for massless rods
+only).
 
 Unknown generalized forces: the three actuators P1..P3 and the slide. The slide's generalized force
 u_s is the force along w on the platform that its joint must carry:
@@ -27,10 +32,17 @@ from collections.abc import Callable
 import numpy as np
 
 from pus3sp.closedchain.dynamics import force_system as chain_force_system
-from pus3sp.closedchain.dynamics import solve_rank_revealing
+from pus3sp.closedchain.forces import ForceSystems, force_systems, solve_systems
 from pus3sp.closedchain.singular import inconsistency, refine_sign_change, removable_limit
 from pus3sp.closedchain.state import Workspace
-from pus3sp.dynamics.kinematics import LegKinematics, platform_tree_state, tree_configurations
+from pus3sp.closedchain.trajectory import JointMotion, complete_states
+from pus3sp.dynamics.kinematics import (
+    LegKinematics,
+    PlatformKinematics,
+    middle_leg_angles,
+    platform_kinematics,
+    tree_configurations,
+)
 from pus3sp.dynamics.results import ClosureMeasure, ForceTrajectory, SingularInstant, SingularKind
 from pus3sp.dynamics.singularities import (
     dedupe_instants,
@@ -42,7 +54,7 @@ from pus3sp.dynamics.singularities import (
 )
 from pus3sp.dynamics.wrench import wrench_condition, wrench_matrix
 from pus3sp.errors import ClosureError, SingularityError
-from pus3sp.model.mechanism import Mechanism
+from pus3sp.model.mechanism import MIDDLE_JOINTS, SLIDE_JOINT, Mechanism
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -70,60 +82,96 @@ def force_system(
     return system.A, system.b
 
 
+MIDDLE_LEG = (*MIDDLE_JOINTS, SLIDE_JOINT)
+
+
+def middle_leg_motion(mech: Mechanism, motion: PlatformMotion, pk: PlatformKinematics | None = None) -> JointMotion:
+    """The motion of the middle leg's joints (S_rx, S_ry, S_rz, slide) that realises a platform motion.
+
+    The chain S_rx-S_ry-S_rz has R = Rx(qx) Ry(qy) Rz(qz) and the angular velocity
+    omega = E(q) q' with E = [x, Rx y, Rx Ry z] (joint axes in {O}); so q' = E^-1 omega and
+    q'' = E^-1 (alpha - qx' qy' (x cross Rx y) - qz' (omega_xy cross Rx Ry z)), omega_xy = qx' x + qy' Rx y.
+    The slide's value is d - d0 (its rates d', d'').
+    """
+    pk = platform_kinematics(motion, mech.params) if pk is None else pk
+    ang = middle_leg_angles(pk.R)
+    n = len(motion)
+    cx, sx, cy, sy = np.cos(ang[:, 0]), np.sin(ang[:, 0]), np.cos(ang[:, 1]), np.sin(ang[:, 1])
+    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), (n, 3))
+    ey = np.stack([np.zeros(n), cx, sx], axis=1)  # Rx y
+    ez = np.stack([sy, -sx * cy, cx * cy], axis=1)  # Rx Ry z
+    E = np.stack([ex, ey, ez], axis=2)
+    dq = np.linalg.solve(E, pk.omega[..., None])[..., 0]
+    w_xy = dq[:, :1] * ex + dq[:, 1:2] * ey
+    bias = dq[:, :1] * dq[:, 1:2] * np.cross(ex, ey) + dq[:, 2:3] * np.cross(w_xy, ez)
+    ddq = np.linalg.solve(E, (pk.alpha - bias)[..., None])[..., 0]
+    q = np.column_stack([ang, motion.d - mech.params.d0])
+    v = np.column_stack([dq, motion.dd])
+    a = np.column_stack([ddq, motion.ddd])
+    return JointMotion(MIDDLE_LEG, motion.t, q, v, a)
+
+
+def middle_leg_law(mech: Mechanism, law: MotionLaw, t: np.ndarray | None = None) -> JointMotion:
+    """:func:`middle_leg_motion` of a platform motion law, sampled at t (default the law's own samples),
+    with the law itself (for limits and the location of singular instants between samples)."""
+
+    def joint_law(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        jm = middle_leg_motion(mech, law(np.asarray(tt, dtype=float)))
+        return jm.q, jm.v, jm.a
+
+    times = law.sample(t).t
+    return JointMotion.from_function(MIDDLE_LEG, times, joint_law)
+
+
 class _Systems:
     """The per-sample force systems of a motion: A (N, 13, 13), b (N, 13), the slide wrench map
-    (base (N, 6), cut (N, 6, 9)), the closure residuals (N, 3)."""
+    (base (N, 6), cut (N, 6, 9)), the closure residuals (N, 3), and the solutions x (N, 13)."""
 
     def __init__(
         self,
         mech: Mechanism,
-        ws: Workspace,
         motion: PlatformMotion,
         progress: Progress | None = None,
         tol: Tolerances = DEFAULT_TOLERANCES,
     ) -> None:
         q, legs, pk = tree_configurations(mech, motion)
         self.q, self.legs, self.pk = q, legs, pk
-        n, nv, nc = len(motion), mech.chain.model.nv, mech.chain.nc
-        self.A = np.empty((n, nv, nv))
-        self.b = np.empty((n, nv))
-        self.base = np.empty((n, 6))
-        self.cut = np.empty((n, 6, nc))
-        self.loop = np.empty((n, 3))
         slide = mech.slide_joint_id
-        for k in range(n):
-            state, a = platform_tree_state(mech, ws, q[k], pk.omega[k], pk.alpha[k], pk.dQ[k], pk.ddQ[k])
-            system = chain_force_system(
-                state,
-                a,
-                mech.i_unknown,
-                wrench_joints=(slide,),
-                tau_known=_tau_known(mech, int(motion.config[k]), float(motion.d[k])),
+        joints = middle_leg_motion(mech, motion, pk)
+        # Every sample's Newton iteration starts from the closed-form leg inverse kinematics (exact to
+        # round-off, so it ends at once; any motion, however coarsely sampled, stays on its branch).
+        states = complete_states(mech.chain, joints, q_guess=q, placements=(slide,), tol=tol)
+        tau_known = np.zeros((len(motion), mech.chain.model.nv))
+        cfg2 = motion.config == 2
+        tau_known[cfg2, mech.i_slide] = mech.slide_law.spring_force(motion.d[cfg2])
+        systems: ForceSystems = force_systems(states, mech.i_unknown, tau_known=tau_known, wrench_joints=(slide,))
+        self.systems = systems
+        self.A = systems.A()
+        self.b = systems.b
+        self.base, self.cut = systems.wrench_base[slide], systems.wrench_cut[slide]
+        self.loop = states.closure_residual
+        bad = np.flatnonzero(np.max(self.loop, axis=1) > tol.loop)
+        if bad.size:
+            k = int(bad[0])
+            raise ClosureError(
+                f"the state at t = {float(motion.t[k])!r} s is off the loop closure (|phi| = {self.loop[k, 0]:.2e} "
+                f"m, |J v| = {self.loop[k, 1]:.2e}, |J a + gamma| = {self.loop[k, 2]:.2e}): does the "
+                "model match the parameters?"
             )
-            assert state.v is not None and state.gamma is not None
-            self.A[k], self.b[k] = system.A, system.b
-            self.base[k], self.cut[k] = system.wrench_base[slide], system.wrench_cut[slide]
-            self.loop[k] = (
-                np.max(np.abs(state.loop_residual)),
-                np.max(np.abs(state.J @ state.v)),
-                np.max(np.abs(state.J @ a + state.gamma)),
-            )
-            if np.max(self.loop[k]) > tol.loop:
-                raise ClosureError(
-                    f"the state at t = {float(motion.t[k])!r} s is off the loop closure (|phi| = {self.loop[k, 0]:.2e} "
-                    f"m, |J v| = {self.loop[k, 1]:.2e}, |J a + gamma| = {self.loop[k, 2]:.2e}): does the "
-                    "model match the parameters?"
-                )
-            if progress is not None and (k % 250 == 0 or k == n - 1):
-                progress(k + 1, n)
+        if progress is not None:
+            progress(len(motion), len(motion))
+
+    def solve(self, tol: Tolerances) -> np.ndarray:
+        """x (N, 13) = (u, lambda) of every sample (least squares where the system is rank-deficient)."""
+        return solve_systems(self.systems, tol)
 
 
-def _systems_at(mech: Mechanism, ws: Workspace, law: MotionLaw, t: np.ndarray, config: np.ndarray | int) -> _Systems:
+def _systems_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarray | int) -> _Systems:
     mo = law(np.asarray(t, dtype=float))
     cfg = np.broadcast_to(np.asarray(config), mo.t.shape)
     if np.any(mo.config != cfg):
         mo = PlatformMotion(mo.t, mo.phi, mo.dphi, mo.ddphi, mo.d, mo.dd, mo.ddd, np.array(cfg))
-    return _Systems(mech, ws, mo)
+    return _Systems(mech, mo)
 
 
 def _as_samples(motion: MotionLaw | PlatformMotion, t: np.ndarray | None) -> tuple[MotionLaw | None, PlatformMotion]:
@@ -159,14 +207,13 @@ def inverse_dynamics(
     """
     law, samples = _as_samples(motion, t)
     check_locked_slide(samples, mech.params.d0)
-    ws = Workspace.for_chain(mech.chain)
     N = len(samples)
-    systems = _Systems(mech, ws, samples, progress, tol)
+    systems = _Systems(mech, samples, progress, tol)
     legs, pk = systems.legs, systems.pk
     W = wrench_matrix(mech.params, pk, legs)
     cond = wrench_condition(W)
     A, b = systems.A, systems.b
-    x, _, _ = solve_rank_revealing(A, b, tol.rcond)
+    x = systems.solve(tol)
     det_sign = np.linalg.slogdet(A)[0]
     singular = np.full(N, "", dtype=object)
     instants: list[SingularInstant] = []
@@ -184,7 +231,7 @@ def inverse_dynamics(
             assert law is not None
             times, weights = derivative_stencil(law, float(samples.t[n]), cfg, tol)
             use = weights != 0.0
-            around = _systems_at(mech, ws, law, times[use], cfg)
+            around = _systems_at(mech, law, times[use], cfg)
             around_cond = wrench_condition(wrench_matrix(mech.params, around.pk, around.legs))
             limit = None
             if not np.all(around_cond > tol.singular_cond):  # singular at an instant, not over an interval
@@ -205,7 +252,7 @@ def inverse_dynamics(
         if kind is not SingularKind.REMOVABLE:
             x[n] = np.nan  # no finite or no determined force: flagged, never a number
     instants += group_indeterminate(samples.t, samples.config, singular)
-    instants += _sign_change_instants(mech, ws, samples, law, det_sign, singular, tol)
+    instants += _sign_change_instants(mech, samples, law, det_sign, singular, tol)
     instants = dedupe_instants(instants, samples.t)
     flag_parallel_bands(instants, samples.t, cond, singular, tol.band_cond)
     return _trajectory(mech, samples, systems, x, cond, singular, instants, null_dir)
@@ -266,7 +313,6 @@ def _trajectory(
 
 def _sign_change_instants(
     mech: Mechanism,
-    ws: Workspace,
     samples: PlatformMotion,
     law: MotionLaw | None,
     det_sign: np.ndarray,
@@ -283,10 +329,10 @@ def _sign_change_instants(
             continue
 
         def sign_at(t: float, law: MotionLaw = law, cfg: int = cfg) -> float:
-            return float(np.linalg.slogdet(_systems_at(mech, ws, law, np.array([t]), cfg).A[0])[0])
+            return float(np.linalg.slogdet(_systems_at(mech, law, np.array([t]), cfg).A[0])[0])
 
         t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=tol.instant_s)
-        at = _systems_at(mech, ws, law, np.array([t_s]), cfg)
+        at = _systems_at(mech, law, np.array([t_s]), cfg)
         incons = inconsistency(at.A[0], at.b[0], tol.rcond)
         found.append(SingularInstant(t_s, kind_of(incons, tol), cfg, incons))
     return found

@@ -1,0 +1,1016 @@
+"""Closed-chain kinematics and inverse dynamics along a whole trajectory, batched over samples.
+
+This is the library's main path for any :class:`~pus3sp.closedchain.model.ClosedChain`:
+
+1. :class:`JointMotion`: the motion of a chosen set of *independent* joints (the actuated ones by
+   default): their values, velocities and accelerations at N sample times, and optionally a law
+   that evaluates them at any time (to take continuous limits and to locate singular instants).
+2. :func:`complete_states`: the consistent state (q, v, a) of the whole tree at every sample. The
+   closure phi(q) = 0 is solved by Newton's method for the dependent joints: sequentially on every
+   ``stride``-th sample, each warm-started from the previous ones by polynomial extrapolation, then
+   on all samples at once, warm-started by cubic Hermite interpolation between those solutions
+   (a sample that does not converge so is solved sequentially from its predecessor). Velocities
+   and accelerations follow from the linear closures J v = 0, J a + gamma = 0.
+3. :func:`trajectory_inverse_dynamics`: one RNEA pass per sample, then the force balance
+   ``[S^T J^T] (u, lambda) = RNEA(q, v, a) - tau_known`` solved for all samples together: the
+   generalized forces u of the unknown joints (actuators), every cut's wrench lambda, every
+   requested tree joint's wrench, the residuals, the rank and conditioning, and the singular
+   samples and instants classified (``removable`` with its continuous limit, ``parallel`` located
+   in time, ``indeterminate``; :mod:`pus3sp.closedchain.singular`). Cut-force components that no
+   motion can determine (a planar loop cut by a spherical joint) are named and left undetermined
+   (NaN), the actuator force still unique.
+
+Per sample only the Pinocchio passes that are needed run (Jacobians at q, their time variation at
+(q, v), RNEA at (q, v, a)) and their results are copied out; every linear solve is batched over the
+samples with numpy.
+
+Conventions (all arrays in {world} axes, SI units):
+  * cut point p_k of side k of a loop (link1: side 1, link2: side 2); residual phi = p1 - p2, and for
+    a ``fixed`` (weld) loop also the rotation vector log(R1 R2^T), shape (nc,);
+  * J = d phi / dq, shape (nc, nv): velocity of side 1 relative to side 2 (linear rows, then
+    angular rows for a weld);
+  * gamma: J a + gamma is the relative (classical) acceleration of the cut, shape (nc,);
+  * lambda: the wrench that link2's body exerts on link1's body at the cut: force [N] and, for a
+    weld, moment [N m] about the cut point; link2's body receives -lambda.
+
+Only joints with one degree of freedom (revolute, continuous, prismatic; fixed joints vanish) are
+supported in the tree here; model a free body by a chain of such joints.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
+
+from pus3sp.closedchain.model import ClosedChain
+from pus3sp.errors import ClosureError, ModelError, MotionError, SingularityError
+from pus3sp.motion.files import DerivativeErrors, spline_derivatives
+from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+#: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
+#: together from the interpolated guesses.
+STRIDE = 16
+MAX_NEWTON = 30
+MAX_POLISH = 4
+
+JointLaw = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+# --------------------------------------------------------------------------------------------------
+# The motion of the independent joints
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Values of the independent joints at N samples.
+
+    Attributes:
+        joints: names of the independent joints (one-dof), shape (k,).
+        t: sample times [s], shape (N,), in any order (the continuation runs in time order; a repeated
+            time is a jump, e.g. of a law's configuration); strictly increasing for a motion built
+            from samples.
+        q, v, a: joint values [rad or m], velocities and accelerations, each shape (N, k).
+        law: ``law(t) -> (q, v, a)`` at any times within ``[t[0], t[-1]]`` (shapes (M, k)), or None
+            (then a singular instant between samples is not located and a sample exactly on a
+            removable singularity raises :class:`~pus3sp.errors.SingularityError`).
+        derivative_errors: for motions whose derivatives came from a spline
+            (:meth:`from_samples`), the spline's error estimate per joint; else None.
+    """
+
+    joints: tuple[str, ...]
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    law: JointLaw | None = field(default=None, compare=False, repr=False)
+    derivative_errors: DerivativeErrors | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        t = np.asarray(self.t, dtype=float)
+        object.__setattr__(self, "t", t)
+        k = len(self.joints)
+        if t.ndim != 1 or t.size == 0:
+            raise MotionError(f"t has shape {t.shape}; expected (N,) with N >= 1")
+        if not np.all(np.isfinite(t)):
+            raise MotionError("sample times must be finite")
+        for name in ("q", "v", "a"):
+            x = np.asarray(getattr(self, name), dtype=float)
+            if x.ndim == 1 and k == 1:
+                x = x[:, None]
+            if x.shape != (t.size, k):
+                raise MotionError(
+                    f"{name} has shape {x.shape}; expected ({t.size}, {k}) for joints {list(self.joints)}"
+                )
+            if not np.all(np.isfinite(x)):
+                n, j = np.argwhere(~np.isfinite(x))[0]
+                raise MotionError(f"{name} of joint {self.joints[j]!r} is not finite at sample {n} (t = {t[n]!r} s)")
+            object.__setattr__(self, name, x)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def t_span(self) -> tuple[float, float]:
+        return float(self.t[0]), float(self.t[-1])
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a) at the times t (M,), each (M, k), from the law.
+
+        Raises:
+            SingularityError: the motion has no law.
+        """
+        if self.law is None:
+            raise SingularityError("this motion is given as samples only: it cannot be evaluated between them")
+        q, v, a = self.law(np.asarray(t, dtype=float))
+        return tuple(np.asarray(x, dtype=float).reshape(len(t), len(self.joints)) for x in (q, v, a))  # type: ignore[return-value]
+
+    def at(self, t: np.ndarray) -> JointMotion:
+        """The motion sampled at the times t (M,) (same law)."""
+        q, v, a = self.evaluate(t)
+        return JointMotion(self.joints, t, q, v, a, self.law)
+
+    @classmethod
+    def from_function(cls, joints: Sequence[str], t: np.ndarray, law: JointLaw) -> JointMotion:
+        """Sample a law ``law(t) -> (q, v, a)`` (each (M, k)) at the times t (N,)."""
+        t = np.asarray(t, dtype=float)
+        q, v, a = law(t)
+        return cls(tuple(joints), t, q, v, a, law)
+
+    @classmethod
+    def from_samples(
+        cls,
+        joints: Sequence[str],
+        t: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray | None = None,
+        a: np.ndarray | None = None,
+    ) -> JointMotion:
+        """A motion from samples; missing derivatives come from a quintic interpolating spline
+        (:func:`pus3sp.motion.files.spline_derivatives`), whose error estimate is kept.
+
+        Between samples the motion is the quintic Hermite interpolant of (q, v, a) at the samples
+        (``scipy.interpolate.BPoly.from_derivatives``): it passes through every sample's value,
+        velocity and acceleration exactly, and is twice continuously differentiable.
+        """
+        from scipy.interpolate import BPoly
+
+        joints = tuple(joints)
+        t = np.asarray(t, dtype=float)
+        q = np.asarray(q, dtype=float).reshape(t.size, len(joints))
+        errors = None
+        if v is None or a is None:
+            dq, ddq, errors = spline_derivatives(t, q)
+            v = dq if v is None else v
+            a = ddq if a is None else a
+        v = np.asarray(v, dtype=float).reshape(q.shape)
+        a = np.asarray(a, dtype=float).reshape(q.shape)
+        if t.size < 2:
+            return cls(joints, t, q, v, a, None, errors)
+        polys = [BPoly.from_derivatives(t, np.stack([q[:, j], v[:, j], a[:, j]], axis=1)) for j in range(len(joints))]
+
+        def law(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            tt = np.clip(np.asarray(tt, dtype=float), t[0], t[-1])
+            return tuple(np.stack([p(tt, nu) for p in polys], axis=-1) for nu in (0, 1, 2))  # type: ignore[return-value]
+
+        return cls(joints, t, q, v, a, law, errors)
+
+
+# --------------------------------------------------------------------------------------------------
+# Layout of a chain for batched evaluation
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where everything sits, for batched evaluation of the cut kinematics.
+
+    Sides are numbered 2 k (link1 of loop k) and 2 k + 1 (link2). ``side_slot`` indexes the placements
+    read per sample (slot 0: the universe, identity).
+    """
+
+    nq: int
+    nv: int
+    nc: int
+    K: int
+    six: np.ndarray  # (K,) bool: weld loops
+    lin_rows: np.ndarray  # (K, 3) rows of the linear residual of each loop
+    ang_rows: np.ndarray  # (K6, 3) rows of the angular residual of each weld loop
+    ang_loops: np.ndarray  # (K6,) the weld loops
+    read_joints: tuple[int, ...]  # joints whose placement is read per sample (slot i + 1)
+    side_slot: np.ndarray  # (2K,)
+    side_M: np.ndarray  # (2K, 4, 4) cut frame in its joint's frame
+    side_mask: np.ndarray  # (2K, nv) 1.0 on the columns of the joints supporting the side's body
+    side_cols: np.ndarray  # (2K, n_max) those columns, padded with nv (a zero column appended to J)
+    scatter: tuple[np.ndarray, np.ndarray]  # flat indices into (nc, nv + 1) of the link1 / link2 entries
+    q_of_v: np.ndarray  # (nv,) index in q of each coordinate
+    rub: np.ndarray  # (nv,) bool: continuous joint stored as (cos, sin) in q
+    scale: float  # a length of the mechanism [m] (for round-off floors)
+
+
+def _layout(chain: ClosedChain) -> _Layout:
+    model = chain.model
+    q_of_v = np.zeros(model.nv, dtype=int)
+    rub = np.zeros(model.nv, dtype=bool)
+    for j in range(1, model.njoints):
+        if model.nvs[j] != 1:
+            raise ModelError(
+                f"joint {model.names[j]!r} ({model.joints[j].shortname()}) has {model.nvs[j]} degrees of "
+                "freedom: the trajectory engine supports one-dof joints (revolute, continuous, prismatic); "
+                "model a free body by a chain of such joints"
+            )
+        q_of_v[model.idx_vs[j]] = model.idx_qs[j]
+        rub[model.idx_vs[j]] = model.nqs[j] == 2
+    K = len(chain.constraints)
+    six = np.array([int(c.residualSize()) == 6 for c in chain.constraints], dtype=bool)
+    sizes = np.where(six, 6, 3)
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+    lin_rows = offsets[:, None] + np.arange(3)
+    ang_loops = np.flatnonzero(six)
+    ang_rows = offsets[ang_loops][:, None] + 3 + np.arange(3)
+    joints: list[int] = []
+    side_joint = []
+    side_M = np.empty((2 * K, 4, 4))
+    for k, c in enumerate(chain.constraints):
+        for s, (j, M) in enumerate(((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement))):
+            side_joint.append(int(j))
+            side_M[2 * k + s] = M.homogeneous
+            if j != 0 and j not in joints:
+                joints.append(int(j))
+    slot = np.array([0 if j == 0 else joints.index(j) + 1 for j in side_joint], dtype=int)
+    mask = np.zeros((2 * K, model.nv))
+    for i, j in enumerate(side_joint):
+        for s in list(model.supports[j])[1:]:
+            mask[i, model.idx_vs[s]] = 1.0
+    n_max = max(1, int(mask.sum(axis=1).max()))
+    cols = np.full((2 * K, n_max), model.nv, dtype=int)
+    for i in range(2 * K):
+        c = np.flatnonzero(mask[i])
+        cols[i, : c.size] = c
+    # Flat positions in J (nc, nv + 1) of each side's (row, gathered column) entries, in the order
+    # Jlin[:, row, side, col] of the sides of one kind (link1 or link2).
+    flat = []
+    for first in (0, 1):
+        idx = np.empty((3, K, n_max), dtype=int)
+        for k in range(K):
+            idx[:, k, :] = lin_rows[k][:, None] * (model.nv + 1) + cols[2 * k + first][None, :]
+        flat.append(idx.reshape(-1))
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    scale = 1.0 + max(float(np.linalg.norm(data.oMi[j].translation)) for j in range(model.njoints))
+    return _Layout(
+        nq=model.nq,
+        nv=model.nv,
+        nc=int(sizes.sum()),
+        K=K,
+        six=six,
+        lin_rows=lin_rows,
+        ang_rows=ang_rows,
+        ang_loops=ang_loops,
+        read_joints=tuple(joints),
+        side_slot=slot,
+        side_M=side_M,
+        side_mask=mask,
+        side_cols=cols,
+        scatter=(flat[0], flat[1]),
+        q_of_v=q_of_v,
+        rub=rub,
+        scale=scale,
+    )
+
+
+def _to_q(L: _Layout, x: np.ndarray) -> np.ndarray:
+    """Configurations q (M, nq) from joint coordinates x (M, nv) (angles, positions)."""
+    if L.nq == L.nv and not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv)):
+        return x
+    q = np.empty((x.shape[0], L.nq))
+    plain = ~L.rub
+    q[:, L.q_of_v[plain]] = x[:, plain]
+    q[:, L.q_of_v[L.rub]] = np.cos(x[:, L.rub])
+    q[:, L.q_of_v[L.rub] + 1] = np.sin(x[:, L.rub])
+    return q
+
+
+def _from_q(L: _Layout, q: np.ndarray) -> np.ndarray:
+    """Joint coordinates x (M, nv) from configurations q (M, nq) (continuous joints unwrapped in time)."""
+    q = np.atleast_2d(q)
+    x = np.array(q[:, L.q_of_v], dtype=float)
+    if np.any(L.rub):
+        x[:, L.rub] = np.unwrap(np.arctan2(q[:, L.q_of_v[L.rub] + 1], q[:, L.q_of_v[L.rub]]), axis=0)
+    return x
+
+
+def _skew(p: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of p (..., 3), shape (..., 3, 3)."""
+    S = np.zeros((*p.shape, 3))
+    S[..., 0, 1], S[..., 0, 2] = -p[..., 2], p[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = p[..., 2], -p[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -p[..., 1], p[..., 0]
+    return S
+
+
+def _log3(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices R (..., 3, 3), shape (..., 3)."""
+    w = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    c = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    s = np.linalg.norm(w, axis=-1)
+    theta = np.arctan2(s, c)
+    factor = np.where(s > 1e-12, theta / np.where(s > 1e-12, s, 1.0), 1.0 + s**2 / 6.0)
+    return w * factor[..., None]
+
+
+@dataclass
+class _Kinematics:
+    """Cut kinematics of M configurations (see the module docstring)."""
+
+    p: np.ndarray  # (M, 2K, 3) world position of every cut point (sides 2k: link1, 2k + 1: link2)
+    phi: np.ndarray  # (M, nc)
+    J: np.ndarray  # (M, nc, nv)
+    Jlin: np.ndarray  # (M, 3, 2K, n_max) each side's point Jacobian on its columns (side_cols)
+    Jang: np.ndarray  # (M, 3, 2K, n_max) each side's angular Jacobian on its columns
+
+    def subset(self, keep: np.ndarray) -> _Kinematics:
+        return _Kinematics(self.p[keep], self.phi[keep], self.J[keep], self.Jlin[keep], self.Jang[keep])
+
+
+Placements = tuple[np.ndarray, np.ndarray]  # world rotations (M, n + 1, 3, 3), origins (M, n + 1, 3); slot 0: identity
+
+
+def _position_pass(chain: ClosedChain, L: _Layout, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, Placements]:
+    """One ``computeJointJacobians`` per configuration q (M, nq): the joint Jacobians (M, 6, nv) and the
+    world placements of the joints read (slot i + 1: ``L.read_joints[i]``)."""
+    model = chain.model
+    M = q.shape[0]
+    Jw = np.empty((M, 6, L.nv))
+    R, o = _placements(M, len(L.read_joints))
+    Rv, ov = _placement_views(data, L.read_joints)
+    Jview = data.J
+    cjj = pin.computeJointJacobians
+    for n in range(M):
+        cjj(model, data, q[n])
+        Jw[n] = Jview
+        R[n, 1:] = Rv
+        o[n, 1:] = ov
+    return Jw, (R, o)
+
+
+def _placements(M: int, n: int) -> Placements:
+    R = np.empty((M, n + 1, 3, 3))
+    R[:, 0] = np.eye(3)
+    o = np.empty((M, n + 1, 3))
+    o[:, 0] = 0.0
+    return R, o
+
+
+def _placement_views(data: pin.Data, joints: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Live views of the rotations and translations of ``data.oMi[j]``: they follow every pass run into
+    data (copying them is cheaper than reading the placements anew)."""
+    se3 = [data.oMi[j] for j in joints]
+    return [x.rotation for x in se3], [x.translation for x in se3]
+
+
+def _gather(L: _Layout, Jw: np.ndarray) -> np.ndarray:
+    """The columns of every side, (M, 6, 2K, n_max), from joint Jacobians (M, 6, nv) (padding: zeros)."""
+    return np.concatenate([Jw, np.zeros((Jw.shape[0], 6, 1))], axis=2)[:, :, L.side_cols]
+
+
+def _cut_kinematics(L: _Layout, Jw: np.ndarray, H: Placements) -> _Kinematics:
+    """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements H.
+
+    Each side's Jacobian is formed on the columns of the joints supporting it only (``side_cols``) and
+    scattered into the loop rows: J_side = [Jw_lin - p x Jw_ang] on those columns.
+    """
+    M = Jw.shape[0]
+    R = H[0][:, L.side_slot]  # (M, S, 3, 3)
+    p = H[1][:, L.side_slot] + np.einsum("msij,sj->msi", R, L.side_M[:, :3, 3])
+    Jx = _gather(L, Jw)  # (M, 6, S, n)
+    Ja = Jx[:, 3:]
+    px, py, pz = (p[..., i, None] for i in range(3))  # (M, S, 1)
+    Jlin = np.empty_like(Ja)
+    Jlin[:, 0] = Jx[:, 0] - (py * Ja[:, 2] - pz * Ja[:, 1])
+    Jlin[:, 1] = Jx[:, 1] - (pz * Ja[:, 0] - px * Ja[:, 2])
+    Jlin[:, 2] = Jx[:, 2] - (px * Ja[:, 1] - py * Ja[:, 0])
+    J = np.zeros((M, L.nc * (L.nv + 1)))
+    J[:, L.scatter[0]] = Jlin[:, :, 0::2].reshape(M, -1)
+    J[:, L.scatter[1]] -= Jlin[:, :, 1::2].reshape(M, -1)
+    J = J.reshape(M, L.nc, L.nv + 1)
+    phi = np.empty((M, L.nc))
+    phi[:, L.lin_rows] = p[:, 0::2] - p[:, 1::2]
+    if L.ang_loops.size:
+        for i, k in enumerate(L.ang_loops):
+            rows = L.ang_rows[i][:, None]
+            J[:, rows, L.side_cols[2 * k][None, :]] += Ja[:, :, 2 * k]
+            J[:, rows, L.side_cols[2 * k + 1][None, :]] -= Ja[:, :, 2 * k + 1]
+        s1, s2 = 2 * L.ang_loops, 2 * L.ang_loops + 1
+        R1 = R[:, s1] @ L.side_M[s1, :3, :3]
+        R2 = R[:, s2] @ L.side_M[s2, :3, :3]
+        phi[:, L.ang_rows] = _log3(R1 @ np.swapaxes(R2, -1, -2))
+    return _Kinematics(p, phi, np.ascontiguousarray(J[:, :, : L.nv]), Jlin, Ja)
+
+
+def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
+    the velocities v (M, nv): the classical acceleration of each cut point at zero joint acceleration is
+    dJ_lin v - p x (dJ_ang v) + omega x p_dot (angular: dJ_ang v)."""
+    M = v.shape[0]
+    vg = np.concatenate([v, np.zeros((M, 1))], axis=1)[:, L.side_cols]  # (M, S, n)
+    dJx = _gather(L, dJw)
+    w = np.einsum("mcsn,msn->msc", kin.Jang, vg)
+    pdot = np.einsum("mcsn,msn->msc", kin.Jlin, vg)
+    d_ang = np.einsum("mcsn,msn->msc", dJx[:, 3:], vg)
+    d_lin = np.einsum("mcsn,msn->msc", dJx[:, :3], vg) - np.cross(kin.p, d_ang) + np.cross(w, pdot)
+    if not L.ang_loops.size:
+        return (d_lin[:, 0::2] - d_lin[:, 1::2]).reshape(M, L.nc)
+    gamma = np.empty((M, L.nc))
+    gamma[:, L.lin_rows] = d_lin[:, 0::2] - d_lin[:, 1::2]
+    gamma[:, L.ang_rows] = d_ang[:, 2 * L.ang_loops] - d_ang[:, 2 * L.ang_loops + 1]
+    return gamma
+
+
+def _newton_steps(Jd: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Gauss-Newton steps dx (M, n) with Jd dx = -phi (least squares for tall Jd (M, m, n)); NaN where
+    Jd is singular."""
+    if Jd.shape[1] != Jd.shape[2]:
+        rhs = -np.einsum("mki,mk->mi", Jd, phi)
+        Jd = np.einsum("mki,mkj->mij", Jd, Jd)
+    else:
+        rhs = -phi
+    try:
+        return np.linalg.solve(Jd, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan)
+        for n in range(Jd.shape[0]):
+            try:
+                out[n] = np.linalg.solve(Jd[n], rhs[n])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Batched linear algebra
+# --------------------------------------------------------------------------------------------------
+
+
+def _inverse(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of square matrices (B, n, n); exactly singular ones give NaN. Returns (inv, ok (B,))."""
+    try:
+        return np.linalg.inv(M), np.ones(M.shape[0], dtype=bool)
+    except np.linalg.LinAlgError:
+        out = np.full_like(M, np.nan)
+        ok = np.zeros(M.shape[0], dtype=bool)
+        for n in range(M.shape[0]):
+            try:
+                out[n] = np.linalg.inv(M[n])
+                ok[n] = True
+            except np.linalg.LinAlgError:
+                pass
+        return out, ok
+
+
+@dataclass(frozen=True)
+class _Pseudo:
+    """Pseudo-inverses of tall or square matrices B (N, m, n), m >= n, of full column rank, through their
+    column-scaled form Bs = B diag(1 / norms): Bs+ (N, n, m) and cond = |Bs|_1 |Bs+|_1 (the 1-norm
+    condition number of the scaled matrix, invariant to the units of B's columns; inf where singular)."""
+
+    norms: np.ndarray  # (N, n) column norms of B
+    pinv: np.ndarray  # (N, n, m) pseudo-inverse of Bs
+    cond: np.ndarray  # (N,)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Least-squares x (N, n) of B x = rhs (N, m)."""
+        return np.einsum("nij,nj->ni", self.pinv, rhs) / self.norms
+
+    def solve_transposed(self, rhs: np.ndarray) -> np.ndarray:
+        """Minimum-norm y (N, m) of B^T y = rhs (N, n)."""
+        return np.einsum("nji,nj->ni", self.pinv, rhs / self.norms)
+
+    def null_projector_diagonal(self, B: np.ndarray) -> np.ndarray:
+        """Diagonal of I - Bs Bs+ (N, m): ~1 on the row directions B^T y does not see (y's components
+        there are not determined), 0 on those it fixes."""
+        Bs = B / self.norms[:, None, :]
+        return 1.0 - np.einsum("nik,nki->ni", Bs, self.pinv)
+
+    def subset(self, keep: np.ndarray) -> _Pseudo:
+        return _Pseudo(self.norms[keep], self.pinv[keep], self.cond[keep])
+
+
+def _pseudo(B: np.ndarray) -> _Pseudo:
+    m, n = B.shape[1:]
+    norms = np.linalg.norm(B, axis=1)
+    norms = np.where(norms > 0.0, norms, 1.0)
+    Bs = B / norms[:, None, :]
+    if m == n:
+        inv, ok = _inverse(Bs)
+    else:
+        G, ok = _inverse(np.einsum("nki,nkj->nij", Bs, Bs))
+        inv = G @ np.swapaxes(Bs, 1, 2)
+    with np.errstate(invalid="ignore"):
+        cond = np.max(np.sum(np.abs(Bs), axis=1), axis=1) * np.max(np.sum(np.abs(inv), axis=1), axis=1)
+    cond = np.where(ok & np.isfinite(cond), cond, np.inf)
+    return _Pseudo(norms, inv, cond)
+
+
+# --------------------------------------------------------------------------------------------------
+# State completion
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ChainStates:
+    """Consistent states of a closed chain at N samples (see the module docstring for conventions).
+
+    Attributes:
+        chain: the chain.
+        t: sample times [s], (N,).
+        independent: names of the independent joints the states were completed from.
+        q: configurations (N, nq); v, a: velocities and accelerations (N, nv).
+        x: joint coordinates (N, nv) [rad or m] (continuous joints as unwrapped angles).
+        J: loop Jacobians (N, nc, nv); gamma: drifts (N, nc).
+        cut_points: world position of both cut points of every loop, (N, n_loops, 2, 3) [m]
+            (index 0: on link1, 1: on link2).
+        closure_residual: (N, 3): max |phi| [m or rad], max |J v|, max |J a + gamma|.
+        motion: the independent joints' motion (with its law, if any).
+        placements: joint id -> world placement (rotations (N, 3, 3), origins (N, 3)) of the joints
+            asked for.
+    """
+
+    chain: ClosedChain
+    t: np.ndarray
+    independent: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    gamma: np.ndarray
+    cut_points: np.ndarray
+    closure_residual: np.ndarray
+    motion: JointMotion | None = field(default=None, repr=False, compare=False)
+    placements: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False, compare=False)
+    _dep_pinv: _Pseudo | None = field(default=None, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
+        """True when every closure residual is within ``tol.loop``."""
+        return bool(np.all(self.closure_residual <= tol.loop))
+
+
+def _independent_indices(chain: ClosedChain, joints: Sequence[str], what: str = "independent") -> np.ndarray:
+    idx = []
+    for name in joints:
+        try:
+            idx.append(chain.v_index(name))
+        except KeyError as exc:
+            raise ModelError(f"{what} joint: {exc.args[0]}") from None
+        except ValueError as exc:
+            raise ModelError(f"{what} joint: {exc}") from None
+    if len(set(idx)) != len(idx):
+        raise ModelError(f"{what} joints {list(joints)} name a joint twice")
+    return np.array(idx, dtype=int)
+
+
+def _where(motion: JointMotion, n: int) -> str:
+    return f"sample {n} (t = {float(motion.t[n])!r} s)"
+
+
+#: Levi-Civita tensor as a (3, 9) matrix: (p @ _NEG_EPS).reshape(3, 3) is the cross-product matrix of p.
+_NEG_EPS = -np.array(
+    [[0, 0, 0, 0, 0, 1, 0, -1, 0], [0, 0, -1, 0, 0, 0, 1, 0, 0], [0, 1, 0, -1, 0, 0, 0, 0, 0]], dtype=float
+)
+#: A Newton step of the continuation this small (rad or m) is accepted without another evaluation: the
+#: error left is of the order of its square; every sample is polished and checked afterwards.
+ACCEPT_STEP = 1e-6
+
+
+class _Solver:
+    """Newton's method on the closure for the dependent coordinates, for single samples or batches."""
+
+    def __init__(self, chain: ClosedChain, L: _Layout, ind: np.ndarray, tol: Tolerances) -> None:
+        self.chain, self.L, self.ind = chain, L, ind
+        self.dep = np.setdiff1d(np.arange(L.nv), ind)
+        self.data = _shared_data(chain)
+        # Newton stops at this residual; a residual that stagnates below tol.loop is the round-off floor.
+        self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale)
+        self.loop_tol = tol.loop
+        if L.nc < self.dep.size:
+            raise ClosureError(
+                f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
+                f"give only {L.nc} equations: the chosen joints do not determine the state (choose at least "
+                f"{self.dep.size - L.nc} more)"
+            )
+        # Single-sample evaluation: live views into data, constant buffers.
+        self._identity_q = not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv))
+        self._Jview = self.data.J
+        self._Rviews, self._oviews = _placement_views(self.data, L.read_joints)
+        self._R = np.tile(np.eye(3), (len(L.read_joints) + 1, 1, 1))
+        self._o = np.zeros((len(L.read_joints) + 1, 3))
+        self._t = L.side_M[:, :3, 3, None]
+        self._mask3 = L.side_mask[:, None, :]
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, Placements, _Kinematics]:
+        Jw, H = _position_pass(self.chain, self.L, self.data, _to_q(self.L, x))
+        return Jw, H, _cut_kinematics(self.L, Jw, H)
+
+    def evaluate_one(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """phi (nc,) and J (nc, nv) at one configuration x (nv,), with as few numpy operations as possible."""
+        L = self.L
+        if L.ang_loops.size:  # weld loops: the general path
+            kin = self.evaluate(x[None])[2]
+            return kin.phi[0], kin.J[0]
+        q = x if self._identity_q else _to_q(L, x[None])[0]
+        pin.computeJointJacobians(self.chain.model, self.data, q)
+        self._R[1:] = self._Rviews
+        self._o[1:] = self._oviews
+        Rs = self._R[L.side_slot]
+        p = self._o[L.side_slot] + (Rs @ self._t)[..., 0]
+        Jw = self._Jview
+        Js = (Jw[:3] - (p @ _NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
+        return (p[0::2] - p[1::2]).reshape(-1), (Js[0::2] - Js[1::2]).reshape(-1, L.nv)
+
+    def step(self, kin: _Kinematics) -> np.ndarray:
+        """Newton steps of the dependent coordinates (M, n_dep) (NaN where J_dep is singular)."""
+        return _newton_steps(kin.J[:, :, self.dep], kin.phi)
+
+    def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+        """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
+        Jd = J[:, self.dep]
+        if Jd.shape[0] != Jd.shape[1]:
+            rhs = Jd.T @ rhs
+            Jd = Jd.T @ Jd
+        sol, info = _dgesv(Jd, rhs)[2:]
+        return sol if info == 0 and np.all(np.isfinite(sol)) else None
+
+    def singular_error(self, J: np.ndarray, where: str, res: float) -> ClosureError:
+        cond = _pseudo(J[None][:, :, self.dep]).cond[0]
+        return ClosureError(
+            f"{where}: the chosen joints do not determine the state: the loop Jacobian of the dependent "
+            f"joints is singular (cond = {cond:.3e}) at max |phi| = {res:.3e}"
+        )
+
+    def newton(
+        self, x0: np.ndarray, v_ind: np.ndarray, where: str, accept: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Newton with backtracking from one guess x0 (nv,).
+
+        Returns the solution and the dependent velocities (n_dep,) for the independent ones ``v_ind`` from
+        the last Jacobian evaluated. With ``accept`` > 0 a step smaller than it (rad or m) ends the
+        iteration unevaluated (its error is of the order of its square).
+
+        Raises:
+            ClosureError: no convergence, no reduction of the residual, or a singular J_dep.
+        """
+        x = x0.copy()
+        phi, J = self.evaluate_one(x)
+        res = float(np.max(np.abs(phi)))
+        rhs = np.empty((phi.size, 2))
+        for _ in range(MAX_NEWTON):
+            np.negative(phi, out=rhs[:, 0])
+            np.matmul(J[:, self.ind], -v_ind, out=rhs[:, 1])
+            sol = self._solve_one(J, rhs)
+            if sol is None:
+                raise self.singular_error(J, where, res)
+            dx, v_dep = sol[:, 0], sol[:, 1]
+            if res <= self.target:
+                return x, v_dep
+            if accept > 0.0 and float(np.max(np.abs(dx))) <= accept:
+                x[self.dep] += dx
+                return x, v_dep
+            step = 1.0
+            while True:
+                x_try = x.copy()
+                x_try[self.dep] += step * dx
+                phi_t, J_t = self.evaluate_one(x_try)
+                res_t = float(np.max(np.abs(phi_t)))
+                if res_t < res:
+                    break
+                step *= 0.5
+                if step < 1e-4:
+                    if res <= self.loop_tol:  # the round-off floor: accept
+                        return x, v_dep
+                    if _pseudo(J[None][:, :, self.dep]).cond[0] * np.finfo(float).eps > 1e-2:
+                        raise self.singular_error(J, where, res)
+                    raise ClosureError(
+                        f"{where}: the loop closure cannot be met: no Newton step reduces max |phi| = {res:.3e} "
+                        "(the independent joints' values are unreachable, or the configuration is singular)"
+                    )
+            x, phi, J, res = x_try, phi_t, J_t, res_t
+        if res <= self.loop_tol:
+            return x, self._solve_one(J, (-J[:, self.ind] @ v_ind)[:, None])[:, 0]  # type: ignore[index]
+        raise ClosureError(
+            f"{where}: the loop closure did not converge in {MAX_NEWTON} Newton steps (max |phi| = {res:.3e})"
+        )
+
+
+def _predict(xs: list[np.ndarray], vs: list[np.ndarray], ts: list[float], t: float) -> np.ndarray:
+    """Prediction at t from the last solutions: the cubic Hermite through the last two (x, v), extrapolated;
+    a first-order Taylor step from the only one."""
+    if len(xs) == 1 or ts[-1] <= ts[-2]:
+        return xs[-1] + (t - ts[-1]) * vs[-1]
+    t0, t1 = ts[-2], ts[-1]
+    h = t1 - t0
+    s = (t - t0) / h
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * xs[-2]
+        + (s**3 - 2 * s**2 + s) * h * vs[-2]
+        + (-2 * s**3 + 3 * s**2) * xs[-1]
+        + (s**3 - s**2) * h * vs[-1]
+    )
+
+
+def _first_sample(solver: _Solver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
+    """The first sample from the start configuration: directly, else by moving the independent joints
+    there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
+    ind, where = solver.ind, _where(motion, 0)
+    x_ind, v_ind = motion.q[0], motion.v[0]
+    x0 = start.copy()
+    x0[ind] = x_ind
+    try:
+        return solver.newton(x0, v_ind, where)
+    except ClosureError as first_error:
+        error = first_error
+    for steps in (4, 16, 64):
+        x = start.copy()
+        try:
+            for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+                x[ind] = start[ind] + s * (x_ind - start[ind])
+                x, v_dep = solver.newton(x, v_ind, where)
+            return x, v_dep
+        except ClosureError:
+            continue
+    raise ClosureError(f"the closure is not met at the first sample: {error}") from None
+
+
+def complete_states(
+    chain: ClosedChain,
+    motion: JointMotion,
+    *,
+    q0: np.ndarray | None = None,
+    q_guess: np.ndarray | None = None,
+    placements: Sequence[int] = (),
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    stride: int = STRIDE,
+) -> ChainStates:
+    """Consistent (q, v, a) of the whole tree from the motion of the independent joints.
+
+    Args:
+        chain: the closed chain.
+        motion: the independent joints' motion (their names in ``motion.joints``).
+        q0: configuration (nq,) to start the first sample's Newton iteration from (its independent
+            joints are replaced by the motion's); default the URDF's zero configuration, which the
+            loader checked to be assembled. When Newton does not converge from it directly, the
+            independent joints are moved there in 4, 16, then 64 steps.
+        q_guess: per-sample initial guesses (N, nq) instead of the continuation (e.g. an analytic
+            solution): every sample is then solved from its own guess, all together.
+        placements: joint ids whose world placements the states should carry (for joint wrenches).
+        tol: ``tol.loop`` is the largest accepted closure residual (Newton itself iterates to
+            round-off: 1e-13 m for a mechanism of about a metre).
+        stride: every ``stride``-th sample is solved sequentially (see the module docstring).
+
+    Raises:
+        ModelError: an independent joint is not a one-dof joint of the model, or the tree has a
+            multi-dof joint.
+        ClosureError: the closure cannot be met at a sample, or the chosen joints do not determine
+            the state there (both naming the sample and its time).
+    """
+    L = _layout_cache(chain)
+    ind = _independent_indices(chain, motion.joints)
+    solver = _Solver(chain, L, ind, tol)
+    dep = solver.dep
+    N = len(motion)
+    if q_guess is not None:
+        guess = _from_q(L, np.asarray(q_guess, dtype=float).reshape(N, L.nq))
+        guess[:, ind] = motion.q
+    elif np.any(np.diff(motion.t) < 0.0):  # the continuation runs in time order
+        order = np.argsort(motion.t, kind="stable")
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        sorted_motion = JointMotion(motion.joints, motion.t[order], motion.q[order], motion.v[order], motion.a[order])
+        st = complete_states(chain, sorted_motion, q0=q0, placements=placements, tol=tol, stride=stride)
+        return _permuted(st, back, motion)
+    else:
+        start = _from_q(L, pin.neutral(chain.model) if q0 is None else np.asarray(q0, dtype=float))[0]
+        x, v_dep = _first_sample(solver, start, motion)
+        xs, vs, ts, anchors = [x], [_full(L, ind, dep, motion.v[0], v_dep)], [float(motion.t[0])], [0]
+        n = 0
+        while n < N - 1:
+            m = min(n + max(1, stride), N - 1)
+            while True:
+                x0 = _predict(xs[-2:], vs[-2:], ts[-2:], float(motion.t[m]))
+                x0[ind] = motion.q[m]
+                try:
+                    x, v_dep = solver.newton(x0, motion.v[m], _where(motion, m), accept=ACCEPT_STEP)
+                    break
+                except ClosureError:
+                    if m == n + 1:
+                        raise
+                    m = n + max(1, (m - n) // 2)  # too far to jump: halve the step
+            xs.append(x)
+            vs.append(_full(L, ind, dep, motion.v[m], v_dep))
+            ts.append(float(motion.t[m]))
+            anchors.append(m)
+            n = m
+        guess = _hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
+        guess[:, ind] = motion.q
+    X, kin = _polish(solver, motion, guess)
+    pd = _pseudo(kin.J[:, :, dep])
+    bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
+    if bad.size:
+        n = int(bad[0])
+        raise ClosureError(
+            f"{_where(motion, n)}: the chosen joints {list(motion.joints)} do not determine the state: the loop "
+            f"Jacobian of the dependent joints is singular there (cond = {pd.cond[n]:.3e})"
+        )
+    J = kin.J
+    V = np.zeros((N, L.nv))
+    V[:, ind] = motion.v
+    V[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.v))
+    q = _to_q(L, X)
+    wanted = tuple(dict.fromkeys(int(j) for j in placements))
+    dJw, Hw = _velocity_pass(chain, q, V, wanted)
+    gamma = _drift(L, kin, dJw, V)
+    A = np.zeros((N, L.nv))
+    A[:, ind] = motion.a
+    A[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.a) - gamma)
+    res = np.stack(
+        [
+            np.max(np.abs(kin.phi), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, V)), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, A) + gamma), axis=1),
+        ],
+        axis=1,
+    )
+    return ChainStates(
+        chain=chain,
+        t=motion.t.copy(),
+        independent=motion.joints,
+        q=q,
+        v=V,
+        a=A,
+        x=X,
+        J=J,
+        gamma=gamma,
+        cut_points=kin.p.reshape(N, L.K, 2, 3),
+        closure_residual=res,
+        motion=motion,
+        placements={j: (Hw[0][:, i + 1].copy(), Hw[1][:, i + 1].copy()) for i, j in enumerate(wanted)},
+        _dep_pinv=pd,
+    )
+
+
+def _permuted(st: ChainStates, idx: np.ndarray, motion: JointMotion) -> ChainStates:
+    pd = st._dep_pinv
+    return ChainStates(
+        chain=st.chain,
+        t=st.t[idx],
+        independent=st.independent,
+        q=st.q[idx],
+        v=st.v[idx],
+        a=st.a[idx],
+        x=st.x[idx],
+        J=st.J[idx],
+        gamma=st.gamma[idx],
+        cut_points=st.cut_points[idx],
+        closure_residual=st.closure_residual[idx],
+        motion=motion,
+        placements={j: (R[idx], o[idx]) for j, (R, o) in st.placements.items()},
+        _dep_pinv=None if pd is None else pd.subset(idx),
+    )
+
+
+def _full(L: _Layout, ind: np.ndarray, dep: np.ndarray, v_ind: np.ndarray, v_dep: np.ndarray) -> np.ndarray:
+    v = np.empty(L.nv)
+    v[ind], v[dep] = v_ind, v_dep
+    return v
+
+
+def _hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """Guesses at every sample: the cubic Hermite interpolant of the anchors' solutions and velocities."""
+    t = motion.t
+    if anchors.size == 1:
+        return np.repeat(xs, t.size, axis=0)
+    ta = t[anchors]
+    seg = np.clip(np.searchsorted(anchors, np.arange(t.size), side="right") - 1, 0, anchors.size - 2)
+    h = (ta[seg + 1] - ta[seg])[:, None]
+    s = np.where(h > 0.0, (t[:, None] - ta[seg][:, None]) / np.where(h > 0.0, h, 1.0), 0.0)
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * xs[seg]
+        + (s**3 - 2 * s**2 + s) * h * vs[seg]
+        + (-2 * s**3 + 3 * s**2) * xs[seg + 1]
+        + (s**3 - s**2) * h * vs[seg + 1]
+    )
+
+
+def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np.ndarray, _Kinematics]:
+    """Newton on all samples at once from their guesses; returns the solutions (N, nv) and the cut kinematics
+    at them. Samples that do not converge within MAX_POLISH steps are solved sequentially from their
+    predecessor's solution."""
+    L = solver.L
+    N = guess.shape[0]
+    X = np.empty((N, L.nv))
+    n_max = L.side_cols.shape[1]
+    S = 2 * L.K
+    kin = _Kinematics(
+        np.empty((N, S, 3)),
+        np.empty((N, L.nc)),
+        np.empty((N, L.nc, L.nv)),
+        np.empty((N, 3, S, n_max)),
+        np.empty((N, 3, S, n_max)),
+    )
+
+    def store(where: np.ndarray, x: np.ndarray, k: _Kinematics, ok: np.ndarray | slice) -> None:
+        X[where] = x[ok]
+        kin.p[where], kin.phi[where], kin.J[where] = k.p[ok], k.phi[ok], k.J[ok]
+        kin.Jlin[where], kin.Jang[where] = k.Jlin[ok], k.Jang[ok]
+
+    done = np.zeros(N, dtype=bool)
+    x = guess.copy()
+    active = np.arange(N)
+    prev = np.full(N, np.inf)
+    for it in range(MAX_POLISH + 1):
+        k = solver.evaluate(x)[2]
+        res = np.max(np.abs(k.phi), axis=1)
+        ok = (res <= solver.target) | ((res <= solver.loop_tol) & (res >= 0.5 * prev))
+        store(active[ok], x, k, ok)
+        done[active[ok]] = True
+        keep = ~ok & (res < prev)  # diverging samples leave the batch
+        if it == MAX_POLISH or not np.any(keep):
+            break
+        dx = solver.step(k.subset(keep))
+        x, active, prev = x[keep], active[keep], res[keep]
+        finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
+        x, active, prev = x[finite], active[finite], prev[finite]
+        x[:, solver.dep] += dx[finite]
+        if not active.size:
+            break
+    for n in np.flatnonzero(~done):
+        n = int(n)
+        x0 = guess[n].copy() if n == 0 or not done[n - 1] else X[n - 1].copy()
+        x0[solver.ind] = motion.q[n]
+        xn, _ = solver.newton(x0, motion.v[n], _where(motion, n))
+        store(np.array([n]), xn[None], solver.evaluate(xn[None])[2], slice(None))
+        done[n] = True
+    return X, kin
+
+
+def _velocity_pass(
+    chain: ClosedChain, q: np.ndarray, v: np.ndarray, wanted: tuple[int, ...]
+) -> tuple[np.ndarray, Placements]:
+    """One ``computeJointJacobiansTimeVariation`` per sample: dJ (N, 6, nv) and the world placements of the
+    wanted joints (slot i + 1: ``wanted[i]``)."""
+    model = chain.model
+    data = _shared_data(chain)
+    N = q.shape[0]
+    dJ = np.empty((N, 6, model.nv))
+    R, o = _placements(N, len(wanted))
+    Rv, ov = _placement_views(data, wanted)
+    dJview = data.dJ
+    cjj_tv = pin.computeJointJacobiansTimeVariation
+    for n in range(N):
+        cjj_tv(model, data, q[n], v[n])
+        dJ[n] = dJview
+        if wanted:
+            R[n, 1:] = Rv
+            o[n, 1:] = ov
+    return dJ, (R, o)
+
+
+class _ChainCache:
+    """Per-chain objects reused across calls: the layout and one ``pin.Data`` every pass runs into (each
+    pass copies its results out before the next one runs). Not thread-safe: use a chain per thread."""
+
+    def __init__(self, chain: ClosedChain) -> None:
+        self.ref = weakref.ref(chain)
+        self.layout = _layout(chain)
+        self.data = chain.model.createData()
+
+
+_CACHES: dict[int, _ChainCache] = {}
+
+
+def _chain_cache(chain: ClosedChain) -> _ChainCache:
+    hit = _CACHES.get(id(chain))
+    if hit is None or hit.ref() is not chain:
+        for key in [k for k, c in _CACHES.items() if c.ref() is None]:
+            del _CACHES[key]
+        hit = _CACHES[id(chain)] = _ChainCache(chain)
+    return hit
+
+
+def _layout_cache(chain: ClosedChain) -> _Layout:
+    """The chain's layout, computed once per chain object."""
+    return _chain_cache(chain).layout
+
+
+def _shared_data(chain: ClosedChain) -> pin.Data:
+    """The chain's reusable ``pin.Data`` (creating one costs as much as a hundred RNEA calls)."""
+    return _chain_cache(chain).data
