@@ -719,12 +719,9 @@ def _predict(xs: list[np.ndarray], vs: list[np.ndarray], ts: list[float], t: flo
     t0, t1 = ts[-2], ts[-1]
     h = t1 - t0
     s = (t - t0) / h
-    return (
-        (2 * s**3 - 3 * s**2 + 1) * xs[-2]
-        + (s**3 - 2 * s**2 + s) * h * vs[-2]
-        + (-2 * s**3 + 3 * s**2) * xs[-1]
-        + (s**3 - s**2) * h * vs[-1]
-    )
+    s2, s3 = s * s, s * s * s
+    w = np.array([2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h])
+    return w @ np.array([xs[-2], vs[-2], xs[-1], vs[-1]])
 
 
 def _first_sample(solver: _Solver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
@@ -940,12 +937,17 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
         k = solver.evaluate(x)[2]
         res = np.max(np.abs(k.phi), axis=1)
         ok = (res <= solver.target) | ((res <= solver.loop_tol) & (res >= 0.5 * prev))
+        if active.size == N and ok.all():  # the usual end: every sample converged together
+            return x, k
         store(active[ok], x, k, ok)
         done[active[ok]] = True
         keep = ~ok & (res < prev)  # diverging samples leave the batch
         if it == MAX_POLISH or not np.any(keep):
             break
-        dx = solver.step(k.subset(keep))
+        if keep.all():
+            dx = _newton_steps(k.J[:, :, solver.dep], k.phi)
+        else:
+            dx = _newton_steps(k.J[keep][:, :, solver.dep], k.phi[keep])
         x, active, prev = x[keep], active[keep], res[keep]
         finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
         x, active, prev = x[finite], active[finite], prev[finite]

@@ -95,16 +95,19 @@ def middle_leg_motion(mech: Mechanism, motion: PlatformMotion, pk: PlatformKinem
     """
     pk = platform_kinematics(motion, mech.params) if pk is None else pk
     ang = middle_leg_angles(pk.R)
-    n = len(motion)
     cx, sx, cy, sy = np.cos(ang[:, 0]), np.sin(ang[:, 0]), np.cos(ang[:, 1]), np.sin(ang[:, 1])
-    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), (n, 3))
-    ey = np.stack([np.zeros(n), cx, sx], axis=1)  # Rx y
+    ex = np.array([1.0, 0.0, 0.0])
+    ey = np.stack([np.zeros_like(cx), cx, sx], axis=1)  # Rx y
     ez = np.stack([sy, -sx * cy, cx * cy], axis=1)  # Rx Ry z
-    E = np.stack([ex, ey, ez], axis=2)
-    dq = np.linalg.solve(E, pk.omega[..., None])[..., 0]
+
+    def solve_e(w: np.ndarray) -> np.ndarray:  # E^-1 w in closed form (E = [x, Rx y, Rx Ry z])
+        dz = (cx * w[:, 2] - sx * w[:, 1]) / cy
+        return np.stack([w[:, 0] - sy * dz, cx * w[:, 1] + sx * w[:, 2], dz], axis=1)
+
+    dq = solve_e(pk.omega)
     w_xy = dq[:, :1] * ex + dq[:, 1:2] * ey
     bias = dq[:, :1] * dq[:, 1:2] * np.cross(ex, ey) + dq[:, 2:3] * np.cross(w_xy, ez)
-    ddq = np.linalg.solve(E, (pk.alpha - bias)[..., None])[..., 0]
+    ddq = solve_e(pk.alpha - bias)
     q = np.column_stack([ang, motion.d - mech.params.d0])
     v = np.column_stack([dq, motion.dd])
     a = np.column_stack([ddq, motion.ddd])
