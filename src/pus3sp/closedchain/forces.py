@@ -342,7 +342,7 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
             determined[:, na:] = pp.null_projector_diagonal(JP) <= tol.consistency
             Bs = JP / pp.norms[:, None, :]
             JU = J[:, :, U]
-            leak = JU - np.einsum("nik,nkj->nij", Bs, np.einsum("nki,nkj->nij", pp.pinv, JU))
+            leak = JU - Bs @ (pp.pinv @ JU)
             scale = np.maximum(np.linalg.norm(JU, axis=1), np.finfo(float).tiny)
             determined[:, :na] = np.linalg.norm(leak, axis=1) <= tol.consistency * scale
         redo = np.flatnonzero(~(cond <= tol.band_cond))
