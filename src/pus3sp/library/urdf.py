@@ -69,7 +69,7 @@ class UrdfWriter:
         """A link; ``inertia`` (3, 3) [kg m^2] about the centre of mass ``com`` [m], link axes."""
         link = ET.SubElement(self.root, "link", {"name": name})
         if mass > 0.0:
-            I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+            m3 = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
             inertial = ET.SubElement(link, "inertial")
             ET.SubElement(inertial, "origin", {"xyz": _vec(com), "rpy": "0 0 0"})
             ET.SubElement(inertial, "mass", {"value": _num(mass)})
@@ -77,12 +77,12 @@ class UrdfWriter:
                 inertial,
                 "inertia",
                 {
-                    "ixx": _num(I[0, 0]),
-                    "ixy": _num(I[0, 1]),
-                    "ixz": _num(I[0, 2]),
-                    "iyy": _num(I[1, 1]),
-                    "iyz": _num(I[1, 2]),
-                    "izz": _num(I[2, 2]),
+                    "ixx": _num(m3[0, 0]),
+                    "ixy": _num(m3[0, 1]),
+                    "ixz": _num(m3[0, 2]),
+                    "iyy": _num(m3[1, 1]),
+                    "iyz": _num(m3[1, 2]),
+                    "izz": _num(m3[2, 2]),
                 },
             )
         for i, vis in enumerate(visuals):
