@@ -360,10 +360,18 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
         if pp is None:
             r0 = int(np.max(rank))
             cond[:] = s[:, 0] / np.where(s[:, r0 - 1] > 0.0, s[:, r0 - 1], np.finfo(float).tiny)
-            Vt = np.linalg.svd(A)[2]
-            for i, n in enumerate(redo):
-                null = Vt[i, int(rank[i]) :]
-                determined[n] = np.linalg.norm(null, axis=0) <= tol.consistency
+        if pp is not None:  # the condition number again, from an SVD (the normal equations lose it here)
+            Bs = JP[redo] / pp.norms[redo][:, None, :]
+            Us, ss, Vts = np.linalg.svd(Bs, full_matrices=False)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                pinv = np.einsum("nji,nj,nkj->nik", Vts, 1.0 / ss, Us)
+                c = np.max(np.sum(np.abs(Bs), axis=1), axis=1) * np.max(np.sum(np.abs(pinv), axis=1), axis=1)
+            cond[redo] = np.where(np.isfinite(c) & (ss[:, -1] > 0.0), c, np.inf)
+        # what is determined, from the null space the SVD reveals (the pseudo-inverse is inaccurate here)
+        Vt = np.linalg.svd(A)[2]
+        for i, n in enumerate(redo):
+            null = Vt[i, min(int(rank[i]), r0) :]
+            determined[n] = np.linalg.norm(null, axis=0) <= tol.consistency
     return x, cond, pp, determined, r0
 
 

@@ -477,8 +477,9 @@ def _inverse(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class _Pseudo:
     """Pseudo-inverses of tall or square matrices B (N, m, n), m >= n, of full column rank, through their
-    column-scaled form Bs = B diag(1 / norms): Bs+ (N, n, m) and cond = |Bs|_1 |Bs+|_1 (the 1-norm
-    condition number of the scaled matrix, invariant to the units of B's columns; inf where singular)."""
+    column-scaled form Bs = B diag(1 / norms): Bs+ (N, n, m) (the inverse, or R^-1 Q^T of a QR
+    factorisation) and cond = |Bs|_1 |Bs+|_1 (the 1-norm condition number of the scaled matrix,
+    invariant to the units of B's columns; inf where singular)."""
 
     norms: np.ndarray  # (N, n) column norms of B
     pinv: np.ndarray  # (N, n, m) pseudo-inverse of Bs
@@ -509,9 +510,10 @@ def _pseudo(B: np.ndarray) -> _Pseudo:
     Bs = B / norms[:, None, :]
     if m == n:
         inv, ok = _inverse(Bs)
-    else:
-        G, ok = _inverse(np.einsum("nki,nkj->nij", Bs, Bs))
-        inv = G @ np.swapaxes(Bs, 1, 2)
+    else:  # through a QR factorisation (the normal equations would square the conditioning)
+        Q, R = np.linalg.qr(Bs)
+        Rinv, ok = _inverse(R)
+        inv = Rinv @ np.swapaxes(Q, 1, 2)
     with np.errstate(invalid="ignore"):
         cond = np.max(np.sum(np.abs(Bs), axis=1), axis=1) * np.max(np.sum(np.abs(inv), axis=1), axis=1)
     cond = np.where(ok & np.isfinite(cond), cond, np.inf)
