@@ -98,6 +98,6 @@ def torques(fb: FiveBar, th: np.ndarray, dth: np.ndarray, ddth: np.ndarray, sigm
             fb.l2 * u2[:, None] * _perp(t2) + r4 * c[:, 1:] * _perp(phi4),
         ]
         dangle = [u1, c[:, 0], u2, c[:, 1]]
-        for m, a_g, dg, I, alpha, da in zip(masses, aG, dG, inertias, alphas, dangle):
-            tau[:, k] += m * np.sum((a_g - gv) * dg, axis=1) + I * alpha * da
+        for m, a_g, dg, inertia, alpha, da in zip(masses, aG, dG, inertias, alphas, dangle):
+            tau[:, k] += m * np.sum((a_g - gv) * dg, axis=1) + inertia * alpha * da
     return tau

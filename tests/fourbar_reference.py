@@ -99,6 +99,7 @@ def crank_torque(
     vG4 = r4 * k4[..., None] * p4
     gv = np.asarray(g, dtype=float)
     T = np.zeros_like(t2)
-    for m, aG, vG, I, al, k in ((m2, aG2, vG2, I2, al2, 1.0), (m3, aG3, vG3, I3, al3, k3), (m4, aG4, vG4, I4, al4, k4)):
-        T = T + m * np.sum((aG - gv) * vG, axis=-1) + I * al * k
+    bodies = ((m2, aG2, vG2, I2, al2, 1.0), (m3, aG3, vG3, I3, al3, k3), (m4, aG4, vG4, I4, al4, k4))
+    for m, aG, vG, inertia, al, k in bodies:
+        T = T + m * np.sum((aG - gv) * vG, axis=-1) + inertia * al * k
     return T

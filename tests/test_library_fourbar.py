@@ -36,10 +36,10 @@ def _textbook(p: FourBarParams) -> tuple[ref.FourBar, int]:
         (p.crank.r, p.coupler.r, p.rocker.r),
         (p.crank.I, p.coupler.I, p.rocker.I),
     )
-    t2, t3, t4 = p.assembly()
+    t2, _t3, t4 = p.assembly()
     # Norton's two closed-form roots are the two assemblies: take the one of the generated linkage.
     for sigma in (1, -1):
-        r3, r4 = ref.positions(fb, np.array([t2]), sigma)
+        _r3, r4 = ref.positions(fb, np.array([t2]), sigma)
         if abs(math.remainder(float(r4[0]) - t4, 2 * math.pi)) < 1e-9:
             return fb, sigma
     raise AssertionError("no textbook root matches the assembly")
@@ -91,7 +91,7 @@ def test_redundant_pin_gives_a_unique_torque_and_names_the_undetermined_componen
     """A planar loop cut by a spherical joint: the out-of-plane pin force (y) is in the null space of the
     force system at every sample, so it is reported undetermined (NaN) while the torque and the
     in-plane force components are unique (the null space has no component on them)."""
-    chain, f = full_turn
+    _chain, f = full_turn
     assert f.undetermined == ("C.fy",)
     assert np.all(np.isnan(f.lam[:, 1])) and np.all(np.isfinite(f.lam[:, [0, 2]]))
     A = np.hstack([np.eye(3)[:, [0]], f.states.J[300].T])  # [S^T J^T] at one sample
