@@ -7,9 +7,10 @@ from W_ij = W_i + j h t_i to E_ij = C_i + j h t_i (length L_f); the platform tra
 
 Kinematics from the platform's motion P(t) (closed form): th_i from |C_i - W_i| = L_f, its rates by
 differentiating that constraint; every rod's direction e = (C_i - W_i) / L_f and its derivatives;
-the rod's universal joint at the wrist (first axis t_i fixed in the platform, second axis n0 =
-e0 x t_i in the cross, e0 the direction at home) gives the rod's angles, whence its angular velocity
-and acceleration (the rod's spin about its own axis follows the joint, it is not zero).
+the rod's universal joint at the wrist (first axis t_i fixed in the platform, second axis n0 along
+e0 x t_i in the cross, e0 the direction at home) gives the rod's orientation R = [t, n0, t x n0]
+Rx(q1) Ry(q2) with e = R z, whence its angular velocity and acceleration (the rod's spin about its
+own axis follows the joint, it is not zero).
 
 Newton-Euler equations, unknowns per rod: the force F_E of the arm on the rod at E, the force F_W of
 the platform on the rod at W, the moment M of the platform on the rod through its universal joint
@@ -109,7 +110,8 @@ def torques(d: Delta, P: np.ndarray, dP: np.ndarray, ddP: np.ndarray) -> np.ndar
         C0 = d.Rb * e + d.La * (np.cos(th0) * e - np.sin(th0) * Z)
         e0 = (C0 - (d.home + d.rp * e)) / d.Lf
         n0 = np.cross(e0, t)
-        F0 = np.column_stack([t, n0, e0])
+        n0 /= np.linalg.norm(n0)
+        F0 = np.column_stack([t, n0, np.cross(t, n0)])  # e0 itself when the home pose is centred
         # local components of e = Rx(q1) Ry(q2) z: (sin q2, -sin q1 cos q2, cos q1 cos q2)
         lx, ly, lz = F0.T @ ev
         dlx, dly, dlz = F0.T @ de

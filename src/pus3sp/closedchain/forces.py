@@ -402,7 +402,8 @@ def trajectory_inverse_dynamics(
         unknown: the joints whose generalized force is solved for; default the actuated joints.
         tau_known: known generalized forces as a function of the states, ``f(states) -> (N, nv)``
             (e.g. springs); it is also evaluated between samples.
-        wrench_joints: tree joints whose transmitted wrench is wanted: ``"all"`` (default), or names.
+        wrench_joints: tree joints whose transmitted wrench is wanted: ``"all"`` (default; for states
+            given, all those whose placements they carry), or names.
         q0: configuration to start the state completion from (see ``complete_states``).
         tol: the thresholds.
 
@@ -418,6 +419,8 @@ def trajectory_inverse_dynamics(
     U = _independent_indices(chain, names, "unknown")
     if wrench_joints == "all":
         wj = tuple(range(1, model.njoints))
+        if isinstance(motion, ChainStates):  # the joints whose placements the states carry
+            wj = tuple(j for j in wj if j in motion.placements)
     else:
         wj = tuple(chain.joint_id(n) if model.existJointName(n) else _missing(chain, n) for n in wrench_joints)
     if isinstance(motion, ChainStates):

@@ -12,8 +12,9 @@ Geometry ({world}: z up; leg i at the angle phi_i about z, radial unit e_i, tang
   the home position, then ``rx, ry, rz``: rotations about x, y, z), held by the rods alone: those
   six joints are passive. The parallelograms keep it from turning, so rx = ry = rz = 0 stay.
 * each rod hangs from the platform on a universal joint at its wrist (``rod{i}{j}_a`` about t_i,
-  then ``rod{i}{j}_b`` about e0 x t_i, e0 the rod's direction at home) and is cut at its elbow by a
-  ``spherical`` ``<loop_joint name="E{i}{j}">`` to the arm (j = 1: +h t_i, j = 2: -h t_i).
+  then ``rod{i}{j}_b`` about n0 = e0 x t_i / |e0 x t_i|, e0 the rod's direction at home) and is cut
+  at its elbow by a ``spherical`` ``<loop_joint name="E{i}{j}">`` to the arm (j = 1: +h t_i,
+  j = 2: -h t_i).
 
 At zero joint values the robot is at its home pose (platform at ``home``, not turned).
 """
@@ -173,7 +174,14 @@ def delta_urdf(p: DeltaParams, name: str = "delta") -> str:
         C = p.base_radius * e + a * u
         W = P0 + p.platform_radius * e
         e0 = (C - W) / p.rod_length
-        F = np.column_stack([t, np.cross(e0, t), e0])
+        # The cross's frame: x = t (the first axis), y = n0 normal to t and the rod (the second axis),
+        # z = t x n0; the rod leans from z by beta about y (beta = 0 when the home pose is centred).
+        n0 = np.cross(e0, t)
+        n0 /= np.linalg.norm(n0)
+        F = np.column_stack([t, n0, np.cross(t, n0)])
+        beta = math.atan2(float(e0 @ t), float(e0 @ np.cross(t, n0)))
+        c, s_ = math.cos(beta), math.sin(beta)
+        R_lean = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
         for j, s in ((1, 1.0), (2, -1.0)):
             rod = f"rod{leg}{j}"
             w.link(f"{rod}_cross")
@@ -195,7 +203,7 @@ def delta_urdf(p: DeltaParams, name: str = "delta") -> str:
                 F,
                 (1.0, 0.0, 0.0),
             )
-            w.joint(f"{rod}_b", "revolute", f"{rod}_cross", f"{rod}_link", (0.0, 0.0, 0.0), None, (0.0, 1.0, 0.0))
+            w.joint(f"{rod}_b", "revolute", f"{rod}_cross", f"{rod}_link", (0.0, 0.0, 0.0), R_lean, (0.0, 1.0, 0.0))
             w.loop_joint(
                 f"E{leg}{j}", "spherical", f"arm{leg}_link", (a, s * h, 0.0), f"{rod}_link", (0.0, 0.0, p.rod_length)
             )
