@@ -93,7 +93,7 @@ def test_arms_as_independent_joints_give_the_same_state_and_torques(arm_motion):
     """The forward kinematics (platform from the arms, Newton on the closure) reproduces the platform's
     path and the same torques: the state and the force solve do not depend on the choice of the
     independent joints."""
-    chain, f, g = arm_motion
+    _chain, f, g = arm_motion
     assert g.is_valid()
     np.testing.assert_allclose(g.states.q, f.states.q[::10], atol=1e-11)
     np.testing.assert_allclose(g.u, f.u[::10], atol=1e-8)
