@@ -1,4 +1,4 @@
-"""The ``pus3sp`` command: ``case-study | urdf | view | simulate``.
+"""The ``pus3sp`` command: ``case-study | urdf | view | simulate | closed-chain``.
 
 Building the parser imports nothing heavy: each subcommand's module (Pinocchio, matplotlib, meshcat)
 is imported only when that subcommand runs, so ``pus3sp --help`` and ``--version`` answer at once
@@ -136,6 +136,8 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--dt", type=_positive_float, default=0.01, help="time step of the animation samples [s] (default 0.01)"
     )
+    p.add_argument("--urdf", type=Path, metavar="FILE", help="animate this closed chain instead (needs --motion)")
+    p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --urdf (as closed-chain)")
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 
 
@@ -186,6 +188,46 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 
 
+CLOSED_CHAIN_DESCRIPTION = """Inverse dynamics of any closed chain described by a URDF (docs/closedchain.md).
+
+The URDF is a tree whose loops are cut by <loop_joint> elements (type spherical, or fixed for a
+weld) and whose actuated joints are named by <transmission> elements; its zero configuration must
+be assembled. The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
+--independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
+derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
+singular, loop_residual_m, <loop>_fx_N, _fy_N, _fz_N: the force on link2's body from link1's in
+world axes; empty cells where no number is determined) and DIR/summary.json (singular instants,
+undetermined cut forces, residuals).
+"""
+
+
+def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "closed-chain",
+        help="inverse dynamics of any closed chain given as a URDF",
+        description=CLOSED_CHAIN_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--urdf", required=True, metavar="FILE", help="URDF with <loop_joint> and <transmission>")
+    p.add_argument("--motion", required=True, metavar="FILE", help="joint-space motion CSV")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--independent",
+        metavar="J1,J2,...",
+        default=None,
+        help="the joints the motion gives (default: the actuated joints)",
+    )
+    p.add_argument(
+        "--gravity",
+        type=_finite_float,
+        nargs=3,
+        metavar=("GX", "GY", "GZ"),
+        default=[0.0, 0.0, -9.81],
+        help="gravity in world axes [m/s^2] (default: 0 0 -9.81)",
+    )
+    p.set_defaults(func=_handler("pus3sp.commands.closed_chain:run_closed_chain"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (imports nothing heavy)."""
     parser = argparse.ArgumentParser(
@@ -196,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"pus3sp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate):
+    for add in (_add_case_study, _add_urdf, _add_view, _add_simulate, _add_closed_chain):
         add(sub)
     return parser
 

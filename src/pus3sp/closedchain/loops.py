@@ -8,7 +8,8 @@ Loop closures follow the ``<loop_joint>`` convention (Isaac Sim's URDF importer)
     </loop_joint>
 
 ``xyz``/``rpy`` place the cut point in the link's frame (URDF conventions: metres, fixed-axis
-roll-pitch-yaw). Actuated joints are those named by ``<transmission><joint name=.../>``.
+roll-pitch-yaw). ``type`` is ``spherical`` (the two points coincide) or ``fixed`` (the two frames
+coincide: a weld). Actuated joints are those named by ``<transmission><joint name=.../>``.
 Pinocchio and yourdfpy ignore both elements; this module reads them with ``xml.etree``.
 """
 
@@ -21,7 +22,9 @@ import numpy as np
 
 from pus3sp.errors import URDFError
 
-SUPPORTED_LOOP_TYPES = ("spherical",)
+SUPPORTED_LOOP_TYPES = ("spherical", "fixed")
+#: Constraint rows of each supported cut type: a point (3) or a weld (6).
+LOOP_ROWS = {"spherical": 3, "fixed": 6}
 
 
 @dataclass(frozen=True)
@@ -81,7 +84,10 @@ def read_loop_joints(urdf_text: str) -> tuple[LoopJoint, ...]:
             raise URDFError("a <loop_joint> has no name")
         kind = elem.get("type")
         if kind not in SUPPORTED_LOOP_TYPES:
-            raise URDFError(f"{where}: type={kind!r} is not supported; supported: {list(SUPPORTED_LOOP_TYPES)}")
+            raise URDFError(
+                f"{where}: type={kind!r} is not supported; supported: {list(SUPPORTED_LOOP_TYPES)} (cut a loop at a "
+                "spherical joint, a planar loop's revolute joint as spherical, or a rigid body as fixed)"
+            )
         sides = []
         for tag in ("link1", "link2"):
             side = elem.find(tag)

@@ -4,10 +4,14 @@ Generic: nothing here knows about the 3PUS-S(P). The loops and actuators are dis
 URDF itself (``<loop_joint>``, ``<transmission>``, see :mod:`pus3sp.closedchain.loops`).
 
 Each spherical cut becomes one ``pin.RigidConstraintModel(CONTACT_3D, ..., LOCAL_WORLD_ALIGNED)``
-between the cut point on ``link1`` (constraint side 1) and on ``link2`` (side 2). With
-LOCAL_WORLD_ALIGNED the constraint rows are along the axes of {world}: J = d(p1 - p2)/dq exactly,
-and the multiplier lambda [N] is the force that body 2 exerts on body 1 at the cut, in {world}
-axes (body 1 receives +lambda, body 2 receives -lambda).
+between the cut point on ``link1`` (constraint side 1) and on ``link2`` (side 2), each ``fixed`` cut
+(a weld) one ``CONTACT_6D``. With LOCAL_WORLD_ALIGNED the constraint rows are along the axes of
+{world}: J = d(p1 - p2)/dq exactly, and the multiplier lambda [N] is the force that body 2 exerts on
+body 1 at the cut, in {world} axes (body 1 receives +lambda, body 2 receives -lambda).
+
+:func:`constraint_models` builds the same loops for either of Pinocchio 4's constraint APIs: the
+legacy ``RigidConstraintModel`` or the anchor constraints (``PointAnchorConstraintModel``,
+``FrameAnchorConstraintModel``).
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ class ClosedChain:
 
     @property
     def nc(self) -> int:
-        """Number of constraint rows (3 per spherical cut)."""
+        """Number of constraint rows (3 per spherical cut, 6 per weld)."""
         return sum(int(c.residualSize()) for c in self.constraints)
 
     def joint_id(self, name: str) -> int:
@@ -115,31 +119,76 @@ def load_closed_chain(
     if not loops:
         raise URDFError("the URDF declares no <loop_joint>: it is a plain tree, not a closed chain")
 
-    constraints = []
-    for lj in loops:
-        j1, m1 = _cut_placement(model, lj.side1, lj.name)
-        j2, m2 = _cut_placement(model, lj.side2, lj.name)
-        cm = pin.RigidConstraintModel(
-            pin.ContactType.CONTACT_3D, model, j1, m1, j2, m2, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
-        cm.name = lj.name
-        constraints.append(cm)
+    constraints = [_rigid(model, lj, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) for lj in loops]
 
     q_ref = pin.neutral(model) if reference_q is None else np.asarray(reference_q, dtype=float)
     if q_ref.shape != (model.nq,):
         raise ValueError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
     pin.forwardKinematics(model, data, q_ref)
     for lj, cm in zip(loops, constraints):
-        gap = (data.oMi[cm.joint1_id] * cm.joint1_placement).translation - (
-            data.oMi[cm.joint2_id] * cm.joint2_placement
-        ).translation
+        M1 = data.oMi[cm.joint1_id] * cm.joint1_placement
+        M2 = data.oMi[cm.joint2_id] * cm.joint2_placement
+        gap = M1.translation - M2.translation
         if np.linalg.norm(gap) > tolerance:
             raise URDFError(
                 f"<loop_joint name={lj.name!r}>: the cut frames on {lj.side1.link!r} and {lj.side2.link!r} "
                 f"are {np.linalg.norm(gap):.3e} m apart at the reference configuration "
                 f"(gap {gap.tolist()} m in world axes, tolerance {tolerance:.1e} m)"
             )
+        if lj.type == "fixed":
+            turn = float(np.linalg.norm(pin.log3(M1.rotation @ M2.rotation.T)))
+            if turn > tolerance:
+                raise URDFError(
+                    f"<loop_joint name={lj.name!r} type='fixed'>: the cut frames on {lj.side1.link!r} and "
+                    f"{lj.side2.link!r} are turned {turn:.3e} rad from each other at the reference configuration "
+                    f"(a weld needs the frames to coincide; tolerance {tolerance:.1e} rad)"
+                )
+    for name in actuated:
+        jid = model.getJointId(name) if model.existJointName(name) else 0
+        if jid == 0:  # a fixed joint: merged away by Pinocchio
+            raise URDFError(f"<transmission> names joint {name!r}, which is fixed: an actuated joint must move")
     return ClosedChain(model, visual, loops, tuple(constraints), actuated, text)
+
+
+def _rigid(model: pin.Model, lj: LoopJoint, frame: pin.ReferenceFrame) -> pin.RigidConstraintModel:
+    j1, m1 = _cut_placement(model, lj.side1, lj.name)
+    j2, m2 = _cut_placement(model, lj.side2, lj.name)
+    kind = pin.ContactType.CONTACT_6D if lj.type == "fixed" else pin.ContactType.CONTACT_3D
+    cm = pin.RigidConstraintModel(kind, model, j1, m1, j2, m2, frame)
+    cm.name = lj.name
+    return cm
+
+
+def constraint_models(chain: ClosedChain, api: str = "legacy", frame: str = "local_world_aligned") -> list:
+    """The chain's loops as constraints of one of Pinocchio 4's two APIs, in loop order.
+
+    Args:
+        api: ``"legacy"``: ``pin.RigidConstraintModel`` (CONTACT_3D / CONTACT_6D; what
+            ``pin.constraintDynamics`` takes); ``"anchor"``: ``pin.PointAnchorConstraintModel`` /
+            ``pin.FrameAnchorConstraintModel`` (the new API of the Delassus/ADMM solvers).
+        frame: for ``"legacy"``, the rows' frame: ``"local_world_aligned"`` (world axes, J = d(p1 - p2)/dq;
+            the chain's own) or ``"local"`` (axes of link1's cut frame). The anchor constraints are
+            always in link1's cut frame, with the opposite sign: J_anchor = -J_legacy(local) on the
+            closure and their multipliers are the opposite of the legacy ones.
+
+    Raises:
+        ValueError: an unknown ``api`` or ``frame``.
+    """
+    model = chain.model
+    if api == "legacy":
+        frames = {"local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, "local": pin.ReferenceFrame.LOCAL}
+        if frame not in frames:
+            raise ValueError(f"frame={frame!r}: expected one of {sorted(frames)}")
+        return [_rigid(model, lj, frames[frame]) for lj in chain.loops]
+    if api != "anchor":
+        raise ValueError(f"api={api!r}: expected 'legacy' or 'anchor'")
+    out = []
+    for lj in chain.loops:
+        j1, m1 = _cut_placement(model, lj.side1, lj.name)
+        j2, m2 = _cut_placement(model, lj.side2, lj.name)
+        cls = pin.FrameAnchorConstraintModel if lj.type == "fixed" else pin.PointAnchorConstraintModel
+        out.append(cls(model, j1, m1, j2, m2))
+    return out
 
 
 def _read_text(urdf: str | Path) -> str:

@@ -1,0 +1,223 @@
+"""``pus3sp closed-chain``: inverse dynamics of any closed chain described by a URDF (docs/closedchain.md).
+
+Reads the URDF (``<loop_joint>`` cuts, ``<transmission>`` actuators) and a joint-space motion CSV
+(``t_s`` and, for each independent joint J, ``q_J`` and optionally ``v_J``, ``a_J``), completes the
+states, solves the forces and writes ``inverse_dynamics.csv`` and ``summary.json`` into the output
+folder (complete or not at all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pus3sp.errors import ModelError, MotionError
+
+CSV, SUMMARY = "inverse_dynamics.csv", "summary.json"
+
+
+def motion_columns(independent: tuple[str, ...]) -> tuple[list[str], list[str]]:
+    """(required, optional) column names of a joint-space motion file for these independent joints."""
+    return [f"q_{j}" for j in independent], [f"{c}_{j}" for j in independent for c in ("v", "a")]
+
+
+def read_joint_motion(path: str | Path, independent: tuple[str, ...]):
+    """The independent joints' motion from a CSV file (missing derivative columns from a quintic spline).
+
+    Returns a :class:`~pus3sp.closedchain.trajectory.JointMotion`; its ``derivative_errors`` is set
+    when a spline supplied a derivative (the estimate of each joint's, NaN where the file gave it).
+    """
+    from pus3sp.closedchain.trajectory import JointMotion
+    from pus3sp.motion.files import DerivativeErrors, read_motion_table, spline_derivatives
+
+    required, optional = motion_columns(independent)
+    t, cols = read_motion_table(path, required, optional)
+    if t.size < 2:
+        raise MotionError(f"motion file {str(path)!r} has {t.size} sample: the inverse dynamics needs at least 2")
+    k = len(independent)
+    q = np.column_stack([cols[f"q_{j}"] for j in independent])
+    v = np.full((t.size, k), np.nan)
+    a = np.full((t.size, k), np.nan)
+    err_v, err_a = np.full(k, np.nan), np.full(k, np.nan)
+    for i, j in enumerate(independent):
+        if f"v_{j}" in cols:
+            v[:, i] = cols[f"v_{j}"]
+        if f"a_{j}" in cols:
+            a[:, i] = cols[f"a_{j}"]
+        if f"v_{j}" not in cols or f"a_{j}" not in cols:
+            dq, ddq, err = spline_derivatives(t, q[:, i])
+            if f"v_{j}" not in cols:
+                v[:, i], err_v[i] = dq, float(err.velocity)
+            if f"a_{j}" not in cols:
+                a[:, i], err_a[i] = ddq, float(err.acceleration)
+    motion = JointMotion.from_samples(independent, t, q, v, a)
+    errors = DerivativeErrors(err_v, err_a) if np.any(np.isfinite(err_v) | np.isfinite(err_a)) else None
+    return JointMotion(motion.joints, motion.t, motion.q, motion.v, motion.a, motion.law, errors)
+
+
+def _parse_gravity(values: list[float]) -> np.ndarray:
+    g = np.asarray(values, dtype=float)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise MotionError(f"--gravity {values}: expected three finite numbers [m/s^2]")
+    return g
+
+
+def table_columns(forces) -> dict[str, np.ndarray]:
+    """The columns of ``inverse_dynamics.csv`` (the command's docs and docs/closedchain.md list them)."""
+    states = forces.states
+    chain = states.chain
+    model = chain.model
+    cols: dict[str, np.ndarray] = {"t_s": states.t}
+    for i, name in enumerate(forces.unknown):
+        cols[f"tau_{name}"] = forces.u[:, i]
+    for j in range(1, model.njoints):
+        cols[f"q_{model.names[j]}"] = states.x[:, int(model.idx_vs[j])]
+    cols["cond"] = forces.cond
+    cols["singular"] = forces.singular
+    cols["loop_residual_m"] = states.closure_residual[:, 0]
+    for lj in chain.loops:
+        w = forces.loop_wrench(lj.name, on="link2")
+        for i, c in enumerate("xyz"):
+            cols[f"{lj.name}_f{c}_N"] = w[:, i]
+        if w.shape[1] == 6:
+            for i, c in enumerate("xyz"):
+                cols[f"{lj.name}_m{c}_Nm"] = w[:, 3 + i]
+    return cols
+
+
+def _cut_column(component: str) -> str:
+    """The CSV column of a cut-wrench component ``"<loop>.f<x|y|z>"`` or ``"<loop>.m<x|y|z>"``."""
+    loop, comp = component.rsplit(".", 1)
+    return f"{loop}_{comp}_{'N' if comp[0] == 'f' else 'Nm'}"
+
+
+def _check_cells(cols: dict[str, np.ndarray], forces) -> None:
+    """Empty cells only where the physics gives no number: the actuator forces of a sample flagged as
+    carrying none; the joint values and residuals always have one."""
+    from pus3sp.closedchain.singular import NO_FORCE_KINDS
+
+    no_force = np.isin(forces.singular, [k.value for k in NO_FORCE_KINDS])
+    for name, values in cols.items():
+        if name.startswith("tau_"):
+            bad = ~np.isfinite(values) & ~no_force
+        elif name.startswith("q_") or name == "loop_residual_m":
+            bad = ~np.isfinite(values)
+        else:
+            continue
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise ModelError(f"column {name} has no value at t = {float(cols['t_s'][k])!r} s on a sample not flagged")
+
+
+def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, motion) -> dict[str, Any]:
+    """summary.json of a run: the singular instants (``t_s``, ``kind``, as the case study's), what was
+    not determined, the residuals and what made the run."""
+    import platform
+
+    import pinocchio
+
+    from pus3sp import __version__
+
+    states = forces.states
+    chain = states.chain
+    regular = forces.singular == ""
+
+    def r(x: float) -> float | None:
+        return float(f"{float(x):.12g}") if math.isfinite(float(x)) else None
+
+    singularities = []
+    for s in forces.singularities:
+        entry: dict[str, Any] = {"t_s": r(s.t_s), "kind": s.kind.value, "inconsistency": r(s.inconsistency)}
+        if s.band_s is not None:
+            entry["band_s"] = [r(s.band_s[0]), r(s.band_s[1])]
+        singularities.append(entry)
+    derivatives: dict[str, Any] = {"source": "file"}
+    if motion.derivative_errors is not None:
+        derivatives = {
+            "source": "quintic spline where the file gives none (scipy make_interp_spline, k = 5, not-a-knot)",
+            "estimated_error": {
+                j: {
+                    "velocity": r(motion.derivative_errors.velocity[i]),
+                    "acceleration": r(motion.derivative_errors.acceleration[i]),
+                }
+                for i, j in enumerate(motion.joints)
+            },
+        }
+    return {
+        "urdf": urdf,
+        "motion": motion_path,
+        "samples": len(states),
+        "t_span_s": [r(states.t[0]), r(states.t[-1])],
+        "actuated": list(forces.unknown),
+        "independent": list(states.independent),
+        "loops": [
+            {"name": lj.name, "type": lj.type, "link1": lj.side1.link, "link2": lj.side2.link} for lj in chain.loops
+        ],
+        "gravity_m_s2": [float(x) for x in gravity],
+        "singularities": singularities,
+        "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
+        "valid": forces.is_valid(),
+        "max_residuals": {
+            "dynamics": r(np.max(forces.dynamics_residual[regular])) if regular.any() else None,
+            "loop_position": r(np.max(states.closure_residual[:, 0])),
+            "loop_velocity": r(np.max(states.closure_residual[:, 1])),
+            "loop_acceleration": r(np.max(states.closure_residual[:, 2])),
+        },
+        "derivatives": derivatives,
+        "versions": {
+            "pus3sp": __version__,
+            "pinocchio": pinocchio.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+    }
+
+
+def run_closed_chain(args: argparse.Namespace) -> int:
+    """Run ``pus3sp closed-chain`` (errors are raised; the CLI maps them to exit codes)."""
+    import pinocchio as pin
+
+    from pus3sp.closedchain.forces import trajectory_inverse_dynamics
+    from pus3sp.closedchain.model import load_closed_chain
+    from pus3sp.output.atomic import OutputFolder
+    from pus3sp.output.tables import csv_text
+
+    urdf = Path(args.urdf)
+    if not urdf.is_file():
+        raise ModelError(f"--urdf {str(urdf)!r}: no such file")
+    chain = load_closed_chain(urdf)
+    gravity = _parse_gravity(args.gravity)
+    chain.model.gravity = pin.Motion(gravity, np.zeros(3))
+    if not chain.actuated:
+        raise ModelError(f"{str(urdf)!r}: no <transmission> names an actuated joint: nothing to solve for")
+    independent = tuple(args.independent.split(",")) if args.independent else chain.actuated
+    for name in independent:
+        if not chain.model.existJointName(name):
+            raise ModelError(f"--independent: no joint named {name!r} in {str(urdf)!r}")
+        if chain.model.nvs[chain.model.getJointId(name)] != 1:
+            raise ModelError(f"--independent: joint {name!r} is not a one-dof joint")
+    motion = read_joint_motion(args.motion, independent)
+    folder = OutputFolder(args.out, (CSV, SUMMARY))
+    with folder as stage:
+        forces = trajectory_inverse_dynamics(chain, motion, wrench_joints=())
+        cols = table_columns(forces)
+        _check_cells(cols, forces)
+        summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion)
+        (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
+        (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    kinds = {}
+    for s in forces.singularities:
+        kinds[s.kind.value] = kinds.get(s.kind.value, 0) + 1
+    print(
+        f"pus3sp closed-chain: {len(forces)} samples, actuators {list(forces.unknown)}, "
+        f"singular instants {kinds or 'none'}"
+        + (f", undetermined {list(forces.undetermined)}" if forces.undetermined else "")
+    )
+    for name in (CSV, SUMMARY):
+        print(f"  {Path(args.out) / name}")
+    return 0
