@@ -88,7 +88,7 @@ def test_handwritten_fourbar_crank_torque_equals_the_textbook_formula(tmp_path):
         ]
     )
     assert code == 0
-    header, cols = _read_csv(out / "inverse_dynamics.csv")
+    _header, cols = _read_csv(out / "inverse_dynamics.csv")
     tau = _floats(cols["tau_crank_joint"])
     # the textbook root (sigma) that is this assembly: C above BD
     sigma = _assembly_root()
@@ -228,8 +228,9 @@ def test_bad_urdfs_are_exit_2_naming_the_element(tmp_path, capsys, edit, message
 
 
 def test_closure_not_met_at_the_first_sample_is_exit_2_naming_the_sample(tmp_path, capsys):
-    """A rocker angle the linkage cannot reach (the rocker along +x: C would be 0.65 m from A, the crank and coupler reach 0.45 m):
-    the state completion cannot close the loop at the first sample; nothing is written."""
+    """A rocker angle the linkage cannot reach (the rocker along +x: C would be 0.65 m from A, the crank
+    and coupler reach 0.45 m): the state completion cannot close the loop at the first sample; nothing
+    is written."""
     t = np.linspace(0.0, 0.1, 11)
     motion = _write_motion(tmp_path / "m.csv", t, {"q_rocker_joint": -1.6 + 0 * t})
     out = tmp_path / "out"
