@@ -122,11 +122,22 @@ class UrdfWriter:
             lo, hi = limit if limit is not None else (-1e3, 1e3)
             ET.SubElement(j, "limit", {"lower": _num(lo), "upper": _num(hi), "effort": "1e6", "velocity": "1e3"})
 
-    def loop_joint(self, name: str, kind: str, link1: str, xyz1: Vec3, link2: str, xyz2: Vec3) -> None:
-        """A cut joint: the point ``xyz1`` of link1 and ``xyz2`` of link2 (each in its link's frame) coincide."""
+    def loop_joint(
+        self,
+        name: str,
+        kind: str,
+        link1: str,
+        xyz1: Vec3,
+        link2: str,
+        xyz2: Vec3,
+        rpy1: Vec3 = (0.0, 0.0, 0.0),
+        rpy2: Vec3 = (0.0, 0.0, 0.0),
+    ) -> None:
+        """A cut joint: the frame (``xyz1``, ``rpy1``) of link1 and (``xyz2``, ``rpy2``) of link2, each in its
+        link's frame, coincide (their origins for a spherical cut, the whole frames for a fixed one)."""
         lj = ET.SubElement(self.root, "loop_joint", {"name": name, "type": kind})
-        ET.SubElement(lj, "link1", {"link": link1, "xyz": _vec(xyz1), "rpy": "0 0 0"})
-        ET.SubElement(lj, "link2", {"link": link2, "xyz": _vec(xyz2), "rpy": "0 0 0"})
+        ET.SubElement(lj, "link1", {"link": link1, "xyz": _vec(xyz1), "rpy": _vec(rpy1)})
+        ET.SubElement(lj, "link2", {"link": link2, "xyz": _vec(xyz2), "rpy": _vec(rpy2)})
 
     def transmission(self, joint: str) -> None:
         """Mark a joint as actuated."""
