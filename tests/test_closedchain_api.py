@@ -238,7 +238,7 @@ def test_from_samples_interpolates_through_the_samples_exactly():
 def test_loader_refuses_a_weld_whose_frames_are_turned():
     text = weld_cut_fourbar(P).replace(f'rpy="0.0 {math.pi!r} 0.0"', 'rpy="0.0 3.1 0.0"')
     assert "3.1 0.0" in text
-    with pytest.raises(URDFError, match="<loop_joint name='M' type='fixed'>: the cut frames .* are turned"):
+    with pytest.raises(URDFError, match=r"<loop_joint name='M' type='fixed'>: the cut frames .* are turned"):
         load_closed_chain(text)
 
 
