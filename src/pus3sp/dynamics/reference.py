@@ -32,10 +32,10 @@ from collections.abc import Callable
 import numpy as np
 
 from pus3sp.closedchain.dynamics import force_system as chain_force_system
-from pus3sp.closedchain.forces import ForceSystems, force_systems, solve_systems
+from pus3sp.closedchain.forces import ChainForces, ForceSystems, force_systems, solve_systems
 from pus3sp.closedchain.singular import inconsistency, refine_sign_change, removable_limit
 from pus3sp.closedchain.state import Workspace
-from pus3sp.closedchain.trajectory import JointMotion, complete_states
+from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
 from pus3sp.dynamics.kinematics import (
     LegKinematics,
     PlatformKinematics,
@@ -54,7 +54,7 @@ from pus3sp.dynamics.singularities import (
 )
 from pus3sp.dynamics.wrench import wrench_condition, wrench_matrix
 from pus3sp.errors import ClosureError, SingularityError
-from pus3sp.model.mechanism import MIDDLE_JOINTS, SLIDE_JOINT, Mechanism
+from pus3sp.model.mechanism import MIDDLE_JOINTS, PRISMATIC_JOINTS, SLIDE_JOINT, Mechanism
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -124,6 +124,40 @@ def middle_leg_law(mech: Mechanism, law: MotionLaw, t: np.ndarray | None = None)
 
     times = law.sample(t).t
     return JointMotion.from_function(MIDDLE_LEG, times, joint_law)
+
+
+def generic_inverse_dynamics(
+    mech: Mechanism, law: MotionLaw, t: np.ndarray | None = None, *, tol: Tolerances = DEFAULT_TOLERANCES
+) -> ChainForces:
+    """The 3PUS-S(P) through the generic trajectory API alone (:func:`~pus3sp.closedchain.forces.trajectory_inverse_dynamics`).
+
+    The middle leg's joints are the independent joints (:func:`middle_leg_law`); the states are completed
+    by the generic continuation (no closed-form guess); the unknown generalized forces are the three
+    actuators and the slide (its locking force in configuration 1, the external force along w in
+    configuration 2, where the spring is a known force of the slide's position); singular samples and
+    instants are classified by the generic rules (the conditioning of the passive loop Jacobian), not the
+    wrench matrix of the 3PUS-S(P) engines. ``scripts/benchmark.py`` times this path (``generic_us``).
+    """
+    from pus3sp.closedchain.forces import trajectory_inverse_dynamics
+
+    spring = mech.slide_law
+
+    def tau_known(states: ChainStates) -> np.ndarray:
+        tk = np.zeros((len(states), mech.chain.model.nv))
+        cfg2 = law(states.t).config == 2
+        d = states.q[:, mech.i_slide] + mech.params.d0
+        tk[cfg2, mech.i_slide] = spring.spring_force(d[cfg2])
+        return tk
+
+    unknown = (*PRISMATIC_JOINTS, SLIDE_JOINT)
+    return trajectory_inverse_dynamics(
+        mech.chain,
+        middle_leg_law(mech, law, t),
+        unknown=unknown,
+        tau_known=tau_known,
+        wrench_joints=(SLIDE_JOINT,),
+        tol=tol,
+    )
 
 
 class _Systems:
