@@ -6,8 +6,11 @@
 "Per sample" is the whole pipeline of the batched engine over the case-study trajectory (4001 samples):
 motion law -> closed-loop state (platform and leg kinematics) -> forces (platform Newton-Euler, sliders)
 -> diagnostics (conditioning, residuals, singular samples and instants), divided by the number of
-samples; medians over repetitions. The last line is exactly
-``per_sample_us=<x> rnea_us=<y> ratio=<x/y>``.
+samples; medians over repetitions. "Generic" is the closed-chain library's path on the same case study
+(:func:`pus3sp.dynamics.reference.generic_inverse_dynamics`: the middle leg's joints as the independent
+joints, the state completion by the generic warm-started Newton continuation, one RNEA pass, the batched
+force solve and the generic singular classification), per sample, median over repetitions. The last line
+is exactly ``per_sample_us=<x> rnea_us=<y> ratio=<x/y> generic_us=<z> generic_ratio=<z/y>``.
 """
 
 from __future__ import annotations
@@ -106,6 +109,12 @@ def main() -> int:
     reference.inverse_dynamics(mech, law)
     reference_us = (time.perf_counter() - t0) / n * 1e6
 
+    def generic():
+        return reference.generic_inverse_dynamics(mech, law)
+
+    generic()
+    generic_us = _median_time(generic, max(3, args.repeat // 2)) / n * 1e6
+
     print(
         f"pus3sp benchmark  {time.strftime('%Y-%m-%d')}  Python {platform.python_version()}  pin {pin.__version__}"
         f"  numpy {np.__version__}  {platform.machine()}  {cores} cores"
@@ -116,6 +125,8 @@ def main() -> int:
     print(f"{'  ratio to one RNEA call':<58} {per_sample_us / rnea_us:14.2f}")
     print(f"{'reference path (Pinocchio per sample), per sample [us]':<58} {reference_us:14.1f}")
     print(f"{'  ratio to one RNEA call':<58} {reference_us / rnea_us:14.1f}")
+    print(f"{'generic closed-chain path, per sample [us]':<58} {generic_us:14.1f}")
+    print(f"{'  ratio to one RNEA call':<58} {generic_us / rnea_us:14.1f}")
 
     sizes = [100_001] if args.quick else [100_001, 1_000_001]  # dt = t_end / (n - 1) divides t_switch
     for size in sizes:
@@ -132,7 +143,10 @@ def main() -> int:
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"{'peak RSS, this process / largest worker [MB]':<58} {rss:8.0f} / {child:.0f}")
-    print(f"per_sample_us={per_sample_us:.3f} rnea_us={rnea_us:.3f} ratio={per_sample_us / rnea_us:.3f}")
+    print(
+        f"per_sample_us={per_sample_us:.3f} rnea_us={rnea_us:.3f} ratio={per_sample_us / rnea_us:.3f} "
+        f"generic_us={generic_us:.3f} generic_ratio={generic_us / rnea_us:.3f}"
+    )
     return 0
 
 

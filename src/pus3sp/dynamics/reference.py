@@ -129,7 +129,8 @@ def middle_leg_law(mech: Mechanism, law: MotionLaw, t: np.ndarray | None = None)
 def generic_inverse_dynamics(
     mech: Mechanism, law: MotionLaw, t: np.ndarray | None = None, *, tol: Tolerances = DEFAULT_TOLERANCES
 ) -> ChainForces:
-    """The 3PUS-S(P) through the generic trajectory API alone (:func:`~pus3sp.closedchain.forces.trajectory_inverse_dynamics`).
+    """The 3PUS-S(P) through the generic trajectory API alone
+    (:func:`~pus3sp.closedchain.forces.trajectory_inverse_dynamics`).
 
     The middle leg's joints are the independent joints (:func:`middle_leg_law`); the states are completed
     by the generic continuation (no closed-form guess); the unknown generalized forces are the three
