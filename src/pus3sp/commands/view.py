@@ -28,6 +28,8 @@ def _check_writable(path: Path) -> str | None:
 
 def run_view(args: argparse.Namespace) -> int:
     """Run ``pus3sp view`` (the URL on stdout, messages on stderr); errors are raised."""
+    if getattr(args, "urdf", None) is not None or getattr(args, "motion", None) is not None:
+        return _run_chain_view(args)
     config = load_config(args.config) if args.config is not None else RunConfig()
     options = SceneOptions(forces=args.forces, speed=args.speed)
     if args.html is not None:
@@ -57,5 +59,38 @@ def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
             code = server.wait()
         raise ServerError(f"the meshcat server exited unexpectedly (code {code})")
     except KeyboardInterrupt:  # the server has been stopped by the context manager: a normal end
+        print("stopped", file=sys.stderr)
+        return 0
+
+
+def _run_chain_view(args: argparse.Namespace) -> int:
+    """``pus3sp view --urdf FILE --motion FILE``: any closed chain along a joint motion
+    (:mod:`pus3sp.viewer.generic`)."""
+    from pus3sp.closedchain.model import load_closed_chain
+    from pus3sp.errors import InputError
+    from pus3sp.viewer.generic import build_chain_scene, chain_view_states
+
+    if args.urdf is None or args.motion is None:
+        raise InputError("--urdf and --motion go together: the closed chain and its joint-space motion")
+    if args.html is not None:
+        problem = _check_writable(args.html)
+        if problem:
+            raise OutputError(problem)
+    chain = load_closed_chain(args.urdf)
+    states = chain_view_states(chain, args.motion, args.dt)
+    if args.html is not None:
+        vis, window = recording_visualizer()
+        build_chain_scene(vis, chain, states, args.speed)
+        write_html(args.html, window, title=f"pus3sp: {args.urdf}")
+        print(f"wrote {args.html} ({args.html.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
+        return 0
+    try:
+        with MeshcatServer() as server:
+            build_chain_scene(server.visualizer(), chain, states, args.speed)
+            print(f"meshcat viewer (this machine only): {server.web_url}", flush=True)
+            print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
+            code = server.wait()
+        raise ServerError(f"the meshcat server exited unexpectedly (code {code})")
+    except KeyboardInterrupt:
         print("stopped", file=sys.stderr)
         return 0
