@@ -15,7 +15,12 @@ Model: :func:`build_mechanism`, :class:`Mechanism`, :class:`SlideLaw`, :class:`R
 Motion: :class:`MotionLaw`, :class:`CaseStudyLaw`, :class:`FunctionLaw`, :class:`PlatformMotion`.
 Dynamics: :func:`inverse_dynamics` (both engines), :class:`ForceTrajectory`, :class:`SingularInstant`,
 :class:`SingularKind`, :class:`Tolerances`. Studies: :func:`run_case_study`, :class:`CaseStudyResult`.
-The generic closed-chain core: :func:`load_closed_chain`, :class:`ClosedChain`.
+The generic closed-chain library (docs/closedchain.md): :func:`load_closed_chain`, :class:`ClosedChain`,
+:class:`JointMotion`, :func:`complete_states`, :func:`trajectory_inverse_dynamics`, :class:`ChainForces`,
+:class:`ChainStates`, :class:`ChainSingularity`, :func:`constraint_models`; motion files:
+:func:`read_motion_table`, :func:`spline_derivatives`; generated mechanisms (:mod:`pus3sp.library`):
+:class:`FourBarParams`, :class:`FiveBarParams`, :class:`DeltaParams`, :func:`build_fourbar`,
+:func:`build_fivebar`, :func:`build_delta`.
 Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
 """
 
@@ -55,6 +60,21 @@ _EXPORTS = {
     "CaseStudyResult": "studies.case_study",
     "load_closed_chain": "closedchain.model",
     "ClosedChain": "closedchain.model",
+    "constraint_models": "closedchain.model",
+    "JointMotion": "closedchain.trajectory",
+    "ChainStates": "closedchain.trajectory",
+    "complete_states": "closedchain.trajectory",
+    "trajectory_inverse_dynamics": "closedchain.forces",
+    "ChainForces": "closedchain.forces",
+    "ChainSingularity": "closedchain.singular",
+    "read_motion_table": "motion.files",
+    "spline_derivatives": "motion.files",
+    "FourBarParams": "library.planar",
+    "FiveBarParams": "library.planar",
+    "DeltaParams": "library.delta",
+    "build_fourbar": "library.planar",
+    "build_fivebar": "library.planar",
+    "build_delta": "library.delta",
     "Pus3spError": "errors",
     "InputError": "errors",
     "ParameterError": "errors",
@@ -72,8 +92,10 @@ _EXPORTS = {
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
-    from pus3sp.closedchain.model import ClosedChain, load_closed_chain
-    from pus3sp.closedchain.singular import SingularKind
+    from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
+    from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+    from pus3sp.closedchain.singular import ChainSingularity, SingularKind
+    from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
     from pus3sp.dynamics.engines import ENGINES, inverse_dynamics
     from pus3sp.dynamics.results import ClosureMeasure, ForceTrajectory, SingularInstant
     from pus3sp.errors import (
@@ -90,8 +112,11 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
         StartStateError,
         UnreachablePoseError,
     )
+    from pus3sp.library.delta import DeltaParams, build_delta
+    from pus3sp.library.planar import FiveBarParams, FourBarParams, build_fivebar, build_fourbar
     from pus3sp.model.mechanism import Mechanism, build_mechanism
     from pus3sp.model.slide_law import Regime, SlideLaw
+    from pus3sp.motion.files import read_motion_table, spline_derivatives
     from pus3sp.motion.laws import CaseStudyLaw, FunctionLaw, MotionLaw
     from pus3sp.motion.samples import PlatformMotion
     from pus3sp.params import CaseStudy, MechanismParams, RunConfig, load_config
