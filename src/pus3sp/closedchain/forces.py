@@ -50,7 +50,7 @@ from pus3sp.closedchain.singular import (
     dedupe_singularities,
     derivative_stencil,
     inconsistency,
-    refine_root,
+    refine_roots,
     removable_limit,
 )
 from pus3sp.closedchain.trajectory import (
@@ -59,6 +59,7 @@ from pus3sp.closedchain.trajectory import (
     _from_q,
     _independent_indices,
     _layout_cache,
+    _polish,
     _Pseudo,
     _pseudo,
     _shared_data,
@@ -292,31 +293,42 @@ class _Problem:
         tol: Tolerances,
     ) -> None:
         self.chain, self.motion, self.unknown, self.tau_known, self.tol = chain, motion, unknown, tau_known, tol
+        self._solver: _Solver | None = None
+        self._passive = np.zeros(0, dtype=int)
 
     def systems(self, states: ChainStates, wrench_joints: Sequence[int] = ()) -> ForceSystems:
         tk = None if self.tau_known is None else self.tau_known(states)
         return force_systems(states, self.unknown, tau_known=tk, wrench_joints=wrench_joints)
 
-    def passive_jacobian_at(self, t: float, q_guess: np.ndarray) -> np.ndarray:
-        """The column-scaled J_P (nc, n_P) at time t, the closure solved from q_guess (nq,): a position-level
-        evaluation only (for locating a rank loss)."""
+    def _position_solver(self) -> _Solver:
         assert self.motion is not None
-        L = _layout_cache(self.chain)
-        solver = _Solver(self.chain, L, _independent_indices(self.chain, self.motion.joints), self.tol)
-        x0 = _from_q(L, q_guess)[0]
-        x0[solver.ind] = self.motion.evaluate(np.array([t]))[0][0]
-        x, _ = solver.newton(x0, np.zeros(solver.ind.size), f"t = {t!r} s")
-        J = solver.evaluate_one(x)[1]
-        passive = np.setdiff1d(np.arange(L.nv), self.unknown)
-        JP = J[:, passive]
-        return JP / np.linalg.norm(JP, axis=0)
+        if self._solver is None:
+            L = _layout_cache(self.chain)
+            self._solver = _Solver(self.chain, L, _independent_indices(self.chain, self.motion.joints), self.tol)
+            self._passive = np.setdiff1d(np.arange(L.nv), self.unknown)
+        return self._solver
+
+    def passive_dets_at(self, t: np.ndarray, q_guess: np.ndarray, refs: np.ndarray) -> np.ndarray:
+        """det(ref_i^T J_P(t_i)) with J_P column-scaled, the closure at each time t (M,) solved from its
+        guess (M, nq): position-level evaluations only, all together (for locating rank losses)."""
+        assert self.motion is not None
+        solver = self._position_solver()
+        motion = self.motion.at(np.asarray(t, dtype=float))
+        x0 = _from_q(solver.L, q_guess)
+        x0[:, solver.ind] = motion.q
+        kin = _polish(solver, motion, x0)[1]
+        JP = kin.J[:, :, self._passive]
+        B = JP / np.linalg.norm(JP, axis=1)[:, None, :]
+        return np.linalg.det(np.einsum("mki,mkj->mij", refs, B))
 
     def at(self, t: np.ndarray, q_guess: np.ndarray) -> ForceSystems:
-        """The force systems at times t (M,), each state solved from the configuration q_guess (nq,)."""
+        """The force systems at times t (M,), each state solved from its guess (q_guess (M, nq), or (nq,) for
+        all)."""
         if self.motion is None or self.motion.law is None:
             raise SingularityError("the motion has no law: it cannot be evaluated between samples")
         motion = self.motion.at(np.asarray(t, dtype=float))
-        states = complete_states(self.chain, motion, q_guess=np.tile(q_guess, (len(motion), 1)), tol=self.tol)
+        guess = np.broadcast_to(np.asarray(q_guess, dtype=float), (len(motion), self.chain.model.nq))
+        states = complete_states(self.chain, motion, q_guess=guess, tol=self.tol)
         return self.systems(states)
 
 
@@ -497,36 +509,50 @@ def _classify(
     has_law = motion is not None and motion.law is not None
     singular = np.full(N, "", dtype=object)
     found: list[ChainSingularity] = []
+    kinds: dict[int, tuple[SingularKind, float]] = {}
     for n in np.flatnonzero(~(cond <= tol.singular_cond)):
         n = int(n)
         A0, b0 = systems.A(n), systems.b[n]
         s = np.linalg.svd(A0, compute_uv=False)
         rank[n] = int(np.sum(s > tol.rcond * s[0]))
         incons = inconsistency(A0, b0, tol.rcond, max_rank=r0 - 1)
-        kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL
-        if kind is SingularKind.REMOVABLE:
-            if not has_law:
-                raise SingularityError(
-                    f"sample {n} (t = {float(t[n])!r} s) is singular (cond = {cond[n]:.3e}) but its force is "
-                    "finite: give the motion a law to take the continuous limit"
-                )
-            assert motion is not None
+        kinds[n] = (SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL, incons)
+    removable = [n for n, (kind, _) in kinds.items() if kind is SingularKind.REMOVABLE]
+    if removable and not has_law:
+        n = removable[0]
+        raise SingularityError(
+            f"sample {n} (t = {float(t[n])!r} s) is singular (cond = {cond[n]:.3e}) but its force is "
+            "finite: give the motion a law to take the continuous limit"
+        )
+    if removable:  # every removable sample's finite-difference stencil, evaluated together
+        assert motion is not None
+        stencils = []
+        for n in removable:
             times, weights = derivative_stencil(float(t[n]), motion.t_span, tol.fd_step_s)
             use = weights != 0.0
-            around = problem.at(times[use], states.q[n])
-            around_cond = _solve(around, tol)[1]
+            stencils.append((times[use], weights[use]))
+        all_t = np.concatenate([st[0] for st in stencils])
+        guesses = np.concatenate([np.tile(states.q[n], (st[0].size, 1)) for n, st in zip(removable, stencils)])
+        around = problem.at(all_t, guesses)
+        around_cond = _solve(around, tol)[1]
+        A_all, b_all = around.A(), around.b
+        start = 0
+        for n, (times, weights) in zip(removable, stencils):
+            rows = slice(start, start + times.size)
+            start += times.size
             limit = None
-            if not np.all(around_cond > tol.singular_cond):
-                dA = np.einsum("k,kij->ij", weights[use], around.A())
-                db = np.einsum("k,ki->i", weights[use], around.b)
+            if not np.all(around_cond[rows] > tol.singular_cond):
+                dA = np.einsum("k,kij->ij", weights, A_all[rows])
+                db = np.einsum("k,ki->i", weights, b_all[rows])
                 try:
-                    limit = removable_limit(A0, b0, dA, db, tol.rcond, max_rank=r0 - 1)
+                    limit = removable_limit(systems.A(n), systems.b[n], dA, db, tol.rcond, max_rank=r0 - 1)
                 except np.linalg.LinAlgError:
                     limit = None
             if limit is None:
-                kind = SingularKind.INDETERMINATE
+                kinds[n] = (SingularKind.INDETERMINATE, kinds[n][1])
             else:
                 x[n] = limit
+    for n, (kind, incons) in kinds.items():
         if kind is not SingularKind.INDETERMINATE:
             found.append(ChainSingularity(float(t[n]), kind, incons))
         singular[n] = kind.value
@@ -568,6 +594,20 @@ def _indeterminate_runs(t: np.ndarray, singular: np.ndarray) -> list[ChainSingul
     return out
 
 
+def _first_trial(t: np.ndarray, B: np.ndarray, k: int) -> float | None:
+    """A first estimate of the zero of det(B_k^T B(t)) between samples k and k + 1: the cubic through its
+    values at the samples k - 1 .. k + 2 (those that exist), or None."""
+    idx = np.arange(max(0, k - 1), min(t.size, k + 3))
+    if idx.size < 3:
+        return None
+    f = np.linalg.det(np.einsum("ki,nkj->nij", B[k], B[idx]))
+    tt = t[idx] - t[k]
+    coeffs = np.polyfit(tt, f, idx.size - 1)
+    h = t[k + 1] - t[k]
+    roots = [r.real + t[k] for r in np.roots(coeffs) if abs(r.imag) < 1e-12 * h and 0.0 < r.real < h]
+    return roots[0] if len(roots) == 1 else None
+
+
 def _sign_changes(
     problem: _Problem, systems: ForceSystems, pp: _Pseudo | None, singular: np.ndarray, has_law: bool
 ) -> list[ChainSingularity]:
@@ -580,23 +620,26 @@ def _sign_changes(
     tol = problem.tol
     r0 = int(systems.unknown.size + systems.passive.size)
     out = []
-    for k in np.flatnonzero(det < 0):
-        k = int(k)
-        if singular[k] or singular[k + 1]:
-            continue
-        t_lo, t_hi = float(t[k]), float(t[k + 1])
-        if not has_law:
-            out.append(ChainSingularity(0.5 * (t_lo + t_hi), SingularKind.UNRESOLVED, float("nan")))
-            continue
-        ref = B[k]
-        q_k = systems.states.q[k]
+    ks = [int(k) for k in np.flatnonzero(det < 0) if not (singular[k] or singular[k + 1])]
+    if not ks:
+        return out
+    if not has_law:
+        return [
+            ChainSingularity(0.5 * (float(t[k]) + float(t[k + 1])), SingularKind.UNRESOLVED, float("nan")) for k in ks
+        ]
+    idx = np.array(ks)
+    refs = B[idx]
+    guesses = systems.states.q[idx]
+    f_lo = np.linalg.det(np.einsum("mki,mkj->mij", refs, refs))
 
-        def value_at(tt: float, ref: np.ndarray = ref, q_k: np.ndarray = q_k) -> float:
-            return float(np.linalg.det(ref.T @ problem.passive_jacobian_at(tt, q_k)))
+    def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
+        return problem.passive_dets_at(tt, guesses[which], refs[which])
 
-        t_s = refine_root(value_at, t_lo, t_hi, float(np.linalg.det(ref.T @ ref)), float(det[k]), tol=tol.instant_s)
-        at = problem.at(np.array([t_s]), q_k)
-        incons = inconsistency(at.A(0), at.b[0], tol.rcond, max_rank=r0 - 1)
+    first = np.array([np.nan if (f := _first_trial(t, B, k)) is None else f for k in ks])
+    roots = refine_roots(values_at, t[idx], t[idx + 1], f_lo, det[idx], tol=tol.instant_s, first=first)
+    at = problem.at(roots, guesses)
+    for i, t_s in enumerate(roots):
+        incons = inconsistency(at.A(i), at.b[i], tol.rcond, max_rank=r0 - 1)
         kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL
-        out.append(ChainSingularity(t_s, kind, incons))
+        out.append(ChainSingularity(float(t_s), kind, incons))
     return out

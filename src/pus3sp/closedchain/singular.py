@@ -135,18 +135,24 @@ def refine_root(
     f_hi: float,
     tol: float = 1e-9,
     max_iter: int = 100,
+    first: float | None = None,
 ) -> float:
     """A zero of a continuous scalar f(t) with f(t_lo) = f_lo and f(t_hi) = f_hi of opposite signs (e.g. a
     determinant along a trajectory), by the Illinois variant of regula falsi: superlinear for a simple
-    zero, never leaving the bracket. Returns the midpoint of the final bracket (width <= tol) or a point
-    where f is exactly 0."""
+    zero, never leaving the bracket. ``first``: a trial point to start from (e.g. an interpolated
+    estimate), used if it lies inside the bracket. Returns the midpoint of the final bracket (width <=
+    tol), a point where f is exactly 0, or a trial point whose neighbours tol / 2 away bracket the zero.
+    """
     if not f_lo * f_hi < 0.0:
         raise InputError(f"no sign change between t = {t_lo} and {t_hi}")
     side = 0
-    for _ in range(max_iter):
+    for it in range(max_iter):
         if t_hi - t_lo <= tol:
             break
-        t = (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo)
+        if it == 0 and first is not None and t_lo < first < t_hi:
+            t = first
+        else:
+            t = (t_lo * f_hi - t_hi * f_lo) / (f_hi - f_lo)
         if not t_lo < t < t_hi:  # round-off at a tiny bracket: bisect
             t = 0.5 * (t_lo + t_hi)
         f = value_at(t)
@@ -163,6 +169,58 @@ def refine_root(
                 f_lo *= 0.5
             side = 1
     return 0.5 * (t_lo + t_hi)
+
+
+def refine_roots(
+    values_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    t_lo: np.ndarray,
+    t_hi: np.ndarray,
+    f_lo: np.ndarray,
+    f_hi: np.ndarray,
+    tol: float = 1e-9,
+    max_iter: int = 100,
+    first: np.ndarray | None = None,
+) -> np.ndarray:
+    """:func:`refine_root` for several brackets at once, in lockstep: each round evaluates the trial
+    points of the brackets not yet converged together, ``values_at(times (m,), which (m,)) -> (m,)``
+    (``which``: the brackets' indices). ``first``: trial points to start from (NaN: none). Returns the
+    zeros (K,)."""
+    t_lo, t_hi = np.array(t_lo, dtype=float), np.array(t_hi, dtype=float)
+    f_lo, f_hi = np.array(f_lo, dtype=float), np.array(f_hi, dtype=float)
+    if not np.all(f_lo * f_hi < 0.0):
+        k = int(np.argmax(~(f_lo * f_hi < 0.0)))
+        raise InputError(f"no sign change between t = {t_lo[k]} and {t_hi[k]}")
+    K = t_lo.size
+    side = np.zeros(K, dtype=int)
+    done = np.zeros(K, dtype=bool)
+    root = np.full(K, np.nan)
+    for it in range(max_iter):
+        done |= t_hi - t_lo <= tol
+        todo = np.flatnonzero(~done)
+        if not todo.size:
+            break
+        t = (t_lo[todo] * f_hi[todo] - t_hi[todo] * f_lo[todo]) / (f_hi[todo] - f_lo[todo])
+        if it == 0 and first is not None:
+            fi = first[todo]
+            use = np.isfinite(fi) & (t_lo[todo] < fi) & (fi < t_hi[todo])
+            t = np.where(use, fi, t)
+        bad = ~((t_lo[todo] < t) & (t < t_hi[todo]))
+        t[bad] = 0.5 * (t_lo[todo][bad] + t_hi[todo][bad])
+        f = values_at(t, todo)
+        for i, k in enumerate(todo):
+            if f[i] == 0.0:
+                root[k], done[k] = t[i], True
+            elif f[i] * f_hi[k] < 0.0:
+                t_lo[k], f_lo[k] = t[i], f[i]
+                if side[k] == -1:
+                    f_hi[k] *= 0.5
+                side[k] = -1
+            else:
+                t_hi[k], f_hi[k] = t[i], f[i]
+                if side[k] == 1:
+                    f_lo[k] *= 0.5
+                side[k] = 1
+    return np.where(np.isfinite(root), root, 0.5 * (t_lo + t_hi))
 
 
 @dataclass(frozen=True)

@@ -414,6 +414,15 @@ def _cut_kinematics(L: _Layout, Jw: np.ndarray, H: Placements) -> _Kinematics:
     return _Kinematics(p, phi, np.ascontiguousarray(J[:, :, : L.nv]), Jlin, Ja)
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (3,), componentwise (numpy's cross is slow on small trailing axes)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
     the velocities v (M, nv): the classical acceleration of each cut point at zero joint acceleration is
@@ -424,7 +433,7 @@ def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.n
     w = np.einsum("mcsn,msn->msc", kin.Jang, vg)
     pdot = np.einsum("mcsn,msn->msc", kin.Jlin, vg)
     d_ang = np.einsum("mcsn,msn->msc", dJx[:, 3:], vg)
-    d_lin = np.einsum("mcsn,msn->msc", dJx[:, :3], vg) - np.cross(kin.p, d_ang) + np.cross(w, pdot)
+    d_lin = np.einsum("mcsn,msn->msc", dJx[:, :3], vg) - _cross3(kin.p, d_ang) + _cross3(w, pdot)
     if not L.ang_loops.size:
         return (d_lin[:, 0::2] - d_lin[:, 1::2]).reshape(M, L.nc)
     gamma = np.empty((M, L.nc))
@@ -590,8 +599,9 @@ _NEG_EPS = -np.array(
     [[0, 0, 0, 0, 0, 1, 0, -1, 0], [0, 0, -1, 0, 0, 0, 1, 0, 0], [0, 1, 0, -1, 0, 0, 0, 0, 0]], dtype=float
 )
 #: A Newton step of the continuation this small (rad or m) is accepted without another evaluation: the
-#: error left is of the order of its square; every sample is polished and checked afterwards.
-ACCEPT_STEP = 1e-6
+#: error left is of the order of its square (~1e-8), which only seeds the interpolated guesses; every
+#: sample is polished to round-off and checked afterwards.
+ACCEPT_STEP = 1e-4
 
 
 class _Solver:
