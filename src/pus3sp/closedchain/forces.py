@@ -510,8 +510,7 @@ def _classify(
     singular = np.full(N, "", dtype=object)
     found: list[ChainSingularity] = []
     kinds: dict[int, tuple[SingularKind, float]] = {}
-    for n in np.flatnonzero(~(cond <= tol.singular_cond)):
-        n = int(n)
+    for n in np.flatnonzero(~(cond <= tol.singular_cond)).tolist():
         A0, b0 = systems.A(n), systems.b[n]
         s = np.linalg.svd(A0, compute_uv=False)
         rank[n] = int(np.sum(s > tol.rcond * s[0]))
@@ -559,7 +558,7 @@ def _classify(
         if kind is not SingularKind.REMOVABLE:
             x[n] = np.nan
     regular = np.flatnonzero(singular == "")
-    for n in np.flatnonzero(singular != ""):  # which components a redundancy leaves open is structural:
+    for n in np.flatnonzero(singular != "").tolist():  # which components a redundancy leaves open is structural:
         if regular.size:  # take it from the nearest regular sample
             determined[n] = determined[regular[np.argmin(np.abs(regular - n))]]
     found += _indeterminate_runs(t, singular)
@@ -619,7 +618,7 @@ def _sign_changes(
     det = np.linalg.det(np.einsum("nki,nkj->nij", B[:-1], B[1:]))
     tol = problem.tol
     r0 = int(systems.unknown.size + systems.passive.size)
-    out = []
+    out: list[ChainSingularity] = []
     ks = [int(k) for k in np.flatnonzero(det < 0) if not (singular[k] or singular[k + 1])]
     if not ks:
         return out

@@ -207,7 +207,7 @@ def refine_roots(
         bad = ~((t_lo[todo] < t) & (t < t_hi[todo]))
         t[bad] = 0.5 * (t_lo[todo][bad] + t_hi[todo][bad])
         f = values_at(t, todo)
-        for i, k in enumerate(todo):
+        for i, k in enumerate(todo.tolist()):
             if f[i] == 0.0:
                 root[k], done[k] = t[i], True
             elif f[i] * f_hi[k] < 0.0:

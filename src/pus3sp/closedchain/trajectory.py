@@ -396,10 +396,10 @@ def _cut_kinematics(L: _Layout, Jw: np.ndarray, H: Placements) -> _Kinematics:
     Jlin[:, 0] = Jx[:, 0] - (py * Ja[:, 2] - pz * Ja[:, 1])
     Jlin[:, 1] = Jx[:, 1] - (pz * Ja[:, 0] - px * Ja[:, 2])
     Jlin[:, 2] = Jx[:, 2] - (px * Ja[:, 1] - py * Ja[:, 0])
-    J = np.zeros((M, L.nc * (L.nv + 1)))
-    J[:, L.scatter[0]] = Jlin[:, :, 0::2].reshape(M, -1)
-    J[:, L.scatter[1]] -= Jlin[:, :, 1::2].reshape(M, -1)
-    J = J.reshape(M, L.nc, L.nv + 1)
+    Jflat = np.zeros((M, L.nc * (L.nv + 1)))
+    Jflat[:, L.scatter[0]] = Jlin[:, :, 0::2].reshape(M, -1)
+    Jflat[:, L.scatter[1]] -= Jlin[:, :, 1::2].reshape(M, -1)
+    J = Jflat.reshape(M, L.nc, L.nv + 1)
     phi = np.empty((M, L.nc))
     phi[:, L.lin_rows] = p[:, 0::2] - p[:, 1::2]
     if L.ang_loops.size:
@@ -966,8 +966,7 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
         x[:, solver.dep] += dx[finite]
         if not active.size:
             break
-    for n in np.flatnonzero(~done):
-        n = int(n)
+    for n in np.flatnonzero(~done).tolist():
         x0 = guess[n].copy() if n == 0 or not done[n - 1] else X[n - 1].copy()
         x0[solver.ind] = motion.q[n]
         xn, _ = solver.newton(x0, motion.v[n], _where(motion, n))

@@ -210,7 +210,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion)
         (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    kinds = {}
+    kinds: dict[str, int] = {}
     for s in forces.singularities:
         kinds[s.kind.value] = kinds.get(s.kind.value, 0) + 1
     print(
