@@ -34,6 +34,10 @@ def _crank_law(t: np.ndarray):
     return math.pi * t + 0.4 * np.sin(w * t), math.pi + 0.4 * w * np.cos(w * t), -0.4 * w**2 * np.sin(w * t)
 
 
+def _closed_chain(urdf, motion, out, *extra: str) -> int:
+    return main(["closed-chain", "--urdf", str(urdf), "--motion", str(motion), "--out", str(out), *extra])
+
+
 def _assembly_root() -> int:
     """The textbook root that is this assembly (C above BD: the rocker at 1.644072520071723 rad)."""
     for s in (1, -1):
@@ -72,21 +76,7 @@ def test_handwritten_fourbar_crank_torque_equals_the_textbook_formula(tmp_path):
     q, v, a = _crank_law(t)
     motion = _write_motion(tmp_path / "crank.csv", t, {"q_crank_joint": q, "v_crank_joint": v, "a_crank_joint": a})
     out = tmp_path / "out"
-    code = main(
-        [
-            "closed-chain",
-            "--urdf",
-            str(HANDWRITTEN),
-            "--motion",
-            str(motion),
-            "--out",
-            str(out),
-            "--gravity",
-            "0",
-            "-9.81",
-            "0",
-        ]
-    )
+    code = _closed_chain(str(HANDWRITTEN), str(motion), str(out), "--gravity", "0", "-9.81", "0")
     assert code == 0
     _header, cols = _read_csv(out / "inverse_dynamics.csv")
     tau = _floats(cols["tau_crank_joint"])
@@ -136,24 +126,7 @@ def test_missing_derivatives_come_from_the_spline_with_their_error_estimate(tmp_
     q, v, a = _crank_law(t)
     motion = _write_motion(tmp_path / "q_only.csv", t, {"q_crank_joint": q})
     out = tmp_path / "out"
-    assert (
-        main(
-            [
-                "closed-chain",
-                "--urdf",
-                str(HANDWRITTEN),
-                "--motion",
-                str(motion),
-                "--out",
-                str(out),
-                "--gravity",
-                "0",
-                "-9.81",
-                "0",
-            ]
-        )
-        == 0
-    )
+    assert _closed_chain(str(HANDWRITTEN), str(motion), str(out), "--gravity", "0", "-9.81", "0") == 0
     _, cols = _read_csv(out / "inverse_dynamics.csv")
     summary = json.loads((out / "summary.json").read_text())
     est = summary["derivatives"]["estimated_error"]["crank_joint"]

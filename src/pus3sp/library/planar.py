@@ -32,6 +32,16 @@ def _positive(name: str, value: float) -> None:
         raise ParameterError(f"{name} = {value!r} must be a positive finite number")
 
 
+def _check_common(ground: float, width: float, branch: int, g: float) -> None:
+    """The parameters every planar linkage has."""
+    _positive("ground", ground)
+    _positive("width", width)
+    if branch not in (1, -1):
+        raise ParameterError(f"branch = {branch!r} must be +1 or -1")
+    if not (math.isfinite(g) and g >= 0.0):
+        raise ParameterError(f"g = {g!r} must be a finite number >= 0")
+
+
 def _circle_intersection(c1: np.ndarray, r1: float, c2: np.ndarray, r2: float, branch: int, what: str) -> np.ndarray:
     """The intersection of circles (c1, r1), (c2, r2) in the plane lying to the left of c1 -> c2 for
     branch = +1 (to the right for -1)."""
@@ -130,12 +140,7 @@ class FourBarParams:
     g: float = 9.81
 
     def __post_init__(self) -> None:
-        _positive("ground", self.ground)
-        _positive("width", self.width)
-        if self.branch not in (1, -1):
-            raise ParameterError(f"branch = {self.branch!r} must be +1 or -1")
-        if not (math.isfinite(self.g) and self.g >= 0.0):
-            raise ParameterError(f"g = {self.g!r} must be a finite number >= 0")
+        _check_common(self.ground, self.width, self.branch, self.g)
         self.assembly()
 
     def assembly(self) -> tuple[float, float, float]:
@@ -202,12 +207,7 @@ class FiveBarParams:
     g: float = 9.81
 
     def __post_init__(self) -> None:
-        _positive("ground", self.ground)
-        _positive("width", self.width)
-        if self.branch not in (1, -1):
-            raise ParameterError(f"branch = {self.branch!r} must be +1 or -1")
-        if not (math.isfinite(self.g) and self.g >= 0.0):
-            raise ParameterError(f"g = {self.g!r} must be a finite number >= 0")
+        _check_common(self.ground, self.width, self.branch, self.g)
         object.__setattr__(self, "crank_angles", tuple(float(a) for a in self.crank_angles))
         self.assembly()
 
