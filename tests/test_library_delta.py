@@ -151,3 +151,24 @@ def test_coplanar_forearms_are_a_located_parallel_singularity():
     assert s.kind is SingularKind.PARALLEL
     assert abs(s.t_s - t_s) <= 1e-9
     assert f.singular[int(np.argmin(np.abs(t - t_s)))] == "parallel"
+
+
+def test_joint_wrenches_project_onto_the_joint_forces_and_vanish_on_the_free_platform(platform_motion):
+    """Every tree joint's wrench (RNEA's minus the elbow forces acting on its subtree): its component along
+    the joint's axis is the joint's generalized force (the arm torque for an arm, zero for the passive
+    rod and platform joints), and through ``px`` (the first of the platform's six passive joints, which
+    span every motion) the base transmits nothing at all: all six components vanish. Round-off ~1e-12
+    N against wrenches ~10 N."""
+    chain, f = platform_motion
+    model = chain.model
+    arm_idx = {name: i for i, name in enumerate(f.unknown)}
+    for j in range(1, model.njoints):
+        name = str(model.names[j])
+        w = f.joint_wrench[name]
+        axis = model.joints[j].shortname()[-1]  # RX, RY, RZ, PX, PY, PZ: the axis in the joint frame
+        k = "XYZ".index(axis)
+        along = w[:, 3 + k] if model.joints[j].shortname().startswith("JointModelR") else w[:, k]
+        expected = f.u[:, arm_idx[name]] if name in arm_idx else 0.0
+        assert np.max(np.abs(along - expected)) <= 1e-10, name
+    assert np.max(np.abs(f.joint_wrench["px"])) <= 1e-10
+    assert np.max(np.abs(f.joint_wrench["rod11_a"][:, :3])) > 0.1  # the rods do carry force
