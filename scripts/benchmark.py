@@ -18,7 +18,11 @@ What the engines compute:
 * reference engine: the generic closed-chain path on Pinocchio sample by sample (RNEA, loop Jacobians
   and drift, rank-revealing solve), any rod mass; timed on the first 401 case-study samples.
 
-The last line is exactly ``per_sample_us=<x> rnea_us=<y> ratio=<x/y>`` (further fields may follow).
+* generic closed-chain path (:func:`pus3sp.dynamics.reference.generic_inverse_dynamics`): the middle leg's
+  joints as the independent joints, the state completion by the generic warm-started Newton continuation,
+  one RNEA pass, the batched force solve and the generic singular classification, per sample.
+
+The last line is exactly ``per_sample_us=<x> rnea_us=<y> ratio=<x/y> generic_us=<z> generic_ratio=<z/y>``.
 """
 
 from __future__ import annotations
@@ -239,6 +243,13 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     ref_t = law.sample_times()[:401]
     ref_s = _repeat(lambda: _timed(lambda: reference.inverse_dynamics(mech, law, ref_t)) / ref_t.size * 1e6, rep)
     row("reference_us", "reference engine (Pinocchio per sample), per sample", "us", ref_s)
+    reference.generic_inverse_dynamics(mech, law, ref_t)  # warm up
+    gen_t, gen_rnea = [], []
+    for _ in range(rep):  # interleaved with RNEA blocks, as above, so that the ratio sees one machine
+        gen_rnea.append(rnea())
+        gen_t.append(_timed(lambda: reference.generic_inverse_dynamics(mech, law, ref_t)) / ref_t.size * 1e6)
+    row("generic_us", "generic closed-chain path (state completion included), per sample", "us", stats(gen_t))
+    row("generic_ratio", "  ratio to one RNEA call (run by run)", "-", stats([g / r for g, r in zip(gen_t, gen_rnea)]))
 
     def config_with(samples: int) -> RunConfig:
         from dataclasses import replace
@@ -311,7 +322,10 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         "cores": cores,
     }
     med = {r["key"]: r["stats"]["median"] for r in rows}
-    last = f"per_sample_us={med['per_sample_us']:.3f} rnea_us={med['rnea_us']:.3f} ratio={med['ratio']:.3f}"
+    last = (
+        f"per_sample_us={med['per_sample_us']:.3f} rnea_us={med['rnea_us']:.3f} ratio={med['ratio']:.3f} "
+        f"generic_us={med['generic_us']:.3f} generic_ratio={med['generic_ratio']:.3f}"
+    )
     return {"environment": env, "repeat": rep, "quick": args.quick, "rows": rows, "last_line": last}
 
 
