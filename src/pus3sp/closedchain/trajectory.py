@@ -42,15 +42,25 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv as _dgesv
 
 from pus3sp.closedchain.model import ClosedChain
 from pus3sp.errors import ClosureError, ModelError, MotionError, SingularityError
 from pus3sp.motion.files import DerivativeErrors, spline_derivatives
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+
+def _dgesv(*args: Any, **kwargs: Any) -> Any:
+    """LAPACK's dgesv (scipy), imported on first use: scipy.linalg costs ~0.3 s to import."""
+    global _dgesv
+    from scipy.linalg.lapack import dgesv
+
+    _dgesv = dgesv
+    return dgesv(*args, **kwargs)
+
 
 #: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
 #: together from the interpolated guesses.

@@ -9,11 +9,11 @@ same :class:`~pus3sp.dynamics.results.ForceTrajectory` (its ``engine`` says whic
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 
 import numpy as np
 
-from pus3sp.dynamics import batched, reference
 from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.errors import InputError
 from pus3sp.model.mechanism import Mechanism
@@ -21,10 +21,8 @@ from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
-ENGINES: dict[str, Callable[..., ForceTrajectory]] = {
-    reference.ENGINE: reference.inverse_dynamics,
-    batched.ENGINE: batched.inverse_dynamics,
-}
+#: Engine name -> the module that implements it (imported when first used: the batched engine loads numba).
+ENGINES: dict[str, str] = {"reference": "pus3sp.dynamics.reference", "fast": "pus3sp.dynamics.batched"}
 
 
 def inverse_dynamics(
@@ -32,7 +30,7 @@ def inverse_dynamics(
     motion: MotionLaw | PlatformMotion,
     t: np.ndarray | None = None,
     *,
-    engine: str = reference.ENGINE,
+    engine: str = "reference",
     tol: Tolerances = DEFAULT_TOLERANCES,
     progress: Callable[[int, int], None] | None = None,
 ) -> ForceTrajectory:
@@ -44,4 +42,5 @@ def inverse_dynamics(
     """
     if engine not in ENGINES:
         raise InputError(f"engine = {engine!r}: choose one of {sorted(ENGINES)}")
-    return ENGINES[engine](mech, motion, t, tol=tol, progress=progress)
+    run: Callable[..., ForceTrajectory] = importlib.import_module(ENGINES[engine]).inverse_dynamics
+    return run(mech, motion, t, tol=tol, progress=progress)

@@ -33,7 +33,7 @@ import numpy as np
 
 from pus3sp.closedchain.dynamics import force_system as chain_force_system
 from pus3sp.closedchain.forces import ChainForces, ForceSystems, force_systems, solve_systems
-from pus3sp.closedchain.singular import inconsistency, refine_sign_change, removable_limit
+from pus3sp.closedchain.singular import inconsistency, refine_roots, removable_limit
 from pus3sp.closedchain.state import Workspace
 from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
 from pus3sp.dynamics.kinematics import (
@@ -357,20 +357,33 @@ def _sign_change_instants(
     singular: np.ndarray,
     tol: Tolerances,
 ) -> list[SingularInstant]:
-    """Instants where det A changes sign between two regular samples (a rank loss in between)."""
+    """Instants where det A changes sign between two regular samples (a rank loss in between), located by
+    the Illinois method on det A(t), all brackets in lockstep (one batched evaluation per round)."""
+    brackets = sign_change_brackets(det_sign, singular, samples.config)
+    if not brackets:
+        return []
+    k = np.array(brackets)
+    cfg = samples.config[k].astype(int)
+    if law is None:  # neither located nor classified: a neighbour's system says nothing reliable
+        return [
+            SingularInstant(0.5 * float(samples.t[j] + samples.t[j + 1]), SingularKind.UNRESOLVED, int(c), float("nan"))
+            for j, c in zip(k, cfg)
+        ]
+
+    def det_at(t: np.ndarray, which: np.ndarray) -> np.ndarray:
+        sign, logdet = np.linalg.slogdet(_systems_at(mech, law, t, cfg[which]).A)
+        return np.asarray(sign * np.exp(logdet - ref_log[which]))
+
+    lo, hi = samples.t[k], samples.t[k + 1]
+    sign_lo, log_lo = np.linalg.slogdet(_systems_at(mech, law, lo, cfg).A)
+    sign_hi, log_hi = np.linalg.slogdet(_systems_at(mech, law, hi, cfg).A)
+    ref_log = np.maximum(log_lo, log_hi)  # det scaled by its bracket's larger end: no overflow
+    t_s = refine_roots(
+        det_at, lo, hi, sign_lo * np.exp(log_lo - ref_log), sign_hi * np.exp(log_hi - ref_log), tol=tol.instant_s
+    )
+    at = _systems_at(mech, law, t_s, cfg)
     found = []
-    for k in sign_change_brackets(det_sign, singular, samples.config):
-        t_lo, t_hi = float(samples.t[k]), float(samples.t[k + 1])
-        cfg = int(samples.config[k])
-        if law is None:  # neither located nor classified: a neighbour's system says nothing reliable
-            found.append(SingularInstant(0.5 * (t_lo + t_hi), SingularKind.UNRESOLVED, cfg, float("nan")))
-            continue
-
-        def sign_at(t: float, law: MotionLaw = law, cfg: int = cfg) -> float:
-            return float(np.linalg.slogdet(_systems_at(mech, law, np.array([t]), cfg).A[0])[0])
-
-        t_s = refine_sign_change(sign_at, t_lo, t_hi, tol=tol.instant_s)
-        at = _systems_at(mech, law, np.array([t_s]), cfg)
-        incons = inconsistency(at.A[0], at.b[0], tol.rcond)
-        found.append(SingularInstant(t_s, kind_of(incons, tol), cfg, incons))
+    for j in range(k.size):
+        incons = inconsistency(at.A[j], at.b[j], tol.rcond)
+        found.append(SingularInstant(float(t_s[j]), kind_of(incons, tol), int(cfg[j]), incons))
     return found
