@@ -34,7 +34,7 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
         "only reflect the sampling; summary.json also has the ranges over all samples outside the flagged bands)"
     )
     print()
-    print("singular instants:")
+    print("singular instants:" + ("" if summary["singularities"] else " none"))
     for s in summary["singularities"]:
         band = f", flagged band {s['band_s'][0]:.3f}-{s['band_s'][1]:.3f} s" if "band_s" in s else ""
         print(f"  t = {s['t_s']:.9f} s  {s['kind']:<9} config {s['config']}{band}")
