@@ -76,3 +76,16 @@ def test_a_sign_change_between_samples_without_motion_function_is_unresolved(mec
     for engine in (batched, reference):
         kinds = {s.kind for s in engine.inverse_dynamics(mech, mo).singularities}
         assert kinds == {"unresolved"}, engine.ENGINE
+
+
+def test_both_engines_report_one_inconsistency_per_pole(case_study, fast):
+    """One definition (|M^T b| / |b| on the platform's 6 x 6 wrench system): at each parallel instant the two
+    engines, which locate it to ~1e-12 s by different methods, give the same value to 1e-6 relative (it is
+    continuous in t; it once differed by a factor of 7, 0.0052 against 0.036, when each engine used its own
+    system)."""
+    ref = [s for s in case_study.forces.singularities if s.kind == "parallel"]
+    bat = [s for s in fast.singularities if s.kind == "parallel"]
+    assert len(ref) == len(bat) == 4
+    for a, b in zip(ref, bat):
+        assert a.inconsistency == pytest.approx(b.inconsistency, rel=1e-6)
+        assert a.inconsistency > 1e-3  # parallel: far above the consistency threshold

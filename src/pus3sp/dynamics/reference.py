@@ -52,7 +52,7 @@ from pus3sp.dynamics.singularities import (
     kind_of,
     sign_change_brackets,
 )
-from pus3sp.dynamics.wrench import wrench_condition, wrench_matrix
+from pus3sp.dynamics.wrench import platform_demand, wrench_condition, wrench_matrix
 from pus3sp.errors import ClosureError, SingularityError
 from pus3sp.model.mechanism import MIDDLE_JOINTS, PRISMATIC_JOINTS, SLIDE_JOINT, Mechanism
 from pus3sp.motion.laws import MotionLaw
@@ -256,9 +256,11 @@ def inverse_dynamics(
     singular = np.full(N, "", dtype=object)
     instants: list[SingularInstant] = []
     null_dir = np.full((N, 6), np.nan)
-    for n in np.flatnonzero(cond > tol.singular_cond):
+    exact = np.flatnonzero(cond > tol.singular_cond)
+    demand = platform_demand(mech.params, pk, samples.config, samples.d) if exact.size else np.zeros((0, 6))
+    for n in exact:
         cfg = int(samples.config[n])
-        incons = inconsistency(A[n], b[n], tol.rcond)
+        incons = inconsistency(W[n], demand[n], tol.rcond)  # on the platform's system, as the batched engine
         kind = kind_of(incons, tol)
         if kind is SingularKind.REMOVABLE and law is None:
             raise SingularityError(
@@ -382,8 +384,10 @@ def _sign_change_instants(
         det_at, lo, hi, sign_lo * np.exp(log_lo - ref_log), sign_hi * np.exp(log_hi - ref_log), tol=tol.instant_s
     )
     at = _systems_at(mech, law, t_s, cfg)
+    W_at = wrench_matrix(mech.params, at.pk, at.legs)
+    demand = platform_demand(mech.params, at.pk, cfg, law(t_s).d)
     found = []
     for j in range(k.size):
-        incons = inconsistency(at.A[j], at.b[j], tol.rcond)
+        incons = inconsistency(W_at[j], demand[j], tol.rcond)
         found.append(SingularInstant(float(t_s[j]), kind_of(incons, tol), int(cfg[j]), incons))
     return found

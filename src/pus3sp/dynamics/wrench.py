@@ -196,3 +196,25 @@ def wrench_condition(W: np.ndarray, W_inv: np.ndarray | None = None) -> np.ndarr
     norm_w = np.max(np.sum(np.abs(W), axis=1), axis=1)
     norm_inv = np.max(np.sum(np.abs(W_inv), axis=1), axis=1)
     return np.where(np.isfinite(norm_inv), norm_w * norm_inv, np.inf)
+
+
+def platform_demand(p: MechanismParams, pk: PlatformKinematics, config: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The wrench the motion demands of the platform's supports, b with W x = b, shape (N, 6).
+
+    b = [m (Q'' + g z_O) - F_spring w (configuration 2); (I_O alpha + omega x I_O omega) / a], I_O = R I_Q R^T,
+    world axes, moments about Q scaled by 1/a like the wrench matrix's. Both engines measure the
+    inconsistency of a singular sample, |M^T b| / |b| with M the left null space of W, on this system: one
+    definition, one number per pole.
+    """
+    from pus3sp.model.slide_law import SlideLaw
+
+    I_O = pk.R @ p.inertia_matrix @ np.transpose(pk.R, (0, 2, 1))
+    Iw = np.einsum("nij,nj->ni", I_O, pk.omega)
+    b = np.empty((pk.R.shape[0], 6))
+    b[:, :3] = p.m * pk.ddQ
+    b[:, 2] += p.m * p.g
+    b[:, 3:] = (np.einsum("nij,nj->ni", I_O, pk.alpha) + np.cross(pk.omega, Iw)) / p.a
+    cfg2 = np.asarray(config) == 2
+    F_spring = np.asarray(SlideLaw.from_params(p).spring_force(np.asarray(d, dtype=float)), dtype=float)
+    b[cfg2, :3] -= F_spring[cfg2, None] * pk.R[cfg2, :, 2]
+    return b
