@@ -36,3 +36,30 @@ def case_study() -> CaseStudyResult:
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(20141111)
+
+
+# --- measured numbers: the README's check table is the rendering of what the tests measure -------------
+
+#: key -> the largest value a test measured this session (see tests/test_zz_readme_numbers.py).
+MEASURED: dict[str, float] = {}
+
+
+@pytest.fixture()
+def measured():
+    """``measured(key, value)``: record a number a test checks, for the README's table of checks."""
+
+    def record(key: str, value: float) -> None:
+        MEASURED[key] = max(MEASURED.get(key, float("-inf")), float(value))
+
+    return record
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """With PUS3SP_MEASUREMENTS=FILE, write the measured numbers as JSON (scripts/readme_numbers.py)."""
+    import json
+    import os
+
+    path = os.environ.get("PUS3SP_MEASUREMENTS")
+    if path and MEASURED:
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(MEASURED, fh, indent=1, sort_keys=True)

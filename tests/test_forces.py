@@ -25,9 +25,12 @@ def _regular(ft):
     return (ft.singular == "") & (ft.cond < 1e6)
 
 
-def test_every_regular_sample_satisfies_its_equations(case_study):
+def test_every_regular_sample_satisfies_its_equations(case_study, measured):
     ft = case_study.forces
     ok = ft.singular != "parallel"
+    measured("dynamics_residual_N", np.max(ft.dynamics_residual[ok]))
+    for k, name in enumerate(("loop_position_m", "loop_velocity_m_s", "loop_acceleration_m_s2")):
+        measured(name, np.max(ft.closure_residual[:, k]))
     assert np.max(ft.dynamics_residual[ok]) <= 1e-9
     assert np.max(ft.closure_residual[:, 0]) <= 1e-12
     assert np.max(ft.closure_residual[:, 1:]) <= 1e-10

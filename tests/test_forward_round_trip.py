@@ -67,7 +67,7 @@ def round_trips(request):
 
 
 @pytest.mark.parametrize("config", [1, 2])
-def test_forward_dynamics_of_the_inverse_forces_recovers_the_motion(round_trips, config):
+def test_forward_dynamics_of_the_inverse_forces_recovers_the_motion(round_trips, config, measured):
     """constraintDynamics(q, v, S^T u + tau_known) returns the prescribed a and the same lambda.
 
     Tolerance 1e-9 relative to max|a| (~10-55 rad/s^2, m/s^2) and max|lambda| (~1-9 N): the KKT
@@ -79,6 +79,8 @@ def test_forward_dynamics_of_the_inverse_forces_recovers_the_motion(round_trips,
         if cfg != config:
             continue
         checked += 1
+        measured("round_trip_a_rel", np.max(np.abs(ddq - a)) / max(1.0, np.max(np.abs(a))))
+        measured("round_trip_lambda_rel", np.max(np.abs(lam_c - lam)) / max(1.0, np.max(np.abs(lam))))
         assert np.max(np.abs(ddq - a)) <= REL_TOL * max(1.0, np.max(np.abs(a)))
         assert np.max(np.abs(lam_c - lam)) <= REL_TOL * max(1.0, np.max(np.abs(lam)))
     assert checked == 2

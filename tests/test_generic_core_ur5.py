@@ -70,7 +70,7 @@ def test_loader_reads_the_appended_closure_and_actuators(closed_ur5):
     assert np.max(np.abs(loop_residual(closed_ur5, ws, Q_REF))) <= 1e-12
 
 
-def test_ur5_inverse_forward_round_trip(closed_ur5):
+def test_ur5_inverse_forward_round_trip(closed_ur5, measured):
     """Consistent (q, v, a) -> inverse dynamics (u, lambda) -> constraintDynamics -> the same a, lambda.
 
     The UR5's links all carry mass, so M is regular (cond ~ 2e2) and no regularisation is needed;
@@ -92,5 +92,7 @@ def test_ur5_inverse_forward_round_trip(closed_ur5):
     pin.initConstraintDynamics(model, data, cms, cds)
     tau = selection_matrix(model.nv, idx).T @ sol.u
     ddq = pin.constraintDynamics(model, data, Q_REF, v, tau, cms, cds, pin.ProximalSettings(1e-14, 1e-10, 20))
+    measured("ur5_a_rel", np.max(np.abs(ddq - a)) / max(1.0, np.max(np.abs(a))))
+    measured("ur5_lambda_rel", np.max(np.abs(data.lambda_c - sol.lam)) / max(1.0, np.max(np.abs(sol.lam))))
     assert np.max(np.abs(ddq - a)) <= 1e-9 * max(1.0, np.max(np.abs(a)))
     assert np.max(np.abs(data.lambda_c - sol.lam)) <= 1e-9 * max(1.0, np.max(np.abs(sol.lam)))

@@ -59,7 +59,7 @@ def singular_instants(case):
     return inverse_dynamics(mech, CaseStudyLaw(cs, params), t)
 
 
-def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory):
+def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory, measured):
     """Fd, rod forces, (Fu, Fv, Fw), M4 and F_ext equal the Newton-Euler solution to <= 1e-8 N.
 
     Both solve the same physics (massless rods, middle-leg force through S, spring in
@@ -77,6 +77,8 @@ def test_package_agrees_with_newton_euler_at_regular_samples(case, trajectory):
         errors.append(np.abs(ref.vector() - _package_vector(ft, n)))
         assert ft.F_spring[n] == pytest.approx(ref.F_spring, abs=FORCE_TOL_N)
     errors = np.array(errors)
+    measured("newton_euler_N", np.max(errors))
+    measured("newton_euler_samples", len(errors))
     assert np.max(errors) <= FORCE_TOL_N, (
         f"max |package - Newton-Euler| = {np.max(errors):.3e} N at t = "
         f"{ft.t[np.nonzero(regular)[0][np.argmax(np.max(errors, axis=1))]]} s"
@@ -112,7 +114,7 @@ def test_both_configurations_are_compared(trajectory):
 
 
 @pytest.mark.parametrize(("t_s", "side"), REMOVABLE_INSTANTS_S)
-def test_removable_singular_instant_gives_the_regular_side_limit(case, singular_instants, t_s, side):
+def test_removable_singular_instant_gives_the_regular_side_limit(case, singular_instants, t_s, side, measured):
     """At R = I the force system is rank-deficient; the package must give the limit of the forces.
 
     Reference: the Newton-Euler solution at t_s + side k h (k = 1..8, h = 1 ms, on the side that
@@ -135,6 +137,7 @@ def test_removable_singular_instant_gives_the_regular_side_limit(case, singular_
     limit, estimate = extrapolated_limit(fn, t_s, side, 1e-3, 8)
     assert estimate < 1e-10
     err = np.max(np.abs(pkg - limit))
+    measured("removable_limit_N", err)
     assert err <= FORCE_TOL_N, f"|package - limit| = {err:.3e} N"
 
     s = case_study_sample(cs, params, t_s)
@@ -143,7 +146,7 @@ def test_removable_singular_instant_gives_the_regular_side_limit(case, singular_
     assert np.max(np.abs(x_min_norm[:3] - limit[3:6])) > 0.1, "min-norm point coincides with the limit"
 
 
-def test_printed_eq17_breaks_the_power_balance(case):
+def test_printed_eq17_breaks_the_power_balance(case, measured):
     """Without the middle leg's moment (S - Q) x F4 (paper's eq. (17) as printed), power does not balance.
 
     Power balance: sum Fd_i p_i' + (F_spring + F_ext) d' = dE/dt (rods massless; the middle leg's
@@ -169,6 +172,7 @@ def test_printed_eq17_breaks_the_power_balance(case):
         res_ok.append(input_power(params, s, right) - dE)
         res_printed.append(input_power(params, s, solve(params, s, PRINTED_EQ17)) - dE)
     assert len(res_ok) > 500
+    measured("printed_eq17_W", np.max(np.abs(res_printed)))
     assert np.max(np.abs(res_ok)) <= 1e-6
     assert np.max(np.abs(res_printed)) > 1.0
 

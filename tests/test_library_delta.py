@@ -67,7 +67,7 @@ def arm_motion(platform_motion):
     return chain, f, trajectory_inverse_dynamics(chain, jm)
 
 
-def test_arm_torques_equal_newton_euler_body_by_body(platform_motion):
+def test_arm_torques_equal_newton_euler_body_by_body(platform_motion, measured):
     """Newton-Euler of the six rods, the platform and the arms (42 unknown joint forces and moments,
     the torques from the arms' axial moment balance) vs the generic solve: round-off only; bound
     1e-8 N m."""
@@ -80,6 +80,7 @@ def test_arm_torques_equal_newton_euler_body_by_body(platform_motion):
         worst = max(worst, float(np.max(np.abs(tau - f.u[k]))))
     assert f.is_valid() and not f.singularities
     assert np.max(np.abs(f.u)) > 0.5
+    measured("delta_Nm", worst)
     assert worst <= 1e-8
 
 

@@ -46,7 +46,7 @@ def oscillation():
     return chain, trajectory_inverse_dynamics(chain, motion(CRANKS, T, law))
 
 
-def test_crank_torques_equal_lagranges_equations(oscillation):
+def test_crank_torques_equal_lagranges_equations(oscillation, measured):
     """Both formulations are exact: round-off only (~1e-13 N m, cond ~4); the library's bound is 1e-8."""
     _, f = oscillation
     t1, _, t2, _ = P.assembly()
@@ -55,6 +55,7 @@ def test_crank_torques_equal_lagranges_equations(oscillation):
     tau = ref.torques(_lagrange(P), th, f.states.v[:, idx], f.states.a[:, idx], P.branch, (0.0, -P.g))
     assert f.is_valid() and not f.singularities
     assert np.max(np.abs(tau)) > 1.0
+    measured("fivebar_Nm", np.max(np.abs(f.u - tau)))
     assert np.max(np.abs(f.u - tau)) <= 1e-8
 
 

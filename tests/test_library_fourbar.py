@@ -54,7 +54,7 @@ def full_turn():
     return chain, trajectory_inverse_dynamics(chain, motion(["crank"], T, law))
 
 
-def test_crank_torque_equals_the_textbook_formula(full_turn):
+def test_crank_torque_equals_the_textbook_formula(full_turn, measured):
     """Textbook energy method vs. the generic closed-chain solve on every sample: both are exact, so
     they may differ by round-off only (~1e-14 N m here, condition numbers ~4); 1e-8 N m is the bound
     the library promises."""
@@ -64,6 +64,7 @@ def test_crank_torque_equals_the_textbook_formula(full_turn):
     T2 = ref.crank_torque(fb, t2, f.states.v[:, 0], f.states.a[:, 0], sigma, (0.0, -P.g))
     assert f.is_valid() and not f.singularities
     assert np.max(np.abs(T2)) > 1.0  # a real load
+    measured("fourbar_Nm", np.max(np.abs(f.u[:, 0] - T2)))
     assert np.max(np.abs(f.u[:, 0] - T2)) <= 1e-8
 
 

@@ -65,7 +65,7 @@ def balance():
 
 
 @pytest.mark.parametrize("config", [1, 2])
-def test_input_power_equals_rate_of_mechanical_energy(balance, config):
+def test_input_power_equals_rate_of_mechanical_energy(balance, config, measured):
     """Actuator + spring + external power = d/dt (kinetic + potential energy), at every regular sample.
 
     Tolerance 1e-6 W: the central difference's truncation h^2/6 |E'''| with |E'''| <~ 3e3 W/s^2
@@ -77,6 +77,7 @@ def test_input_power_equals_rate_of_mechanical_energy(balance, config):
     assert sel.sum() > 250
     err = np.abs(p_in[sel] - dE[sel])
     worst = t[sel][np.argmax(err)]
+    measured("power_balance_W", np.max(err))
     assert np.max(err) <= POWER_TOL_W, f"max |P_in - dE/dt| = {np.max(err):.3e} W at t = {worst} s"
     assert np.max(np.abs(dE[sel])) > 1.0  # the balance is not trivially 0 = 0
 

@@ -26,6 +26,7 @@ from pus3sp.simulation.scenarios import (
     case_study_state,
     reference_motion,
     run_replay,
+    run_shock,
     shock_run,
 )
 
@@ -260,3 +261,21 @@ def test_the_simulation_table_has_a_column_dictionary_naming_every_column(tmp_pa
     meta = json.loads((out / "simulation_columns.json").read_text())
     assert header == list(meta) == list(SIMULATION_COLUMNS)
     assert all(set(v) == {"unit", "frame", "description"} for v in meta.values())
+
+
+def test_the_default_shock_scenario_the_spring_takes_the_load_off_the_middle_leg(measured):
+    """The README's shock table (default 400 N, 30 ms pulse): with the switchable slide the middle leg's peak
+    force during the pulse is far below the locked slide's (the spring yields above F_pre = 40 N, stroking
+    ~0.12 m), while the plastic relock afterwards makes the run's peak driving force larger."""
+    c = run_shock(CFG)
+    sw, lk = c.switchable, c.locked
+    for run, tag in ((sw, "switchable"), (lk, "locked")):
+        measured(f"shock_Fw_pulse_{tag}", run.peak_Fw_pulse_N)
+        for k in range(3):
+            measured(f"shock_Fd{k + 1}_pulse_{tag}", run.peak_Fd_pulse_N[k])
+        measured(f"shock_spring_J_{tag}", run.peak_spring_energy_J)
+        measured(f"shock_travel_m_{tag}", run.max_travel_m)
+        measured(f"shock_Fd_run_{tag}", float(np.max(run.peak_Fd_N)))
+    assert sw.peak_Fw_pulse_N < 0.5 * lk.peak_Fw_pulse_N
+    assert sw.max_travel_m > 0.05 and lk.max_travel_m == 0.0
+    assert np.max(sw.peak_Fd_N) > np.max(lk.peak_Fd_N)

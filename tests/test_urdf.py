@@ -55,7 +55,7 @@ def test_yourdfpy_validates_the_urdf():
     assert u.validate()
 
 
-def test_yourdfpy_and_pinocchio_agree_on_forward_kinematics(mech, rng):
+def test_yourdfpy_and_pinocchio_agree_on_forward_kinematics(mech, rng, measured):
     """An independent reading of the same file: every link's placement at random configurations."""
     u = yourdfpy.URDF.load(str(COMMITTED), build_scene_graph=True, load_meshes=False)
     model = mech.chain.model
@@ -74,6 +74,7 @@ def test_yourdfpy_and_pinocchio_agree_on_forward_kinematics(mech, rng):
                 float(np.max(np.abs(T[:3, :3] - oMf.rotation))),
                 float(np.max(np.abs(T[:3, 3] - oMf.translation))),
             )
+    measured("yourdfpy_fk", worst)
     assert worst <= 1e-12
 
 
