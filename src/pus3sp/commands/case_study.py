@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from pus3sp.commands.common import progress_bar, run_config
 from pus3sp.errors import ParameterError
-from pus3sp.output.atomic import OutputFolder
+from pus3sp.output.atomic import OutputFolder, write_files
 from pus3sp.params import RunConfig
 from pus3sp.resources import require_memory
 
@@ -113,11 +113,7 @@ def _full(
         SUMMARY: summary_json(summary),
         **render_figures(result, fig_fmt, dpi),
     }
-    for name, content in rendered.items():
-        if isinstance(content, str):
-            (stage / name).write_text(content, encoding="utf-8")
-        else:
-            (stage / name).write_bytes(content)
+    write_files(stage, rendered)
     return result, summary, list(rendered)
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from pus3sp.commands.common import progress_bar, run_config
 from pus3sp.errors import MotionError, UnreachablePoseError
-from pus3sp.output.atomic import OutputFolder
+from pus3sp.output.atomic import OutputFolder, write_files
 
 STEM = "inverse_dynamics"
 SUMMARY = "summary.json"
@@ -87,11 +87,7 @@ def run_inverse_dynamics(args: argparse.Namespace) -> int:
             SUMMARY: summary_json(summary),
             **render_figures(result, fig_fmt, dpi),
         }
-        for name, content in rendered.items():
-            if isinstance(content, str):
-                (stage / name).write_text(content, encoding="utf-8")
-            else:
-                (stage / name).write_bytes(content)
+        write_files(stage, rendered)
     print_report(result, summary, [Path(args.out) / name for name in rendered], time.perf_counter() - t0)
     if law.derivatives_from == "spline":
         e = law.derivative_error

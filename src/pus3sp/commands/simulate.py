@@ -17,7 +17,7 @@ from pus3sp.errors import InputError, SimulationError, StartStateError
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.model.slide_law import SlideLaw
 from pus3sp.motion.samples import PlatformMotion
-from pus3sp.output.atomic import OutputFolder
+from pus3sp.output.atomic import OutputFolder, write_files
 from pus3sp.output.figures import FIGURE_FORMATS, figure_name, render_regime, render_shock, render_tracking
 from pus3sp.output.tables import FORMATS, table_bytes
 from pus3sp.params import RunConfig, load_config
@@ -221,10 +221,6 @@ def run_simulate(args: argparse.Namespace) -> int:
                 else ""
             )
             raise SimulationError(f"simulation failed: {exc}{hint}") from None
-        for name, content in files.items():
-            if isinstance(content, str):
-                (stage / name).write_text(content, encoding="utf-8")
-            else:
-                (stage / name).write_bytes(content)
+        write_files(stage, files)
     print(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from pus3sp.commands.common import progress_bar, run_config
-from pus3sp.output.atomic import OutputFolder
+from pus3sp.output.atomic import OutputFolder, write_files
 
 NPZ, SCHEMA, SUMMARY = "workspace.npz", "workspace_schema.json", "summary.json"
 FIG_SINGULAR_1 = "workspace_singular_config1.png"
@@ -102,11 +102,7 @@ def run_workspace(args: argparse.Namespace) -> int:
             rendered[FIG_SINGULAR_2] = render_workspace_singular(
                 ws, 1, angles[motion.config == 2], inst_angles[in_config == 2]
             )
-        for name, content in rendered.items():
-            if isinstance(content, str):
-                (stage / name).write_text(content, encoding="utf-8")
-            else:
-                (stage / name).write_bytes(content)
+        write_files(stage, rendered)
     shape = grid.shape
     print(
         f"pus3sp workspace: {int(np.prod(shape))} poses ({shape[1]} azimuths x {shape[2]} tilts x {shape[3]} "

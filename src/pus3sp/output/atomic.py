@@ -19,7 +19,7 @@ import errno
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
 
@@ -291,13 +291,21 @@ class OutputFolder:
         return sorted(self.out.iterdir())
 
 
+def write_files(folder: Path, files: Mapping[str, str | bytes]) -> list[Path]:
+    """Write rendered files (text as UTF-8, or bytes) into ``folder`` (a staging folder); returns their paths."""
+    paths = []
+    for name, content in files.items():
+        path = folder / name
+        if isinstance(content, str):
+            path.write_text(content, encoding="utf-8")
+        else:
+            path.write_bytes(content)
+        paths.append(path)
+    return paths
+
+
 def write_set(out: str | Path, outputs: dict[str, str | bytes]) -> list[Path]:
     """Write already rendered files (text or bytes) as the complete set of ``out`` (see :class:`OutputFolder`)."""
-    folder = OutputFolder(out, outputs)
-    with folder as stage:
-        for name, content in outputs.items():
-            if isinstance(content, str):
-                (stage / name).write_text(content, encoding="utf-8")
-            else:
-                (stage / name).write_bytes(content)
+    with OutputFolder(out, outputs) as stage:
+        write_files(stage, outputs)
     return [Path(out) / name for name in outputs]
