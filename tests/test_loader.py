@@ -98,3 +98,20 @@ def test_a_urdf_that_does_not_match_the_parameters_is_refused(tmp_path):
     f.write_text(mechanism_urdf(MechanismParams(a=0.21)))
     with pytest.raises(URDFError, match="does not match the parameters"):
         build_mechanism(MechanismParams(), urdf=f)
+
+
+def test_a_negative_mass_is_refused_naming_the_file_and_the_body(tmp_path):
+    text = (Path(__file__).resolve().parent / "data" / "four_bar.urdf").read_text()
+    first = text.index('<mass value="')
+    end = text.index('"', first + len('<mass value="'))
+    bad = tmp_path / "negative.urdf"
+    bad.write_text(text[:first] + '<mass value="-1.0' + text[end:])
+    with pytest.raises(URDFError, match=r"negative\.urdf: the body moved by joint .* has mass -1\.0 kg"):
+        load_closed_chain(bad)
+
+
+def test_a_loader_error_names_the_file(tmp_path):
+    plain = tmp_path / "tree.urdf"
+    plain.write_text('<robot name="r"><link name="a"/></robot>')
+    with pytest.raises(URDFError, match=r"tree\.urdf: the URDF declares no <loop_joint>"):
+        load_closed_chain(plain)

@@ -32,7 +32,7 @@ def _same(a, b):
 
 
 def test_chunks_cover_every_sample_once():
-    specs = chunk_specs(10_001, chunk=3000)
+    specs = list(chunk_specs(10_001, chunk=3000))
     assert [(s.start, s.stop) for s in specs] == [(0, 3000), (3000, 6000), (6000, 9000), (9000, 10_001)]
 
 
@@ -74,3 +74,24 @@ def test_a_chunk_edge_inside_a_flagged_band_widens_its_margin(mech):
     one = inverse_dynamics(mech, CaseStudyLaw(cs, mech.params))
     assert np.sum(one.singular == "parallel") > 10
     _same(concatenate(list(iter_case_study(cfg, chunk=7295, margin=2))).forces, one)
+
+
+def test_the_chunks_of_an_enormous_run_are_produced_one_at_a_time():
+    """t_end = 1e9 s at dt = 1 ms is 1e12 samples: the chunks come lazily, nothing holds them all."""
+    import itertools
+
+    specs = chunk_specs(10**12 + 1)
+    first = list(itertools.islice(specs, 3))
+    assert [(s.start, s.stop) for s in first] == [(0, 20_000), (20_000, 40_000), (40_000, 60_000)]
+
+
+def test_a_chunk_window_stops_growing_at_its_bound_in_an_ill_conditioned_design():
+    """A design whose cond stays above the band threshold everywhere (zero torsion all along, A1 = A3 = 0):
+    each chunk's window grows to at most 2 MAX_MARGIN + chunk samples, so time and memory stay linear."""
+    from pus3sp.studies.long_run import MAX_MARGIN, ChunkSpec, compute_chunk
+
+    cfg = replace(RunConfig(), case_study=replace(RunConfig().case_study, A1=0.0, A3=0.0, dt=1e-4))
+    spec = ChunkSpec(10_000, 12_000, 40_001, 2)
+    result = compute_chunk(cfg, spec)
+    assert len(result.motion) == 2000
+    assert MAX_MARGIN == 20_000

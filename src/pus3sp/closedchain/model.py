@@ -106,6 +106,16 @@ def load_closed_chain(
             cut frames that do not coincide at the reference configuration, or no closure.
     """
     text = _read_text(urdf)
+    source = None if not isinstance(urdf, Path) and "<" in str(urdf) else str(urdf)
+    try:
+        return _load(urdf, text, reference_q, tolerance)
+    except URDFError as exc:
+        if source is None or source in str(exc):
+            raise
+        raise URDFError(f"{source}: {exc}") from None
+
+
+def _load(urdf: str | Path, text: str, reference_q: np.ndarray | None, tolerance: float) -> ClosedChain:
     # --- MJCF dispatch (issue 13): a <mujoco> document is read by pus3sp.closedchain.mjcf. ---
     from pus3sp.closedchain.mjcf import is_mjcf_text, load_closed_chain_mjcf
 
@@ -127,6 +137,7 @@ def load_closed_chain(
         raise URDFError(f"cannot read the visual geometry: {exc}") from None
     if not loops:
         raise URDFError("the URDF declares no <loop_joint>: it is a plain tree, not a closed chain")
+    _check_inertias(model)
 
     constraints = [_rigid(model, lj, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) for lj in loops]
 
@@ -198,6 +209,24 @@ def constraint_models(chain: ClosedChain, api: str = "legacy", frame: str = "loc
         cls = pin.FrameAnchorConstraintModel if lj.type == "fixed" else pin.PointAnchorConstraintModel
         out.append(cls(model, j1, m1, j2, m2))
     return out
+
+
+def _check_inertias(model: pin.Model) -> None:
+    """Every body's mass must be finite and >= 0 and its inertia about the centre of mass symmetric positive
+    semi-definite (a physical rigid body); names the link otherwise."""
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        name = str(model.names[j])
+        m = float(inertia.mass)
+        inertia_c = np.asarray(inertia.inertia)
+        if not (np.isfinite(m) and m >= 0.0) or not np.all(np.isfinite(inertia_c)):
+            raise URDFError(f"the body moved by joint {name!r} has mass {m!r} kg: a mass must be finite and >= 0")
+        eig = np.linalg.eigvalsh(0.5 * (inertia_c + inertia_c.T))
+        if eig.min() < -1e-12 * max(1.0, abs(eig).max()):
+            raise URDFError(
+                f"the body moved by joint {name!r} has an inertia with a negative principal moment "
+                f"({eig.tolist()} kg m^2): no rigid body has it"
+            )
 
 
 def _read_text(urdf: str | Path) -> str:

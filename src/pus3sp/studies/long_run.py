@@ -19,6 +19,7 @@ import numpy as np
 
 from pus3sp.dynamics.batched import inverse_dynamics
 from pus3sp.dynamics.results import ForceTrajectory
+from pus3sp.errors import InputError
 from pus3sp.model.mechanism import Mechanism, build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.motion.samples import PlatformMotion
@@ -29,6 +30,9 @@ from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 DEFAULT_CHUNK = 20_000
 DEFAULT_MARGIN = 64
+#: The widest margin a chunk's window grows to [samples]: the window stays within 2 MAX_MARGIN + chunk
+#: samples (bounded memory). A high-conditioning region longer than that is flagged within the window only.
+MAX_MARGIN = 20_000
 
 
 @dataclass(frozen=True)
@@ -41,11 +45,12 @@ class ChunkSpec:
     margin: int
 
 
-def chunk_specs(n: int, chunk: int = DEFAULT_CHUNK, margin: int | None = None) -> list[ChunkSpec]:
+def chunk_specs(n: int, chunk: int = DEFAULT_CHUNK, margin: int | None = None) -> Iterator[ChunkSpec]:
+    """The chunks of a run of n samples, one at a time (never a list of all of them: n may be huge)."""
     if chunk < 1:
-        raise ValueError(f"chunk = {chunk} must be >= 1")
+        raise InputError(f"chunk = {chunk} must be >= 1")
     margin = DEFAULT_MARGIN if margin is None else margin
-    return [ChunkSpec(k, min(k + chunk, n), n, margin) for k in range(0, n, chunk)]
+    return (ChunkSpec(k, min(k + chunk, n), n, margin) for k in range(0, n, chunk))
 
 
 def n_samples(config: RunConfig) -> int:
@@ -67,9 +72,9 @@ def compute_chunk(
         ft = inverse_dynamics(mech, law, motion.t, tol=tol)
         open_lo = lo > 0 and ft.cond[0] > tol.band_cond
         open_hi = hi < spec.n and ft.cond[-1] > tol.band_cond
-        if not (open_lo or open_hi):
+        if not (open_lo or open_hi) or margin >= MAX_MARGIN:
             break
-        margin *= 4  # a band may continue beyond the window: look further
+        margin = min(4 * margin, MAX_MARGIN)  # a band may continue beyond the window: look further, within bounds
     keep = slice(spec.start - lo, spec.stop - lo)
     t0 = spec.start * cs.dt
     t1 = spec.stop * cs.dt if spec.stop < spec.n else np.inf
