@@ -66,7 +66,7 @@ from pus3sp.closedchain.trajectory import (
     _Solver,
     complete_states,
 )
-from pus3sp.errors import ModelError, SingularityError
+from pus3sp.errors import InputError, ModelError, SingularityError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 KnownForces = Callable[[ChainStates], np.ndarray]
@@ -243,7 +243,7 @@ class ChainForces:
         if loop not in names:
             raise ModelError(f"no loop named {loop!r}; loops are {names}")
         if on not in ("link1", "link2"):
-            raise ValueError(f"on={on!r}: expected 'link1' or 'link2'")
+            raise InputError(f"on={on!r}: expected 'link1' or 'link2'")
         L = _layout_cache(chain)
         k = names.index(loop)
         rows = list(L.lin_rows[k])

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.loops import LoopJoint, read_actuated_joints, read_loop_joints
-from pus3sp.errors import URDFError
+from pus3sp.errors import InputError, URDFError
 
 CLOSURE_TOLERANCE_M = 1e-9
 
@@ -57,14 +57,14 @@ class ClosedChain:
         """Pinocchio joint id of a joint, with a clear error for an unknown name."""
         if not self.model.existJointName(name):
             names = [str(n) for n in self.model.names[1:]]
-            raise KeyError(f"no joint named {name!r}; joints are {names}")
+            raise URDFError(f"no joint named {name!r}; joints are {names}")
         return int(self.model.getJointId(name))
 
     def v_index(self, name: str) -> int:
         """Index in v of a one-dof joint."""
         jid = self.joint_id(name)
         if self.model.nvs[jid] != 1:
-            raise ValueError(f"joint {name!r} has {self.model.nvs[jid]} dofs, expected 1")
+            raise URDFError(f"joint {name!r} has {self.model.nvs[jid]} dofs, expected 1")
         return int(self.model.idx_vs[jid])
 
     def v_indices(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -143,7 +143,7 @@ def _load(urdf: str | Path, text: str, reference_q: np.ndarray | None, tolerance
 
     q_ref = pin.neutral(model) if reference_q is None else np.asarray(reference_q, dtype=float)
     if q_ref.shape != (model.nq,):
-        raise ValueError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
+        raise InputError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
     pin.forwardKinematics(model, data, q_ref)
     for lj, cm in zip(loops, constraints):
         M1 = data.oMi[cm.joint1_id] * cm.joint1_placement
@@ -198,10 +198,10 @@ def constraint_models(chain: ClosedChain, api: str = "legacy", frame: str = "loc
     if api == "legacy":
         frames = {"local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, "local": pin.ReferenceFrame.LOCAL}
         if frame not in frames:
-            raise ValueError(f"frame={frame!r}: expected one of {sorted(frames)}")
+            raise InputError(f"frame={frame!r}: expected one of {sorted(frames)}")
         return [_rigid(model, lj, frames[frame]) for lj in chain.loops]
     if api != "anchor":
-        raise ValueError(f"api={api!r}: expected 'legacy' or 'anchor'")
+        raise InputError(f"api={api!r}: expected 'legacy' or 'anchor'")
     out = []
     for lj in chain.loops:
         j1, m1 = _cut_placement(model, lj.side1, lj.name)

@@ -591,9 +591,7 @@ def _independent_indices(chain: ClosedChain, joints: Sequence[str], what: str = 
     for name in joints:
         try:
             idx.append(chain.v_index(name))
-        except KeyError as exc:
-            raise ModelError(f"{what} joint: {exc.args[0]}") from None
-        except ValueError as exc:
+        except ModelError as exc:
             raise ModelError(f"{what} joint: {exc}") from None
     if len(set(idx)) != len(idx):
         raise ModelError(f"{what} joints {list(joints)} name a joint twice")

@@ -53,7 +53,7 @@ from pus3sp.dynamics.singularities import (
     sign_change_brackets,
 )
 from pus3sp.dynamics.wrench import platform_demand, wrench_condition, wrench_matrix
-from pus3sp.errors import ClosureError, SingularityError
+from pus3sp.errors import ClosureError, MotionError, SingularityError
 from pus3sp.model.mechanism import MIDDLE_JOINTS, PRISMATIC_JOINTS, SLIDE_JOINT, Mechanism
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
@@ -216,7 +216,7 @@ def _as_samples(motion: MotionLaw | PlatformMotion, t: np.ndarray | None) -> tup
     if isinstance(motion, MotionLaw):
         return motion, motion.sample(t)
     if t is not None:
-        raise TypeError("t is for a MotionLaw; a PlatformMotion is already sampled")
+        raise MotionError("t is for a MotionLaw; a PlatformMotion is already sampled")
     return None, motion
 
 

@@ -88,7 +88,7 @@ def build_mechanism(params: MechanismParams | None = None, urdf: str | Path | No
     # URDF carries no gravity: Pinocchio's default is (0, 0, -9.81); use the parameter.
     chain.model.gravity = pin.Motion(np.array([0.0, 0.0, -params.g]), np.zeros(3))
     if chain.actuated != PRISMATIC_JOINTS:
-        raise ValueError(f"the URDF actuates {chain.actuated}, expected {PRISMATIC_JOINTS}")
+        raise URDFError(f"the URDF actuates {chain.actuated}, expected {PRISMATIC_JOINTS}")
     return Mechanism(
         params=params,
         chain=chain,

@@ -27,6 +27,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from pus3sp.dynamics.singularities import band_of
+from pus3sp.errors import InputError
 from pus3sp.model.slide_law import Regime, SlideLaw
 
 if TYPE_CHECKING:
@@ -95,7 +96,7 @@ def legend_outside(ax: Any, **kw: Any) -> None:
 def encode(fig: Figure, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
     """The figure as PNG, SVG or PDF bytes (drawn once)."""
     if fmt not in FIGURE_FORMATS:
-        raise ValueError(f"figure format {fmt!r}: choose one of {', '.join(FIGURE_FORMATS)}")
+        raise InputError(f"figure format {fmt!r}: choose one of {', '.join(FIGURE_FORMATS)}")
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
     return buf.getvalue()

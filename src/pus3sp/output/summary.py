@@ -15,6 +15,7 @@ import numpy as np
 
 from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.dynamics.singularities import band_of
+from pus3sp.errors import InputError, Pus3spError
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
@@ -105,7 +106,7 @@ def _case_study_claims(
     p = result.config.mechanism
     cs = result.config.case_study
     if result.at_switch is None:
-        raise ValueError("the summary needs the forces at the switch: use case_study.with_switch_values")
+        raise InputError("the summary needs the forces at the switch: use case_study.with_switch_values")
     left, right = result.at_switch
     lc, rc = _columns(left), _columns(right)
     jumps = {
@@ -336,4 +337,5 @@ def _json_default(x: Any) -> Any:
         return x.item()
     if isinstance(x, (tuple, np.ndarray)):
         return list(x)
-    raise TypeError(f"not JSON-serialisable: {type(x).__name__}")
+    # a value of another type in a summary is a bug in pus3sp, not in the user's input: exit code 1
+    raise Pus3spError(f"summary.json: a value of type {type(x).__name__} is not JSON-serialisable")

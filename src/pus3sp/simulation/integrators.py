@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pus3sp.errors import InputError
+
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 INTEGRATORS = ("rk4", "adaptive")
 
@@ -48,7 +50,7 @@ class StepControl:
 
     def __post_init__(self) -> None:
         if self.method not in INTEGRATORS:
-            raise ValueError(f"integrator {self.method!r} is not one of {INTEGRATORS}")
+            raise InputError(f"integrator {self.method!r} is not one of {INTEGRATORS}")
 
     def next_step(self, h: float, err: float) -> float:
         if self.method == "rk4":

@@ -109,7 +109,7 @@ def iter_case_study(
     the iteration ends). The chunks are bit-identical whatever the engine.
     """
     if jobs < 1:
-        raise ValueError(f"jobs = {jobs} must be >= 1")
+        raise InputError(f"jobs = {jobs} must be >= 1")
     specs = chunk_specs(n_samples(config), chunk, margin)
     mech = build_mechanism(config.mechanism)
     own = engine is None
