@@ -5,7 +5,9 @@ For every draw of mechanism geometry and case-study amplitudes:
 * either a documented input error (a ParameterError for a design that cannot be built, an
   UnreachablePoseError for a motion a leg cannot follow), never any other exception;
 * or both engines return results that pass their own validity check (``ForceTrajectory.is_valid``);
-* the two engines flag the same samples and find the same singular instants;
+* the two engines flag the same samples and find the same singular instants, at the same times to the
+  resolution round-off allows (:func:`_location_resolution`: 1e-9 s at a simple zero of det W, wider at a
+  zero of higher order, where det W stays below its round-off level over an interval);
 * where both give forces, they agree to the round-off the conditioning allows: both solve the same force
   problem, so their difference is bounded by ~ eps * cond * |x| (eps = 2.2e-16); the bound used is
   1e4 eps cond max(|x|, 1 N), a margin of 1e4 for the accumulated arithmetic of the two paths;
@@ -27,6 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pus3sp
+from pus3sp.dynamics.batched import _det_at
 from pus3sp.dynamics.kinematics import leg_kinematics, platform_kinematics
 from pus3sp.errors import ParameterError, UnreachablePoseError
 
@@ -63,6 +66,28 @@ def _run(geometry: dict, amplitudes: dict) -> tuple[pus3sp.ForceTrajectory, pus3
     return ref, pus3sp.inverse_dynamics(mech, law, engine="fast"), (mech, law)
 
 
+def _location_resolution(mech, law, ft, t_s: float) -> float:
+    """Half-width [s] of the interval around a located instant t_s on which det W(t) is not above its
+    round-off level, so that its sign (and the zero's place) is not determined by the arithmetic.
+
+    A backward error dW of relative size ~eps in the computation of det W perturbs it by
+    |det W| tr(W^-1 dW) <= n eps cond |det W| (n = 6); taken at the bracket's samples (the largest of
+    the two ends), this is the level (an upper estimate: the spread measured at the triple zero below is
+    ~2e-17, a hundredth of it). At a
+    simple zero det W leaves it within ~1e-12 s; at a triple zero (det ~ c (t - t0)^3, e.g. a = b and no
+    torsion) it stays below it for ~1e-5 s. Measured on offsets 1e-12 .. 1e-3 s, geometric.
+    """
+    k = int(np.searchsorted(ft.t, t_s))  # t_s lies strictly between two regular samples
+    assert 0 < k < ft.t.size and not ft.singular[k - 1] and not ft.singular[k]
+    ends = np.array([ft.t[k - 1], ft.t[k]])
+    level = 6 * EPS * np.max(ft.cond[[k - 1, k]] * np.abs(_det_at(mech, law, ends)))
+    h = np.geomspace(1e-12, 1e-3, 181)
+    h = h[h < ends[1] - ends[0]]
+    det = _det_at(mech, law, np.concatenate([t_s - h, t_s + h])).reshape(2, -1)
+    below = np.flatnonzero(np.min(np.abs(det), axis=0) <= level)
+    return float(h[below[-1]]) if below.size else 0.0
+
+
 def _power_residual(mech, law, ft) -> tuple[np.ndarray, np.ndarray]:
     """Relative power-balance residual per sample of the batched engine's forces, and the samples used."""
     p = mech.params
@@ -94,7 +119,11 @@ def test_random_designs_give_valid_flagged_agreeing_results_or_a_documented_erro
     np.testing.assert_array_equal(ref.singular, fast.singular)
     assert [(s.kind, s.config) for s in ref.singularities] == [(s.kind, s.config) for s in fast.singularities]
     for a, b in zip(ref.singularities, fast.singularities):
-        assert abs(a.t_s - b.t_s) <= 1e-9
+        if a.t_s in ref.t or b.t_s in ref.t:  # a singular sample (or a held pose's start): a sample time
+            assert a.t_s == b.t_s
+            continue
+        resolution = max(_location_resolution(mech, law, ft, a.t_s) for ft in (ref, fast))
+        assert abs(a.t_s - b.t_s) <= 1e-9 + 2 * resolution
     both = ref.determined & fast.determined
     np.testing.assert_array_equal(ref.determined, fast.determined)
     for name in ("Fd", "rod_force", "F4_Q"):
@@ -121,6 +150,22 @@ def test_a_motion_that_holds_the_singular_home_pose_is_indeterminate_never_a_num
     n = ft.null_direction[10]
     assert np.linalg.norm(n) == pytest.approx(1.0)
     assert ft.is_valid()
+
+
+def test_an_instant_at_a_triple_zero_of_det_w_is_located_by_both_engines_to_its_round_off_resolution():
+    """a = b with tilt only (no torsion): det W ~ 5 (t - 0.5)^3 near t = 0.5 s, below its round-off level
+    (~1.7e-14) for ~1.5e-5 s; the engines located it 2.7e-8 s apart (a draw CI found), both within that."""
+    run = _run(
+        {"a": 0.25, "b": 0.25, "l1": 0.5, "l0": 0.5, "d0": 0.25}, {"A1": 0.0, "A2": 0.5, "A3": 0.0, "depth": 0.0}
+    )
+    assert run is not None
+    ref, fast, (mech, law) = run
+    a, b = (next(s for s in ft.singularities if abs(s.t_s - 0.5) < 0.01) for ft in (ref, fast))
+    assert a.kind is b.kind is pus3sp.SingularKind.REMOVABLE
+    resolution = max(_location_resolution(mech, law, ft, a.t_s) for ft in (ref, fast))
+    assert 1e-6 < resolution < 1e-4  # a triple zero: (level / c)^(1/3) = 1.5e-5 s, level 1.7e-14, c 5
+    assert abs(a.t_s - 0.5) <= 2 * resolution and abs(b.t_s - 0.5) <= 2 * resolution
+    assert abs(a.t_s - b.t_s) <= 1e-9 + 2 * resolution
 
 
 def test_equal_platform_and_base_radii_give_results_not_a_crash():

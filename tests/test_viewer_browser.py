@@ -215,17 +215,17 @@ def check_overlay(pg, info) -> None:
 
 
 def check_time_display_advances(pg, traj) -> None:
+    """The time display counts up while playing. Each wait returns the time it saw (the animation loops, so
+    a second read of the display could already have wrapped round to the start on a loaded machine)."""
+    seen = (
+        "(least) => { const m = /^t = (\\d+\\.\\d+) s$/.exec(document.getElementById('pus3sp-time').textContent);"
+        " return m !== null && Number(m[1]) >= least ? Number(m[1]) : null; }"
+    )
     pg.evaluate("() => { viewer.animator.reset(); viewer.animator.play(); }")
-    pg.wait_for_function(
-        "() => { const m = /^t = (\\d+\\.\\d+) s$/.exec(document.getElementById('pus3sp-time').textContent);"
-        " return m !== null && Number(m[1]) >= 0.2; }"
-    )
-    first = shown_time(pg)
+    first = pg.wait_for_function(seen, arg=traj.t[0] + 0.2).json_value()
     assert traj.t[0] + 0.2 <= first < traj.t[-1]
-    pg.wait_for_function(
-        "(t) => Number(document.getElementById('pus3sp-time').textContent.slice(4, -2)) >= t + 0.1", arg=first
-    )
-    assert shown_time(pg) > first
+    later = pg.wait_for_function(seen, arg=first + 0.1).json_value()
+    assert first + 0.1 <= later <= traj.t[-1]
     pg.evaluate("() => viewer.animator.pause()")
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from pus3sp.dynamics.results import SingularInstant
-from pus3sp.errors import Pus3spError
+from pus3sp.errors import InputError, Pus3spError
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
 from pus3sp.studies.case_study import CaseStudyResult
 from pus3sp.studies.sizing import slider_rates
@@ -204,7 +204,7 @@ TABLE_NAMES = {"csv": "case_study.csv", "parquet": "case_study.parquet"}
 
 def _check_format(fmt: str) -> None:
     if fmt not in FORMATS:
-        raise ValueError(f"table format {fmt!r}: choose one of {', '.join(FORMATS)}")
+        raise InputError(f"table format {fmt!r}: choose one of {', '.join(FORMATS)}")
 
 
 def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, str, str]]) -> Any:
@@ -216,7 +216,8 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
     for name, values in cols.items():
         v = np.asarray(values)
         if v.dtype.kind == "f":
-            arr = pa.array(v, mask=~np.isfinite(v))
+            finite = np.isfinite(v)
+            arr = pa.array(v) if finite.all() else pa.array(v, mask=~finite)  # zero-copy without nulls
         elif v.dtype.kind in "OUS" and v.size and bool(np.all((v == "true") | (v == "false"))):
             arr = pa.array(v == "true")  # the CSV's true/false as booleans
         elif v.dtype.kind in "OUS":
@@ -230,6 +231,15 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
+def _writer_options(schema: Any) -> dict[str, Any]:
+    """Parquet writer options: dictionary encoding for the text columns only (few distinct values: the
+    singular kinds, the slide's regimes); float columns plain (a dictionary of floats that never repeat
+    costs 3-4 times the writing and makes a larger file), snappy compression (pyarrow's default)."""
+    import pyarrow as pa
+
+    return {"use_dictionary": [f.name for f in schema if pa.types.is_string(f.type)]}
+
+
 def _dictionary_json(cols: Iterable[str], meta: Mapping[str, tuple[str, str, str]]) -> str:
     return json.dumps({n: dict(zip(("unit", "frame", "description"), meta[n])) for n in cols if n in meta})
 
@@ -241,7 +251,8 @@ def parquet_bytes(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, 
     import pyarrow.parquet as pq
 
     sink = pa.BufferOutputStream()
-    pq.write_table(_arrow_table(cols, COLUMNS if meta is None else meta), sink)
+    table = _arrow_table(cols, COLUMNS if meta is None else meta)
+    pq.write_table(table, sink, **_writer_options(table.schema))
     return bytes(sink.getvalue().to_pybytes())
 
 
@@ -296,7 +307,7 @@ def stream_case_study_table(
             _check_finite(cols)
             table = _arrow_table(cols, COLUMNS)
             if writer is None:
-                writer = pq.ParquetWriter(str(path), table.schema)
+                writer = pq.ParquetWriter(str(path), table.schema, **_writer_options(table.schema))
             writer.write_table(table)
             instants.extend(chunk.forces.singularities)
             if on_chunk is not None:
