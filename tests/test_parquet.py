@@ -116,3 +116,13 @@ def test_any_table_can_be_written_as_parquet():
     table = pq.read_table(io.BytesIO(tables.table_bytes(cols, "parquet")))
     assert table.to_pydict() == {"t_s": [0.0, 0.5], "regime": ["locked", "spring"], "ok": [True, False]}
     assert tables.table_bytes(cols, "csv") == "t_s,regime,ok\n0.0,locked,true\n0.5,spring,false\n"
+
+
+@pytest.mark.parametrize("distinct", [1, 3, 40])
+def test_text_columns_of_few_or_many_distinct_values_are_written_as_the_same_strings(distinct):
+    """Few distinct values are encoded by comparisons (a fast path), more than 32 converted directly: the
+    file holds plain strings either way (not a dictionary type), in order."""
+    words = np.array([f"w{i % distinct}" if i % 7 else "" for i in range(500)])
+    table = pq.read_table(io.BytesIO(tables.table_bytes({"text": words}, "parquet")))
+    assert str(table.schema.field("text").type) == "string"
+    assert table.column("text").to_pylist() == words.tolist()

@@ -221,7 +221,7 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
         elif v.dtype.kind in "OUS" and v.size and bool(np.all((v == "true") | (v == "false"))):
             arr = pa.array(v == "true")  # the CSV's true/false as booleans
         elif v.dtype.kind in "OUS":
-            arr = pa.array(v.astype(str).tolist(), type=pa.string())
+            arr = _text_array(v.astype(str))
         else:
             arr = pa.array(v)
         unit, frame, desc = meta.get(name, ("", "", ""))
@@ -229,6 +229,26 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
         fields.append(pa.field(name, arr.type, metadata={"unit": unit, "frame": frame, "description": desc}))
     schema = pa.schema(fields, metadata={"pus3sp.columns": _dictionary_json(cols, meta)})
     return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _text_array(v: np.ndarray, most: int = 32) -> Any:
+    """A text column (N,) as a pyarrow string array. A column of few distinct values (the singular kinds,
+    the slide's regimes) is encoded by comparisons, one per value, and decoded by pyarrow: ~5 times faster
+    than converting N Python strings; other columns are converted directly."""
+    import pyarrow as pa
+
+    codes = np.full(v.shape, -1, dtype=np.int32)
+    words: list[str] = []
+    todo = np.ones(v.shape, dtype=bool)
+    while todo.any():
+        if len(words) == most:
+            return pa.array(v, type=pa.string())
+        word = v[int(np.argmax(todo))]
+        same = v == word
+        codes[same] = len(words)
+        words.append(str(word))
+        todo &= ~same
+    return pa.DictionaryArray.from_arrays(pa.array(codes), pa.array(words, type=pa.string())).cast(pa.string())
 
 
 def _writer_options(schema: Any) -> dict[str, Any]:
