@@ -77,10 +77,13 @@ def _location_resolution(mech, law, ft, t_s: float) -> float:
     simple zero det W leaves it within ~1e-12 s; at a triple zero (det ~ c (t - t0)^3, e.g. a = b and no
     torsion) it stays below it for ~1e-5 s. Measured on offsets 1e-12 .. 1e-3 s, geometric.
     """
-    k = int(np.searchsorted(ft.t, t_s))  # t_s lies strictly between two regular samples
-    assert 0 < k < ft.t.size and not ft.singular[k - 1] and not ft.singular[k]
+    k = int(np.searchsorted(ft.t, t_s))  # t_s lies strictly between the samples k - 1 and k
+    assert 0 < k < ft.t.size
     ends = np.array([ft.t[k - 1], ft.t[k]])
-    level = 6 * EPS * np.max(ft.cond[[k - 1, k]] * np.abs(_det_at(mech, law, ends)))
+    scaled = ft.cond[[k - 1, k]] * np.abs(_det_at(mech, law, ends))
+    if not np.any(np.isfinite(scaled)):  # no conditioning known at either end: the bracket is all we know
+        return float(ends[1] - ends[0])
+    level = 6 * EPS * np.max(scaled[np.isfinite(scaled)])
     h = np.geomspace(1e-12, 1e-3, 181)
     h = h[h < ends[1] - ends[0]]
     det = _det_at(mech, law, np.concatenate([t_s - h, t_s + h])).reshape(2, -1)

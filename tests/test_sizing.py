@@ -32,6 +32,20 @@ def test_slider_velocities_and_accelerations_are_the_time_derivatives_of_their_p
     np.testing.assert_allclose((dp[2:] - dp[:-2]) / (2 * h), ddp[1:-1], atol=1e-5)
 
 
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_both_engines_carry_the_slider_rates_the_motion_gives(window, engine):
+    """The rates each engine computed on its way (the table reads them) are those of the leg kinematics
+    of the motion, to round-off (1e-12 m/s against rates of ~0.1 m/s)."""
+    mech, motion, _ = window
+    forces = pus3sp.inverse_dynamics(
+        mech, pus3sp.CaseStudyLaw(pus3sp.CaseStudy(), mech.params), motion.t, engine=engine
+    )
+    dp, ddp = slider_rates(mech, motion)
+    np.testing.assert_allclose(forces.dp, dp, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(forces.ddp, ddp, rtol=0, atol=1e-10)
+    assert slider_rates(mech, motion, forces)[0] is forces.dp
+
+
 def test_actuator_work_equals_the_change_of_energy_in_a_locked_window(window):
     """Configuration 1 (d' = 0, no external force): sum_i int Fd_i p_i' dt = Delta(T + V) of the platform
     and the sliders, T and V written in closed form. The trapezoidal rule's error over 0.55 s at

@@ -59,6 +59,7 @@ def _evaluate(
     cond: np.ndarray,
     F_spring: np.ndarray,
     p: np.ndarray,
+    dp_out: np.ndarray,
     ddp: np.ndarray,
     e_z: np.ndarray,
     closure: np.ndarray,
@@ -222,6 +223,7 @@ def _evaluate(
             q2 += ddA[i, 2]
             dpp[i] = q2
             p[n, i] = pp[i]
+            dp_out[n, i] = dp[i]
             ddp[n, i] = q2
             e_z[n, i] = e[i, 2]
         # rod_length_residuals

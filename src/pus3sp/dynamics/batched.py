@@ -61,7 +61,8 @@ class _Evaluation:
     """The regular-sample arithmetic of N samples (either backend), sample-major arrays.
 
     W (N, 6, 6), b (N, 6): the systems; x (N, 6): W^-1 b (non-finite where det W = 0); det, cond (N,);
-    F_spring (N,); p, ddp, e_z (N, 3): slider heights, their accelerations, the rods' z components;
+    F_spring (N,); p, dp, ddp, e_z (N, 3): slider heights [m] along +z_O, their velocities [m/s] and
+    accelerations [m/s^2], the rods' z components;
     closure (N, 3): rod-length residuals; Fd, F4, M4 (N, 3), F_ext, residual (N,): from x.
     """
 
@@ -72,6 +73,7 @@ class _Evaluation:
     cond: np.ndarray
     F_spring: np.ndarray
     p: np.ndarray
+    dp: np.ndarray
     ddp: np.ndarray
     e_z: np.ndarray
     closure: np.ndarray
@@ -132,6 +134,7 @@ def _evaluate_numpy(mech: Mechanism, motion: PlatformMotion, config: np.ndarray)
         factor.condition(),
         F_spring,
         legs.p,
+        legs.dp,
         ddp.T,
         e_z.T,
         legs.rod_length_residuals(p.l1),
@@ -166,6 +169,7 @@ def _evaluate_kernel(mech: Mechanism, motion: PlatformMotion, config: np.ndarray
         cond=np.empty(n),
         F_spring=np.empty(n),
         p=np.empty((n, 3)),
+        dp=np.empty((n, 3)),
         ddp=np.empty((n, 3)),
         e_z=np.empty((n, 3)),
         closure=np.empty((n, 3)),
@@ -591,6 +595,8 @@ def inverse_dynamics(
         config=samples.config.copy(),
         p=ev.p,
         Fd=Fd,
+        dp=ev.dp,
+        ddp=ev.ddp,
         rod_force=f,
         rod_lateral=np.where(np.isfinite(f), 0.0, np.nan),
         F4_Q=F4,

@@ -145,7 +145,7 @@ def generic_inverse_dynamics(
 
     def tau_known(states: ChainStates) -> np.ndarray:
         tk = np.zeros((len(states), mech.chain.model.nv))
-        cfg2 = law(states.t).config == 2
+        cfg2 = law.config_at(states.t) == 2
         d = states.q[:, mech.i_slide] + mech.params.d0
         tk[cfg2, mech.i_slide] = spring.spring_force(d[cfg2])
         return tk
@@ -334,6 +334,8 @@ def _trajectory(
         config=samples.config.copy(),
         p=legs.p,
         Fd=u[:, :3].copy(),
+        dp=legs.dp,
+        ddp=legs.ddp,
         rod_force=f,
         rod_lateral=lateral,
         F4_Q=wrench[:, :3],

@@ -64,6 +64,8 @@ class ForceTrajectory:
         engine: ``"reference"`` or ``"batched"``.
         null_direction: (N, 6) for ``indeterminate`` samples, the unit direction (f1, f2, f3, Fu,
             Fv, F_w-line) [N] along which the platform's forces are not determined; NaN elsewhere.
+        dp, ddp: (N, 3) slider velocities [m/s] and accelerations [m/s^2] along +z_O, as the engine
+            computed them (None: not carried; :func:`pus3sp.studies.sizing.slider_rates` computes them).
     """
 
     t: np.ndarray
@@ -84,6 +86,8 @@ class ForceTrajectory:
     singularities: tuple[SingularInstant, ...]
     engine: str
     null_direction: np.ndarray | None = None
+    dp: np.ndarray | None = None
+    ddp: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -150,8 +154,9 @@ class ForceTrajectory:
             "singular",
         ):
             fields[name] = fields[name][keep]
-        if self.null_direction is not None:
-            fields["null_direction"] = self.null_direction[keep]
+        for name in ("null_direction", "dp", "ddp"):
+            if fields[name] is not None:
+                fields[name] = fields[name][keep]
         fields["singularities"] = self.singularities if singularities is None else singularities
         return ForceTrajectory(**fields)
 
@@ -177,7 +182,12 @@ class ForceTrajectory:
             "singular",
         ):
             fields[name] = np.concatenate([getattr(p, name) for p in parts])
-        if first.null_direction is not None:
-            fields["null_direction"] = np.concatenate([p.null_direction for p in parts])
+        if any(p.null_direction is not None for p in parts):  # NaN: not indeterminate
+            fields["null_direction"] = np.concatenate(
+                [np.full((len(p), 6), np.nan) if p.null_direction is None else p.null_direction for p in parts]
+            )
+        for name in ("dp", "ddp"):
+            every = all(getattr(p, name) is not None for p in parts)
+            fields[name] = np.concatenate([getattr(p, name) for p in parts]) if every else None
         fields["singularities"] = tuple(s for p in parts for s in p.singularities)
         return ForceTrajectory(**fields)

@@ -105,6 +105,11 @@ class MotionLaw(ABC):
         """Times at which the configuration changes [s] (none by default)."""
         return ()
 
+    def config_at(self, t: np.ndarray) -> np.ndarray:
+        """The configuration (1 or 2) at the times t, shape (N,): ``self(t).config``, or cheaper where a
+        law knows it without evaluating the motion."""
+        return self(np.asarray(t, dtype=float)).config
+
     def sample(self, t: np.ndarray | None = None) -> PlatformMotion:
         """The motion at ``t`` (default: :meth:`sample_times`)."""
         return self(self.sample_times() if t is None else np.asarray(t, dtype=float))
@@ -134,6 +139,12 @@ class CaseStudyLaw(MotionLaw):
 
     def __call__(self, t: np.ndarray) -> PlatformMotion:
         return case_study_motion(self.case_study, self.mechanism, np.asarray(t, dtype=float), self.force_config)
+
+    def config_at(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        if self.force_config is not None:
+            return np.full(t.shape, int(self.force_config))
+        return np.where(t >= self.case_study.t_switch, 2, 1)
 
     def sample_times(self) -> np.ndarray:
         cs = self.case_study

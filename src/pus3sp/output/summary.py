@@ -283,7 +283,7 @@ def build_summary(result: CaseStudyResult, claims: bool = True) -> dict[str, Any
         "parallel_band_cond_threshold": TOL.band_cond,
         **({"jumps_at_switch": {"t_s": cs.t_switch, **jumps}, "paper_claims": claim_list} if case_study else {}),
         "joint_law": joint_law,
-        "sizing": actuator_sizing(f, slider_rates(result.mechanism, result.motion)[0], p.F_pre, TOL),
+        "sizing": actuator_sizing(f, slider_rates(result.mechanism, result.motion, f)[0], p.F_pre, TOL),
         "max_dynamics_residual_N": _round(_max(f.dynamics_residual[regular])),
         "max_loop_residual": {
             "position_m": _round(_max(f.closure_residual[:, 0])),

@@ -131,7 +131,7 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
     cols["law_consistent"] = np.where(law.consistent, "true", "false")
     cols["dynamics_residual_N"] = f.dynamics_residual
     cols["loop_residual_m"] = f.closure_residual[:, 0]
-    dp, ddp = slider_rates(result.mechanism, mo)
+    dp, ddp = slider_rates(result.mechanism, mo, f)
     for k in range(3):
         cols[f"pdot{k + 1}_m_s"] = dp[:, k]
     for k in range(3):

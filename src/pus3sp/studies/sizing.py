@@ -25,8 +25,13 @@ from pus3sp.motion.samples import PlatformMotion
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
-def slider_rates(mech: Mechanism, motion: PlatformMotion) -> tuple[np.ndarray, np.ndarray]:
-    """Slider velocities p' [m/s] and accelerations p'' [m/s^2] along +z_O, each shape (N, 3)."""
+def slider_rates(
+    mech: Mechanism, motion: PlatformMotion, forces: ForceTrajectory | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Slider velocities p' [m/s] and accelerations p'' [m/s^2] along +z_O, each shape (N, 3): those the
+    engine computed with ``forces`` (of the same samples) where it carries them, else from the motion."""
+    if forces is not None and forces.dp is not None and forces.ddp is not None:
+        return forces.dp, forces.ddp
     legs = leg_kinematics(mech, platform_kinematics(motion, mech.params), motion.t)
     return legs.dp, legs.ddp
 
