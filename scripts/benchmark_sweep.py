@@ -22,10 +22,11 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from pus3sp.output.sweep_dataset import run_sweep
 from pus3sp.params import RunConfig
 from pus3sp.studies.cluster import Engine, connect, core_count
 from pus3sp.studies.long_run import iter_case_study
-from pus3sp.studies.sweep import SweepSpec, parse_axis, run_sweep
+from pus3sp.studies.sweep import SweepSpec, parse_axis
 
 
 def _stats(values: list[float]) -> str:

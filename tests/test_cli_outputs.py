@@ -117,11 +117,18 @@ def test_an_interrupt_exits_130_and_keeps_the_previous_set(previous, tmp_path, s
     """Ctrl-C 0.5 s after start (during the imports or the computation), or SIGTERM once the command runs
     (Python's default SIGTERM action applies until pus3sp.cli.main installs its handler, so on a loaded
     machine 0.5 s could still be interpreter start-up): exit 130 with 'interrupted', the previous output
-    folder exactly as it was, no staging folder left."""
+    folder exactly as it was, no staging folder left.
+
+    Run as the installed ``pus3sp`` script, as users run it: under ``python -m`` CPython exits through
+    SIGINT (returncode -2, still 130 to a shell) once a KeyboardInterrupt has passed through an exec()
+    of a string anywhere, e.g. a dataclass being created by the imports (pymain_run_module, bpo-41602),
+    even though pus3sp.cli.main caught it and returned 130."""
     out = tmp_path / "out"
     before = _copy(previous, out)
+    script = Path(sys.executable).parent / "pus3sp"
+    assert script.is_file(), "the package's console script (pip install . puts it beside the interpreter)"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pus3sp.cli", "case-study", "--dt", "0.001", "--out", str(out)],
+        [sys.executable, str(script), "case-study", "--dt", "0.001", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -209,3 +216,24 @@ def test_a_run_too_large_for_memory_is_refused_up_front_saying_what_to_do(tmp_pa
     line = _one_line_no_traceback(capsys.readouterr().err)
     assert "of memory, more than this machine can give" in line and ("larger --dt" in line)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupt_whose_exception_was_swallowed_still_keeps_the_previous_set(tmp_path):
+    """The signal handler records the request before it raises: where Python swallows the exception (in
+    the fork hooks the figures' worker processes run: 'Exception ignored in: <function _releaseLock>'),
+    the run goes on, but the swap of its staging folder refuses, and the previous set stays."""
+    from pus3sp import interrupts
+    from pus3sp.output.atomic import OutputFolder
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("previous")
+    interrupts.clear()
+    try:
+        with pytest.raises(KeyboardInterrupt), OutputFolder(out, ["summary.json"]) as stage:
+            (stage / "summary.json").write_text("new")
+            interrupts.request()  # what the handler does; its KeyboardInterrupt is lost
+    finally:
+        interrupts.clear()
+    assert (out / "summary.json").read_text() == "previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -114,3 +114,26 @@ def test_spline_derivatives_of_a_smooth_motion_are_accurate_and_their_estimate_b
 def test_spline_needs_six_samples():
     with pytest.raises(MotionError, match="at least 6"):
         spline_derivatives(np.arange(5.0), np.arange(5.0))
+
+
+def test_a_joint_motion_file_without_derivatives_gets_the_splines_and_their_error_estimates(tmp_path):
+    """q = sin(2 t) sampled every 0.05 s: the spline's q' and q'' match 2 cos(2 t) and -4 sin(2 t) (its
+    error ~ h^4 |q^(5)| ~ 2e-4 at the ends, far less inside), and the estimate is reported."""
+    from pus3sp.closedchain import read_joint_motion
+
+    t = np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 12)
+    rows = "".join(f"{float(x)!r},{float(np.sin(2 * x))!r}\n" for x in t)
+    motion = read_joint_motion(_write(tmp_path, "t_s,q_crank\n" + rows), ("crank",))
+    assert motion.joints == ("crank",) and motion.t.tolist() == t.tolist()
+    np.testing.assert_allclose(motion.v[:, 0], 2 * np.cos(2 * t), atol=1e-3)
+    np.testing.assert_allclose(motion.a[5:-5, 0], -4 * np.sin(2 * t[5:-5]), atol=1e-3)
+    assert motion.derivative_errors is not None and np.isfinite(motion.derivative_errors.velocity[0])
+
+
+def test_a_joint_motion_file_with_its_derivatives_is_taken_as_given(tmp_path):
+    from pus3sp.closedchain import read_joint_motion
+
+    path = _write(tmp_path, "t_s,q_a,v_a,a_a\n0,0,1,0\n0.5,0.5,1,0\n1,1,1,0\n")
+    motion = read_joint_motion(path, ("a",))
+    assert motion.v[:, 0].tolist() == [1.0, 1.0, 1.0] and motion.a[:, 0].tolist() == [0.0, 0.0, 0.0]
+    assert motion.derivative_errors is None

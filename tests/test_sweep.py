@@ -15,17 +15,14 @@ from pus3sp.dynamics.batched import inverse_dynamics
 from pus3sp.errors import InputError, OutputError
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.motion.laws import CaseStudyLaw
+from pus3sp.output.sweep_dataset import COLUMNS, DATASET, read_sweep, run_sweep
 from pus3sp.params import CaseStudy, MechanismParams, RunConfig
 from pus3sp.studies.cluster import connect
 from pus3sp.studies.sweep import (
-    COLUMNS,
-    DATASET,
     SweepSpec,
     evaluate_design,
     min_distance,
     parse_axis,
-    read_sweep,
-    run_sweep,
     sweep,
     sweepable_parameters,
 )

@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pus3sp import cli
-from pus3sp.studies.sweep import COLUMNS, DATASET, read_sweep
+from pus3sp.output.sweep_dataset import COLUMNS, DATASET, read_sweep
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 

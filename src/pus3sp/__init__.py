@@ -58,8 +58,8 @@ _EXPORTS = {
     "run_case_study": "studies.case_study",
     "CaseStudyResult": "studies.case_study",
     "SweepSpec": "studies.sweep",
-    "run_sweep": "studies.sweep",
-    "read_sweep": "studies.sweep",
+    "run_sweep": "output.sweep_dataset",
+    "read_sweep": "output.sweep_dataset",
     "optimize_design": "studies.design",
     "load_closed_chain": "closedchain.model",
     "ClosedChain": "closedchain.model",
@@ -125,10 +125,11 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.motion.files import read_motion_table, spline_derivatives
     from pus3sp.motion.laws import CaseStudyLaw, FunctionLaw, MotionLaw
     from pus3sp.motion.samples import PlatformMotion
+    from pus3sp.output.sweep_dataset import read_sweep, run_sweep
     from pus3sp.params import CaseStudy, MechanismParams, RunConfig, load_config
     from pus3sp.studies.case_study import CaseStudyResult, run_case_study
     from pus3sp.studies.design import optimize_design
-    from pus3sp.studies.sweep import SweepSpec, read_sweep, run_sweep
+    from pus3sp.studies.sweep import SweepSpec
     from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 

@@ -588,20 +588,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 @contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so both unwind and clean up alike."""
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt, so both unwind and clean up alike, and are recorded
+    (:mod:`pus3sp.interrupts`): the output folder is not replaced after a request whose exception was
+    swallowed somewhere."""
+    from pus3sp import interrupts
 
     def handler(signum: int, frame: object) -> None:
+        interrupts.request()
         raise KeyboardInterrupt
 
+    interrupts.clear()
     try:
-        old = signal.signal(signal.SIGTERM, handler)
+        old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread (e.g. called from a test runner's worker): leave it
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,7 +22,7 @@ from pus3sp.closedchain.forces import (
 )
 from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
 from pus3sp.closedchain.singular import ChainSingularity, SingularKind
-from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
+from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states, read_joint_motion
 
 __all__ = [
     "ChainForces",
@@ -36,6 +36,7 @@ __all__ = [
     "constraint_models",
     "force_systems",
     "load_closed_chain",
+    "read_joint_motion",
     "solve_systems",
     "trajectory_inverse_dynamics",
 ]

@@ -42,6 +42,7 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,7 +50,7 @@ import pinocchio as pin
 
 from pus3sp.closedchain.model import ClosedChain
 from pus3sp.errors import ClosureError, ModelError, MotionError, SingularityError
-from pus3sp.motion.files import DerivativeErrors, spline_derivatives
+from pus3sp.motion.files import DerivativeErrors, read_motion_table, spline_derivatives
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
@@ -195,6 +196,42 @@ class JointMotion:
 # --------------------------------------------------------------------------------------------------
 # Layout of a chain for batched evaluation
 # --------------------------------------------------------------------------------------------------
+
+
+def joint_motion_columns(independent: tuple[str, ...]) -> tuple[list[str], list[str]]:
+    """(required, optional) column names of a joint-space motion file for these independent joints."""
+    return [f"q_{j}" for j in independent], [f"{c}_{j}" for j in independent for c in ("v", "a")]
+
+
+def read_joint_motion(path: str | Path, independent: tuple[str, ...]) -> JointMotion:
+    """The independent joints' motion from a CSV file (missing derivative columns from a quintic spline).
+
+    Returns a :class:`~pus3sp.closedchain.trajectory.JointMotion`; its ``derivative_errors`` is set
+    when a spline supplied a derivative (the estimate of each joint's, NaN where the file gave it).
+    """
+    required, optional = joint_motion_columns(independent)
+    t, cols = read_motion_table(path, required, optional)
+    if t.size < 2:
+        raise MotionError(f"motion file {str(path)!r} has {t.size} sample: the inverse dynamics needs at least 2")
+    k = len(independent)
+    q = np.column_stack([cols[f"q_{j}"] for j in independent])
+    v = np.full((t.size, k), np.nan)
+    a = np.full((t.size, k), np.nan)
+    err_v, err_a = np.full(k, np.nan), np.full(k, np.nan)
+    for i, j in enumerate(independent):
+        if f"v_{j}" in cols:
+            v[:, i] = cols[f"v_{j}"]
+        if f"a_{j}" in cols:
+            a[:, i] = cols[f"a_{j}"]
+        if f"v_{j}" not in cols or f"a_{j}" not in cols:
+            dq, ddq, err = spline_derivatives(t, q[:, i])
+            if f"v_{j}" not in cols:
+                v[:, i], err_v[i] = dq, float(err.velocity)
+            if f"a_{j}" not in cols:
+                a[:, i], err_a[i] = ddq, float(err.acceleration)
+    motion = JointMotion.from_samples(independent, t, q, v, a)
+    errors = DerivativeErrors(err_v, err_a) if np.any(np.isfinite(err_v) | np.isfinite(err_a)) else None
+    return JointMotion(motion.joints, motion.t, motion.q, motion.v, motion.a, motion.law, errors)
 
 
 @dataclass(frozen=True)

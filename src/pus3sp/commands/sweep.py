@@ -77,7 +77,8 @@ def engine_from_args(args: argparse.Namespace) -> Iterator[Engine]:
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
-    from pus3sp.studies.sweep import SweepSpec, check_folder, parse_axis, run_sweep
+    from pus3sp.output.sweep_dataset import check_folder, run_sweep
+    from pus3sp.studies.sweep import SweepSpec, parse_axis
 
     config = run_config(args.config)
     law = motion_law(args)

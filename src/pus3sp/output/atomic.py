@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
 
+from pus3sp import interrupts
 from pus3sp.errors import OutputError
 
 STAGING_TAG = ".pus3sp-staging-"
@@ -253,7 +254,11 @@ class OutputFolder:
                 raise output_error(self.out, exc) from None
             return
         try:
+            interrupts.check()  # a Ctrl-C or SIGTERM whose KeyboardInterrupt was swallowed: keep the old set
             self._commit()
+        except KeyboardInterrupt:
+            self._cleanup()
+            raise
         except OSError as e:
             self._cleanup()
             raise output_error(self.out, e, "cannot replace the output folder") from None

@@ -300,7 +300,7 @@ def provenance(engine: str, config: RunConfig) -> dict[str, Any]:
 
     import pinocchio
 
-    from pus3sp import __version__
+    from pus3sp._version import __version__
 
     return {
         "engine": engine,

@@ -237,7 +237,7 @@ def _connect_scheduler(address: str, timeout_s: float) -> Engine:
 
 def _check_workers(client: Any, address: str) -> None:
     """The cluster has workers, and each has the same pus3sp as this process."""
-    from pus3sp import __version__
+    from pus3sp._version import __version__
 
     if not client.nthreads():
         raise InputError(f"the Dask scheduler at {address!r} has no workers: start some with `dask worker {address}`")

@@ -116,8 +116,7 @@ def chain_view_states(chain: ClosedChain, motion_path: str, dt: float) -> ChainS
     """
     import csv
 
-    from pus3sp.closedchain.trajectory import complete_states
-    from pus3sp.commands.closed_chain import read_joint_motion
+    from pus3sp.closedchain.trajectory import complete_states, read_joint_motion
     from pus3sp.errors import ModelError, MotionError
 
     try:
