@@ -237,3 +237,31 @@ def test_an_interrupt_whose_exception_was_swallowed_still_keeps_the_previous_set
         interrupts.clear()
     assert (out / "summary.json").read_text() == "previous"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_recorded_interrupt_does_not_outlive_the_command(tmp_path):
+    """After an interrupted command in this process, the library writes as usual (a notebook, a script
+    that calls cli.main and then the library)."""
+    from pus3sp import interrupts
+    from pus3sp.output.atomic import OutputFolder
+
+    with pytest.raises(KeyboardInterrupt), cli._terminate_as_interrupt():
+        interrupts.request()
+        raise KeyboardInterrupt
+    assert not interrupts.requested()
+    with OutputFolder(tmp_path / "later", ["a.txt"]) as stage:
+        (stage / "a.txt").write_text("x")
+    assert (tmp_path / "later" / "a.txt").read_text() == "x"
+
+
+def test_a_sigint_the_parent_ignores_stays_ignored_while_the_command_runs():
+    """A background job of a shell script inherits SIGINT ignored: a Ctrl-C meant for the foreground must
+    not stop it. SIGTERM is handled either way, and both are restored afterwards."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with cli._terminate_as_interrupt():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, signal.SIG_IGN)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -226,3 +226,17 @@ def test_dead_point_passed_at_rest_is_not_a_first_order_crossing():
     assert [s.kind for s in f.singularities] == [SingularKind.INDETERMINATE]
     u = np.abs(f.u[:, 0])
     assert 3.5 < u[n - 1] / u[n - 2] < 4.5 and 3.5 < u[n + 1] / u[n + 2] < 4.5  # ~ 1 / s^2
+
+
+def test_a_chain_is_freed_once_its_user_drops_it():
+    """The per-chain caches (layout, pin.Data) hold the chain weakly: completing states and solving
+    forces leaves nothing that keeps a dropped chain (its model and data) alive."""
+    import gc
+    import weakref
+
+    chain = build_fourbar(P)
+    trajectory_inverse_dynamics(chain, motion(["crank"], T[:50], periodic_law(["crank"], [0.6], drift=[1.0])))
+    alive = weakref.ref(chain)
+    del chain
+    gc.collect()
+    assert alive() is None

@@ -590,24 +590,31 @@ def build_parser() -> argparse.ArgumentParser:
 def _terminate_as_interrupt() -> Iterator[None]:
     """Ctrl-C and SIGTERM raise KeyboardInterrupt, so both unwind and clean up alike, and are recorded
     (:mod:`pus3sp.interrupts`): the output folder is not replaced after a request whose exception was
-    swallowed somewhere."""
+    swallowed somewhere. A signal the parent ignores (SIGINT of a background job) stays ignored; the
+    previous handlers and a clear record are restored on the way out (library calls after an
+    interrupted ``main`` in the same process write as usual)."""
     from pus3sp import interrupts
 
     def handler(signum: int, frame: object) -> None:
         interrupts.request()
         raise KeyboardInterrupt
 
-    interrupts.clear()
     try:
-        old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+        old = {
+            sig: signal.signal(sig, handler)
+            for sig in (signal.SIGINT, signal.SIGTERM)
+            if signal.getsignal(sig) is not signal.SIG_IGN
+        }
     except ValueError:  # not the main thread (e.g. called from a test runner's worker): leave it
         yield
         return
+    interrupts.clear()
     try:
         yield
     finally:
         for sig, previous in old.items():
-            signal.signal(sig, previous)
+            signal.signal(sig, signal.SIG_DFL if previous is None else previous)
+        interrupts.clear()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

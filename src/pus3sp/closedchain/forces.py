@@ -64,7 +64,6 @@ from pus3sp.closedchain.trajectory import (
     _pseudo,
     _shared_data,
     _Solver,
-    _solver,
     complete_states,
 )
 from pus3sp.errors import InputError, ModelError, SingularityError
@@ -305,7 +304,7 @@ class _Problem:
         assert self.motion is not None
         if self._solver is None:
             L = _layout_cache(self.chain)
-            self._solver = _solver(self.chain, _independent_indices(self.chain, self.motion.joints), self.tol)
+            self._solver = _Solver(self.chain, L, _independent_indices(self.chain, self.motion.joints), self.tol)
             self._passive = np.setdiff1d(np.arange(L.nv), self.unknown)
         return self._solver
 

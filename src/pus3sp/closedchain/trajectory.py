@@ -838,7 +838,7 @@ def complete_states(
     """
     L = _layout_cache(chain)
     ind = _independent_indices(chain, motion.joints)
-    solver = _solver(chain, ind, tol)
+    solver = _Solver(chain, L, ind, tol)
     dep = solver.dep
     N = len(motion)
     if q_guess is not None:
@@ -1050,18 +1050,6 @@ class _ChainCache:
         self.ref = weakref.ref(chain)
         self.layout = _layout(chain)
         self.data = chain.model.createData()
-        self.solvers: dict[tuple[bytes, Tolerances], _Solver] = {}
-
-
-def _solver(chain: ClosedChain, ind: np.ndarray, tol: Tolerances) -> _Solver:
-    """The chain's Newton solver for the independent joints ``ind`` and the thresholds ``tol``, built
-    once (its buffers are reused like the chain's ``pin.Data``)."""
-    cache = _chain_cache(chain)
-    key = (np.asarray(ind, dtype=int).tobytes(), tol)
-    hit = cache.solvers.get(key)
-    if hit is None:
-        hit = cache.solvers[key] = _Solver(chain, cache.layout, np.asarray(ind, dtype=int), tol)
-    return hit
 
 
 _CACHES: dict[int, _ChainCache] = {}

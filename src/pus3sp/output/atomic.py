@@ -255,10 +255,11 @@ class OutputFolder:
             return
         try:
             interrupts.check()  # a Ctrl-C or SIGTERM whose KeyboardInterrupt was swallowed: keep the old set
-            self._commit()
         except KeyboardInterrupt:
             self._cleanup()
             raise
+        try:
+            self._commit()
         except OSError as e:
             self._cleanup()
             raise output_error(self.out, e, "cannot replace the output folder") from None
