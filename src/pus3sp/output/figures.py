@@ -461,6 +461,27 @@ def _motion_overlay(ax, motion_angles: np.ndarray | None, instants: np.ndarray |
         ax.plot(instants[:, 2], instants[:, 1], "x", color="tab:red", ms=8, mew=2, label="its parallel instants")
 
 
+def _workspace_axes(axes: Any, motion_angles: np.ndarray | None, instants: np.ndarray | None) -> None:
+    """The four azimuth panels' shared part: the motion and its parallel instants (radians, drawn in
+    degrees) over the data, each panel's azimuth as its title, a light grid, the axis labels."""
+    overlay = None if motion_angles is None else np.degrees(motion_angles)
+    marks = None if instants is None else np.degrees(instants)
+    for ax, az in zip(axes.flat, WORKSPACE_AZIMUTHS_DEG):
+        _motion_overlay(ax, overlay, marks)
+        ax.set_title(f"tilt azimuth {az:.0f} deg", fontsize=9)
+        ax.grid(True, alpha=0.25)
+    for ax in axes[1]:
+        ax.set_xlabel("torsion about w [deg]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("tilt of w from z_O [deg]")
+
+
+def _workspace_legend(fig: Figure, axes: Any) -> None:
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+
+
 def render_workspace_singular(
     ws: Any,
     j: int,
@@ -475,7 +496,7 @@ def render_workspace_singular(
     fig, axes = new_figure(10.0, 8.5, 2, 2, sharex=True, sharey=True)
     tor, tilt = np.degrees(g.torsion_rad), np.degrees(g.tilt_rad)
     mesh = None
-    for ax, a, az in zip(axes.flat, _azimuth_slices(g.azimuth_rad), WORKSPACE_AZIMUTHS_DEG):
+    for ax, a in zip(axes.flat, _azimuth_slices(g.azimuth_rad)):
         cond = np.log10(np.clip(f["cond"][j, a], 1.0, 1e6))
         mesh = ax.pcolormesh(
             tor, tilt, np.where(f["reachable"][j, a], cond, np.nan), cmap="viridis", vmin=1, vmax=6, shading="auto"
@@ -484,14 +505,7 @@ def render_workspace_singular(
         s = f["singularity"][j, a]
         if np.nanmin(s) < 0 < np.nanmax(s):
             ax.contour(tor, tilt, s, levels=[0.0], colors="k", linewidths=1.4)
-        overlay = None if motion_angles is None else np.degrees(motion_angles)
-        _motion_overlay(ax, overlay, None if instants is None else np.degrees(instants))
-        ax.set_title(f"tilt azimuth {az:.0f} deg", fontsize=9)
-        ax.grid(True, alpha=0.25)
-    for ax in axes[1]:
-        ax.set_xlabel("torsion about w [deg]")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("tilt of w from z_O [deg]")
+    _workspace_axes(axes, motion_angles, instants)
     cfg = int(g.config[j])
     fig.suptitle(
         f"Singular surface (black: det W = 0) and log10 cond of the wrench matrix, configuration {cfg}, "
@@ -500,9 +514,7 @@ def render_workspace_singular(
     )
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.8, label="log10 cond (1-norm)")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    _workspace_legend(fig, axes)
     return encode(fig, fmt, dpi)
 
 
@@ -522,18 +534,11 @@ def render_workspace_lock_margin(
     finite = lm[np.isfinite(lm)]
     lim = float(np.percentile(np.abs(finite), 95)) if finite.size else 1.0
     mesh = None
-    for ax, a, az in zip(axes.flat, _azimuth_slices(g.azimuth_rad), WORKSPACE_AZIMUTHS_DEG):
+    for ax, a in zip(axes.flat, _azimuth_slices(g.azimuth_rad)):
         mesh = ax.pcolormesh(tor, tilt, lm[a], cmap="RdBu", vmin=-lim, vmax=lim, shading="auto")
         if np.nanmin(lm[a]) < 0 < np.nanmax(lm[a]):
             ax.contour(tor, tilt, lm[a], levels=[0.0], colors="k", linewidths=1.2, linestyles="--")
-        overlay = None if motion_angles is None else np.degrees(motion_angles)
-        _motion_overlay(ax, overlay, None if instants is None else np.degrees(instants))
-        ax.set_title(f"tilt azimuth {az:.0f} deg", fontsize=9)
-        ax.grid(True, alpha=0.25)
-    for ax in axes[1]:
-        ax.set_xlabel("torsion about w [deg]")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("tilt of w from z_O [deg]")
+    _workspace_axes(axes, motion_angles, instants)
     fig.suptitle(
         "Lock margin F_pre - Fw at rest under gravity, configuration 1 (red < 0: the slide would unlock; "
         "dashed: margin 0)",
@@ -541,7 +546,5 @@ def render_workspace_lock_margin(
     )
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.8, label="F_pre - Fw [N] (clipped at the 95th percentile)")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    _workspace_legend(fig, axes)
     return encode(fig, fmt, dpi)
