@@ -56,14 +56,16 @@ from pus3sp.closedchain.singular import (
 from pus3sp.closedchain.trajectory import (
     ChainStates,
     JointMotion,
+    _chain_cache,
+    _complement,
     _from_q,
     _independent_indices,
     _layout_cache,
     _polish,
     _Pseudo,
     _pseudo,
-    _shared_data,
     _Solver,
+    _to_q,
     complete_states,
 )
 from pus3sp.errors import InputError, ModelError, SingularityError
@@ -134,20 +136,33 @@ def force_systems(
     model = chain.model
     N = len(states)
     unknown = np.asarray(unknown, dtype=int)
-    passive = np.setdiff1d(np.arange(model.nv), unknown)
+    passive = _complement(model.nv, unknown)
     wrench_joints = tuple(int(j) for j in wrench_joints)
-    data = _shared_data(chain)
+    cache = _chain_cache(chain)
+    data = cache.data
     tau = np.empty((N, model.nv))
-    F = np.empty((N, len(wrench_joints), 6))
-    fviews = [data.f[j].vector for j in wrench_joints]
+    lo, hi = (min(wrench_joints), max(wrench_joints) + 1) if wrench_joints else (0, 0)
+    F = np.empty((N, hi - lo, 6))
+    if cache.forces is not None:
+        fblock = cache.forces[lo:hi]
+
+        def read(out: np.ndarray) -> None:
+            out[...] = fblock
+
+    else:
+
+        def read(out: np.ndarray) -> None:
+            for i, j in enumerate(range(lo, hi)):
+                out[i] = data.f[j].vector
+
     rnea = pin.rnea
     q, v, a = states.q, states.v, states.a
     for n in range(N):
         tau[n] = rnea(model, data, q[n], v[n], a[n])
-        if fviews:
-            F[n] = fviews
+        if wrench_joints:
+            read(F[n])
     b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
-    base = {j: F[:, i] for i, j in enumerate(wrench_joints)}
+    base = {j: F[:, j - lo] for j in wrench_joints}
     cut = {j: _cut_force_map(states, j) for j in wrench_joints}
     return ForceSystems(states, unknown, passive, tau, b, base, cut)
 
@@ -305,7 +320,7 @@ class _Problem:
         if self._solver is None:
             L = _layout_cache(self.chain)
             self._solver = _Solver(self.chain, L, _independent_indices(self.chain, self.motion.joints), self.tol)
-            self._passive = np.setdiff1d(np.arange(L.nv), self.unknown)
+            self._passive = _complement(L.nv, self.unknown)
         return self._solver
 
     def passive_dets_at(self, t: np.ndarray, q_guess: np.ndarray, refs: np.ndarray) -> np.ndarray:
@@ -343,8 +358,8 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
     b = systems.b
     JP = J[:, :, P]
     determined = np.ones((N, na + nc), dtype=bool)
-    if nc >= P.size and P.size and np.all(np.linalg.norm(JP[0], axis=0) > 0.0):
-        dep = np.setdiff1d(np.arange(nv), _independent_indices(states.chain, states.independent))
+    if _through_passive(JP):
+        dep = _complement(nv, _independent_indices(states.chain, states.independent))
         pp = states._dep_pinv if states._dep_pinv is not None and np.array_equal(dep, P) else _pseudo(JP)
         lam = pp.solve_transposed(b[:, P])
         u = b[:, U] - np.einsum("nki,nk->ni", J[:, :, U], lam)
@@ -385,6 +400,26 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
             null = Vt[i, min(int(rank[i]), r0) :]
             determined[n] = np.linalg.norm(null, axis=0) <= tol.consistency
     return x, cond, pp, determined, r0
+
+
+def _conditioning(systems: ForceSystems, tol: Tolerances) -> np.ndarray:
+    """The ``cond`` of :func:`_solve` (N,), without solving (the SVD refinement near singular samples only
+    sharpens values far above any threshold it is compared with)."""
+    JP = systems.passive_jacobian()
+    return _pseudo(JP).cond if _through_passive(JP) else _solve(systems, tol)[1]
+
+
+def _through_passive(JP: np.ndarray) -> bool:
+    """Whether the force problem is solved through the pseudo-inverse of J_P (N, nc, n_P): at least as many
+    loop rows as passive joints, and no passive joint outside every loop."""
+    return bool(JP.shape[1] >= JP.shape[2] and JP.shape[2] and np.all(np.linalg.norm(JP[0], axis=0) > 0.0))
+
+
+def _taylor_guesses(states: ChainStates, n: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Configurations (M, nq) near the samples n (M,) at the times t (M,): their second-order Taylor
+    expansion in the joint coordinates (a guess for the state completion there)."""
+    h = (t - states.t[n])[:, None]
+    return _to_q(_layout_cache(states.chain), states.x[n] + h * states.v[n] + 0.5 * h * h * states.a[n])
 
 
 def solve_systems(systems: ForceSystems, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
@@ -531,9 +566,9 @@ def _classify(
             use = weights != 0.0
             stencils.append((times[use], weights[use]))
         all_t = np.concatenate([st[0] for st in stencils])
-        guesses = np.concatenate([np.tile(states.q[n], (st[0].size, 1)) for n, st in zip(removable, stencils)])
-        around = problem.at(all_t, guesses)
-        around_cond = _solve(around, tol)[1]
+        at_sample = np.concatenate([np.full(st[0].size, n) for n, st in zip(removable, stencils)])
+        around = problem.at(all_t, _taylor_guesses(states, at_sample, all_t))
+        around_cond = _conditioning(around, tol)
         A_all, b_all = around.A(), around.b
         start = 0
         for n, (times, weights) in zip(removable, stencils):
@@ -615,11 +650,17 @@ def _sign_changes(
     if t.size < 2 or pp is None:
         return []
     B = _scaled_passive(systems, pp)
-    det = np.linalg.det(np.einsum("nki,nkj->nij", B[:-1], B[1:]))
+    if B.shape[1] == B.shape[2]:  # det(B_k^T B_k+1) = det(B_k) det(B_k+1): one determinant per sample
+        sign = np.sign(np.linalg.det(B))
+        candidates = np.flatnonzero(sign[:-1] * sign[1:] < 0)
+    else:
+        candidates = np.arange(t.size - 1)
+    det = np.full(t.size - 1, np.nan)
+    det[candidates] = np.linalg.det(np.einsum("nki,nkj->nij", B[candidates], B[candidates + 1]))
     tol = problem.tol
     r0 = int(systems.unknown.size + systems.passive.size)
     out: list[ChainSingularity] = []
-    ks = [int(k) for k in np.flatnonzero(det < 0) if not (singular[k] or singular[k + 1])]
+    ks = [int(k) for k in candidates if det[k] < 0 and not (singular[k] or singular[k + 1])]
     if not ks:
         return out
     if not has_law:
@@ -628,15 +669,15 @@ def _sign_changes(
         ]
     idx = np.array(ks)
     refs = B[idx]
-    guesses = systems.states.q[idx]
+    states = systems.states
     f_lo = np.linalg.det(np.einsum("mki,mkj->mij", refs, refs))
 
     def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
-        return problem.passive_dets_at(tt, guesses[which], refs[which])
+        return problem.passive_dets_at(tt, _taylor_guesses(states, idx[which], tt), refs[which])
 
     first = np.array([np.nan if (f := _first_trial(t, B, k)) is None else f for k in ks])
     roots = refine_roots(values_at, t[idx], t[idx + 1], f_lo, det[idx], tol=tol.instant_s, first=first)
-    at = problem.at(roots, guesses)
+    at = problem.at(roots, _taylor_guesses(states, idx, roots))
     for i, t_s in enumerate(roots):
         incons = inconsistency(at.A(i), at.b[i], tol.rcond, max_rank=r0 - 1)
         kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL

@@ -238,8 +238,8 @@ def read_joint_motion(path: str | Path, independent: tuple[str, ...]) -> JointMo
 class _Layout:
     """Where everything sits, for batched evaluation of the cut kinematics.
 
-    Sides are numbered 2 k (link1 of loop k) and 2 k + 1 (link2). ``side_slot`` indexes the placements
-    read per sample (slot 0: the universe, identity).
+    Sides are numbered 2 k (link1 of loop k) and 2 k + 1 (link2). The placements of the joints
+    ``read[0] <= j < read[1]`` are read per sample (slot j - read[0]; ``side_slot`` is each side's).
     """
 
     nq: int
@@ -250,12 +250,20 @@ class _Layout:
     lin_rows: np.ndarray  # (K, 3) rows of the linear residual of each loop
     ang_rows: np.ndarray  # (K6, 3) rows of the angular residual of each weld loop
     ang_loops: np.ndarray  # (K6,) the weld loops
-    read_joints: tuple[int, ...]  # joints whose placement is read per sample (slot i + 1)
-    side_slot: np.ndarray  # (2K,)
-    side_M: np.ndarray  # (2K, 4, 4) cut frame in its joint's frame
+    read: tuple[int, int]  # the range of joint ids whose placements are read per sample
+    side_slot: np.ndarray  # (2K,) slot of each side's joint in the placements read
+    side_t: np.ndarray  # (2K, 3) cut point in its joint's frame [m]
+    side_R: np.ndarray  # (2K, 3, 3) cut frame's rotation in its joint's frame
     side_mask: np.ndarray  # (2K, nv) 1.0 on the columns of the joints supporting the side's body
-    side_cols: np.ndarray  # (2K, n_max) those columns, padded with nv (a zero column appended to J)
-    scatter: tuple[np.ndarray, np.ndarray]  # flat indices into (nc, nv + 1) of the link1 / link2 entries
+    # The (side, column) pairs where a side's Jacobian can be nonzero: link1 sides first (n_link1 pairs),
+    # then link2 sides; each pair's loop, its loop's rows (linear (Np, 3); angular (Np, 3), -1 unless a
+    # weld), and seg (Np, 2K): 1.0 where the pair belongs to the side.
+    pair_side: np.ndarray
+    pair_col: np.ndarray
+    pair_lin_rows: np.ndarray
+    pair_ang_rows: np.ndarray
+    n_link1: int
+    seg: np.ndarray
     q_of_v: np.ndarray  # (nv,) index in q of each coordinate
     rub: np.ndarray  # (nv,) bool: continuous joint stored as (cos, sin) in q
     scale: float  # a length of the mechanism [m] (for round-off floors)
@@ -281,33 +289,24 @@ def _layout(chain: ClosedChain) -> _Layout:
     lin_rows = offsets[:, None] + np.arange(3)
     ang_loops = np.flatnonzero(six)
     ang_rows = offsets[ang_loops][:, None] + 3 + np.arange(3)
-    joints: list[int] = []
-    side_joint = []
+    side_joint = np.empty(2 * K, dtype=int)
     side_M = np.empty((2 * K, 4, 4))
     for k, c in enumerate(chain.constraints):
         for s, (j, M) in enumerate(((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement))):
-            side_joint.append(int(j))
+            side_joint[2 * k + s] = int(j)
             side_M[2 * k + s] = M.homogeneous
-            if j != 0 and j not in joints:
-                joints.append(int(j))
-    slot = np.array([0 if j == 0 else joints.index(j) + 1 for j in side_joint], dtype=int)
+    read = (int(side_joint.min()), int(side_joint.max()) + 1)
     mask = np.zeros((2 * K, model.nv))
-    for i, j in enumerate(side_joint):
+    for i, j in enumerate(side_joint.tolist()):
         for s in list(model.supports[j])[1:]:
             mask[i, model.idx_vs[s]] = 1.0
-    n_max = max(1, int(mask.sum(axis=1).max()))
-    cols = np.full((2 * K, n_max), model.nv, dtype=int)
-    for i in range(2 * K):
-        c = np.flatnonzero(mask[i])
-        cols[i, : c.size] = c
-    # Flat positions in J (nc, nv + 1) of each side's (row, gathered column) entries, in the order
-    # Jlin[:, row, side, col] of the sides of one kind (link1 or link2).
-    flat = []
-    for first in (0, 1):
-        idx = np.empty((3, K, n_max), dtype=int)
-        for k in range(K):
-            idx[:, k, :] = lin_rows[k][:, None] * (model.nv + 1) + cols[2 * k + first][None, :]
-        flat.append(idx.reshape(-1))
+    pairs = [(side, int(c)) for first in (0, 1) for side in range(first, 2 * K, 2) for c in np.flatnonzero(mask[side])]
+    pair_side = np.array([p[0] for p in pairs], dtype=int)
+    pair_col = np.array([p[1] for p in pairs], dtype=int)
+    ang_of_loop = np.full((K, 3), -1, dtype=int)
+    ang_of_loop[ang_loops] = ang_rows
+    seg = np.zeros((len(pairs), 2 * K))
+    seg[np.arange(len(pairs)), pair_side] = 1.0
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     scale = 1.0 + max(float(np.linalg.norm(data.oMi[j].translation)) for j in range(model.njoints))
@@ -320,12 +319,17 @@ def _layout(chain: ClosedChain) -> _Layout:
         lin_rows=lin_rows,
         ang_rows=ang_rows,
         ang_loops=ang_loops,
-        read_joints=tuple(joints),
-        side_slot=slot,
-        side_M=side_M,
+        read=read,
+        side_slot=side_joint - read[0],
+        side_t=np.ascontiguousarray(side_M[:, :3, 3]),
+        side_R=np.ascontiguousarray(side_M[:, :3, :3]),
         side_mask=mask,
-        side_cols=cols,
-        scatter=(flat[0], flat[1]),
+        pair_side=pair_side,
+        pair_col=pair_col,
+        pair_lin_rows=lin_rows[pair_side // 2],
+        pair_ang_rows=ang_of_loop[pair_side // 2],
+        n_link1=int(np.count_nonzero(pair_side % 2 == 0)),
+        seg=seg,
         q_of_v=q_of_v,
         rub=rub,
         scale=scale,
@@ -379,114 +383,185 @@ class _Kinematics:
     p: np.ndarray  # (M, 2K, 3) world position of every cut point (sides 2k: link1, 2k + 1: link2)
     phi: np.ndarray  # (M, nc)
     J: np.ndarray  # (M, nc, nv)
-    Jlin: np.ndarray  # (M, 3, 2K, n_max) each side's point Jacobian on its columns (side_cols)
-    Jang: np.ndarray  # (M, 3, 2K, n_max) each side's angular Jacobian on its columns
+    Jw: np.ndarray  # (M, 6, nv) the joint Jacobians (``data.J``: world frame, [linear; angular])
 
     def subset(self, keep: np.ndarray) -> _Kinematics:
-        return _Kinematics(self.p[keep], self.phi[keep], self.J[keep], self.Jlin[keep], self.Jang[keep])
+        return _Kinematics(self.p[keep], self.phi[keep], self.J[keep], self.Jw[keep])
 
 
-Placements = tuple[np.ndarray, np.ndarray]  # world rotations (M, n + 1, 3, 3), origins (M, n + 1, 3); slot 0: identity
+#: Placements read per sample: (M, n, 12), slot i the joint ``read[0] + i``: its world rotation in
+#: column-major order (9), then its world origin (3) [m]: Pinocchio's own storage of ``data.oMi``.
+Placements = np.ndarray
+_SE3_DOUBLES = 12
 
 
-def _position_pass(chain: ClosedChain, L: _Layout, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, Placements]:
+def _live_rows(views: Sequence[np.ndarray], width: int) -> np.ndarray | None:
+    """A live, read-only (len(views), width) view of the memory holding ``views``, when view i starts
+    ``i * width`` doubles after view 0 (Pinocchio's aligned vectors of SE3 or Force), else None."""
+    start = [x.__array_interface__["data"][0] for x in views]
+    if any(a != start[0] + i * width * 8 for i, a in enumerate(start)):
+        return None
+    rows = np.lib.stride_tricks.as_strided(views[0], shape=(len(views), width), strides=(width * 8, 8))
+    rows.flags.writeable = False
+    return rows
+
+
+def _placement_block(model: pin.Model, data: pin.Data) -> np.ndarray | None:
+    """A live (njoints, 12) view of every ``data.oMi[j]`` (row j: R_j column-major, then o_j), when
+    Pinocchio stores them so, else None.
+
+    Reading one block per sample costs a fraction of reading the placements joint by joint. The layout is
+    not part of Pinocchio's API, so it is checked: the addresses and strides, then the view's values
+    against ``data.oMi`` after a pass at a configuration away from the neutral one.
+    """
+    se3 = [data.oMi[j] for j in range(model.njoints)]
+    rot = [x.rotation for x in se3]
+    if rot[0].strides != (8, 24) or any(
+        x.translation.__array_interface__["data"][0] != r.__array_interface__["data"][0] + 72 for r, x in zip(rot, se3)
+    ):
+        return None
+    block = _live_rows(rot, _SE3_DOUBLES)
+    if block is None:
+        return None
+    pin.forwardKinematics(model, data, pin.integrate(model, pin.neutral(model), np.linspace(0.3, 0.9, model.nv)))
+    for j in range(model.njoints):
+        M = data.oMi[j]
+        if not np.array_equal(block[j], np.concatenate([M.rotation.ravel(order="F"), M.translation])):
+            return None
+    return block
+
+
+def _force_block(model: pin.Model, data: pin.Data) -> np.ndarray | None:
+    """A live (njoints, 6) view of every ``data.f[j].vector`` (RNEA's joint wrenches), checked like
+    :func:`_placement_block` (after an RNEA pass), else None."""
+    block = _live_rows([data.f[j].vector for j in range(model.njoints)], 6)
+    if block is None:
+        return None
+    q = pin.integrate(model, pin.neutral(model), np.linspace(0.3, 0.9, model.nv))
+    pin.rnea(model, data, q, np.linspace(-1.0, 1.0, model.nv), np.linspace(0.5, -0.5, model.nv))
+    if not all(np.array_equal(block[j], data.f[j].vector) for j in range(model.njoints)):
+        return None
+    return block
+
+
+def _placement_reader(cache: _ChainCache, lo: int, hi: int) -> Callable[[np.ndarray], None]:
+    """``read(out)`` writes the placements of the joints lo <= j < hi, as they are in the cache's data now,
+    into out (hi - lo, 12)."""
+    if cache.block is not None:
+        view = cache.block[lo:hi]
+
+        def read(out: np.ndarray) -> None:
+            out[...] = view
+
+        return read
+    data = cache.data
+
+    def read_each(out: np.ndarray) -> None:
+        for i, j in enumerate(range(lo, hi)):
+            M = data.oMi[j]
+            out[i, :9] = M.rotation.ravel(order="F")
+            out[i, 9:] = M.translation
+
+    return read_each
+
+
+def _position_pass(chain: ClosedChain, L: _Layout, q: np.ndarray) -> tuple[np.ndarray, Placements]:
     """One ``computeJointJacobians`` per configuration q (M, nq): the joint Jacobians (M, 6, nv) and the
-    world placements of the joints read (slot i + 1: ``L.read_joints[i]``)."""
-    model = chain.model
+    placements of the joints ``L.read``."""
+    cache = _chain_cache(chain)
+    model, data = chain.model, cache.data
     M = q.shape[0]
     Jw = np.empty((M, 6, L.nv))
-    R, o = _placements(M, len(L.read_joints))
-    Rv, ov = _placement_views(data, L.read_joints)
+    P = np.empty((M, L.read[1] - L.read[0], _SE3_DOUBLES))
+    read = _placement_reader(cache, *L.read)
     Jview = data.J
     cjj = pin.computeJointJacobians
     for n in range(M):
         cjj(model, data, q[n])
         Jw[n] = Jview
-        R[n, 1:] = Rv
-        o[n, 1:] = ov
-    return Jw, (R, o)
+        read(P[n])
+    return Jw, P
 
 
-def _placements(M: int, n: int) -> Placements:
-    R = np.empty((M, n + 1, 3, 3))
-    R[:, 0] = np.eye(3)
-    o = np.empty((M, n + 1, 3))
-    o[:, 0] = 0.0
-    return R, o
+def _rotations(P: np.ndarray) -> np.ndarray:
+    """World rotations (..., 3, 3) from placements (..., 12) (a view)."""
+    return np.swapaxes(P[..., :9].reshape(*P.shape[:-1], 3, 3), -1, -2)
 
 
-def _placement_views(data: pin.Data, joints: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Live views of the rotations and translations of ``data.oMi[j]``: they follow every pass run into
-    data (copying them is cheaper than reading the placements anew)."""
-    se3 = [data.oMi[j] for j in joints]
-    return [x.rotation for x in se3], [x.translation for x in se3]
+def _samples_last(x: np.ndarray) -> np.ndarray:
+    """x (M, ...) as a contiguous (..., M) array: elementwise work over the samples then runs in long
+    contiguous loops (broadcasting over short trailing axes is several times slower in numpy)."""
+    return np.ascontiguousarray(x.transpose(*range(1, x.ndim), 0))
 
 
-def _gather(L: _Layout, Jw: np.ndarray) -> np.ndarray:
-    """The columns of every side, (M, 6, 2K, n_max), from joint Jacobians (M, 6, nv) (padding: zeros)."""
-    return np.concatenate([Jw, np.zeros((Jw.shape[0], 6, 1))], axis=2)[:, :, L.side_cols]
+def _samples_first(x: np.ndarray) -> np.ndarray:
+    """x (..., M) as a contiguous (M, ...) array."""
+    return np.ascontiguousarray(x.transpose(x.ndim - 1, *range(x.ndim - 1)))
 
 
-def _cut_kinematics(L: _Layout, Jw: np.ndarray, H: Placements) -> _Kinematics:
-    """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements H.
+def _cut_kinematics(L: _Layout, Jw: np.ndarray, P: Placements) -> _Kinematics:
+    """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements P.
 
-    Each side's Jacobian is formed on the columns of the joints supporting it only (``side_cols``) and
-    scattered into the loop rows: J_side = [Jw_lin - p x Jw_ang] on those columns.
+    A side's point Jacobian is J_side = (Jw_lin - p x Jw_ang) on the columns of the joints supporting its
+    body (evaluated on those (side, column) pairs only); loop k's rows are J_side(2k) - J_side(2k + 1).
     """
     M = Jw.shape[0]
-    R = H[0][:, L.side_slot]  # (M, S, 3, 3)
-    p = H[1][:, L.side_slot] + np.einsum("msij,sj->msi", R, L.side_M[:, :3, 3])
-    Jx = _gather(L, Jw)  # (M, 6, S, n)
-    Ja = Jx[:, 3:]
-    px, py, pz = (p[..., i, None] for i in range(3))  # (M, S, 1)
-    Jlin = np.empty_like(Ja)
-    Jlin[:, 0] = Jx[:, 0] - (py * Ja[:, 2] - pz * Ja[:, 1])
-    Jlin[:, 1] = Jx[:, 1] - (pz * Ja[:, 0] - px * Ja[:, 2])
-    Jlin[:, 2] = Jx[:, 2] - (px * Ja[:, 1] - py * Ja[:, 0])
-    Jflat = np.zeros((M, L.nc * (L.nv + 1)))
-    Jflat[:, L.scatter[0]] = Jlin[:, :, 0::2].reshape(M, -1)
-    Jflat[:, L.scatter[1]] -= Jlin[:, :, 1::2].reshape(M, -1)
-    J = Jflat.reshape(M, L.nc, L.nv + 1)
-    phi = np.empty((M, L.nc))
-    phi[:, L.lin_rows] = p[:, 0::2] - p[:, 1::2]
+    W = _samples_last(Jw)  # (6, nv, M)
+    Ps = _samples_last(P[:, L.side_slot])  # (S, 12, M)
+    t = L.side_t[:, :, None, None]
+    p = Ps[:, 9:] + Ps[:, 0:3] * t[:, 0] + Ps[:, 3:6] * t[:, 1] + Ps[:, 6:9] * t[:, 2]  # (S, 3, M)
+    pp = p[L.pair_side]  # (Np, 3, M)
+    Wp = W[:, L.pair_col]  # (6, Np, M)
+    Jp = np.empty((L.pair_side.size, 3, M))
+    np.subtract(Wp[0], pp[:, 1] * Wp[5] - pp[:, 2] * Wp[4], out=Jp[:, 0])
+    np.subtract(Wp[1], pp[:, 2] * Wp[3] - pp[:, 0] * Wp[5], out=Jp[:, 1])
+    np.subtract(Wp[2], pp[:, 0] * Wp[4] - pp[:, 1] * Wp[3], out=Jp[:, 2])
+    n1 = L.n_link1
+    JT = np.zeros((L.nc, L.nv, M))
+    col = L.pair_col[:, None]
+    JT[L.pair_lin_rows[:n1], col[:n1]] = Jp[:n1]  # within each group every (row, column) is distinct
+    JT[L.pair_lin_rows[n1:], col[n1:]] -= Jp[n1:]
+    phiT = np.empty((L.nc, M))
+    phiT[L.lin_rows] = p[0::2] - p[1::2]
     if L.ang_loops.size:
-        for i, k in enumerate(L.ang_loops):
-            rows = L.ang_rows[i][:, None]
-            J[:, rows, L.side_cols[2 * k][None, :]] += Ja[:, :, 2 * k]
-            J[:, rows, L.side_cols[2 * k + 1][None, :]] -= Ja[:, :, 2 * k + 1]
+        weld = L.pair_ang_rows[:, 0] >= 0
+        w1, w2 = np.flatnonzero(weld[:n1]), n1 + np.flatnonzero(weld[n1:])
+        Wa = Wp[3:].transpose(1, 0, 2)  # (Np, 3, M)
+        JT[L.pair_ang_rows[w1], col[w1]] = Wa[w1]
+        JT[L.pair_ang_rows[w2], col[w2]] -= Wa[w2]
         s1, s2 = 2 * L.ang_loops, 2 * L.ang_loops + 1
-        R1 = R[:, s1] @ L.side_M[s1, :3, :3]
-        R2 = R[:, s2] @ L.side_M[s2, :3, :3]
-        phi[:, L.ang_rows] = _log3(R1 @ np.swapaxes(R2, -1, -2))
-    return _Kinematics(p, phi, np.ascontiguousarray(J[:, :, : L.nv]), Jlin, Ja)
+        R = _rotations(P[:, L.side_slot])
+        R1 = R[:, s1] @ L.side_R[s1]
+        R2 = R[:, s2] @ L.side_R[s2]
+        phiT[L.ang_rows] = _log3(R1 @ np.swapaxes(R2, -1, -2)).transpose(1, 2, 0)
+    return _Kinematics(_samples_first(p), _samples_first(phiT), _samples_first(JT), Jw)
 
 
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (3,), componentwise (numpy's cross is slow on small trailing axes)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+def _cross0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the first axis (3, ...)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
-    the velocities v (M, nv): the classical acceleration of each cut point at zero joint acceleration is
-    dJ_lin v - p x (dJ_ang v) + omega x p_dot (angular: dJ_ang v)."""
+    the velocities v (M, nv). With each side's body's spatial velocity (v_O, omega) at the world origin
+    (the joint Jacobian times v on the side's columns), the classical acceleration of its cut point at zero
+    joint acceleration is (dJ v)_lin - p x (dJ v)_ang + omega x p_dot, p_dot = v_O + omega x p; the angular
+    one is (dJ v)_ang."""
     M = v.shape[0]
-    vg = np.concatenate([v, np.zeros((M, 1))], axis=1)[:, L.side_cols]  # (M, S, n)
-    dJx = _gather(L, dJw)
-    w = np.einsum("mcsn,msn->msc", kin.Jang, vg)
-    pdot = np.einsum("mcsn,msn->msc", kin.Jlin, vg)
-    d_ang = np.einsum("mcsn,msn->msc", dJx[:, 3:], vg)
-    d_lin = np.einsum("mcsn,msn->msc", dJx[:, :3], vg) - _cross3(kin.p, d_ang) + _cross3(w, pdot)
-    if not L.ang_loops.size:
-        return (d_lin[:, 0::2] - d_lin[:, 1::2]).reshape(M, L.nc)
-    gamma = np.empty((M, L.nc))
-    gamma[:, L.lin_rows] = d_lin[:, 0::2] - d_lin[:, 1::2]
-    gamma[:, L.ang_rows] = d_ang[:, 2 * L.ang_loops] - d_ang[:, 2 * L.ang_loops + 1]
-    return gamma
+    cols = L.pair_col
+    WW = np.concatenate([_samples_last(kin.Jw)[:, cols], _samples_last(dJw)[:, cols]])  # (12, Np, M)
+    WW *= v.T[cols]
+    tw = (WW.transpose(0, 2, 1) @ L.seg).transpose(0, 2, 1)  # (12, S, M): [v_O, omega, (dJ v)_lin, (dJ v)_ang]
+    p = kin.p.transpose(2, 1, 0)  # (3, S, M)
+    w, d_ang = tw[3:6], tw[9:12]
+    pdot = tw[0:3] + _cross0(w, p)
+    d_lin = tw[6:9] - _cross0(p, d_ang) + _cross0(w, pdot)
+    gammaT = np.empty((L.nc, M))
+    gammaT[L.lin_rows] = np.swapaxes(d_lin[:, 0::2] - d_lin[:, 1::2], 0, 1)
+    if L.ang_loops.size:
+        gammaT[L.ang_rows] = np.swapaxes(d_ang[:, 2 * L.ang_loops] - d_ang[:, 2 * L.ang_loops + 1], 0, 1)
+    return _samples_first(gammaT)
 
 
 def _newton_steps(Jd: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -559,9 +634,20 @@ class _Pseudo:
         return _Pseudo(self.norms[keep], self.pinv[keep], self.cond[keep])
 
 
+def _column_norms(B: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the columns of B (N, m, n), (N, n) (einsum: numpy's reductions over a middle axis
+    are several times slower on small matrices)."""
+    return np.sqrt(np.einsum("nij,nij->nj", B, B))
+
+
+def _norm1(B: np.ndarray) -> np.ndarray:
+    """1-norms (largest absolute column sum) of B (N, m, n), (N,)."""
+    return np.max(np.einsum("nij->nj", np.abs(B)), axis=1)
+
+
 def _pseudo(B: np.ndarray) -> _Pseudo:
     m, n = B.shape[1:]
-    norms = np.linalg.norm(B, axis=1)
+    norms = _column_norms(B)
     norms = np.where(norms > 0.0, norms, 1.0)
     Bs = B / norms[:, None, :]
     if m == n:
@@ -571,7 +657,7 @@ def _pseudo(B: np.ndarray) -> _Pseudo:
         Rinv, ok = _inverse(R)
         inv = Rinv @ np.swapaxes(Q, 1, 2)
     with np.errstate(invalid="ignore"):
-        cond = np.max(np.sum(np.abs(Bs), axis=1), axis=1) * np.max(np.sum(np.abs(inv), axis=1), axis=1)
+        cond = _norm1(Bs) * _norm1(inv)
     cond = np.where(ok & np.isfinite(cond), cond, np.inf)
     return _Pseudo(norms, inv, cond)
 
@@ -635,6 +721,13 @@ def _independent_indices(chain: ClosedChain, joints: Sequence[str], what: str = 
     return np.array(idx, dtype=int)
 
 
+def _complement(n: int, idx: np.ndarray) -> np.ndarray:
+    """The indices 0 <= i < n not in idx, sorted (numpy's setdiff1d costs a hundred times more here)."""
+    keep = np.ones(n, dtype=bool)
+    keep[idx] = False
+    return np.flatnonzero(keep)
+
+
 def _where(motion: JointMotion, n: int) -> str:
     return f"sample {n} (t = {float(motion.t[n])!r} s)"
 
@@ -654,7 +747,7 @@ class _Solver:
 
     def __init__(self, chain: ClosedChain, L: _Layout, ind: np.ndarray, tol: Tolerances) -> None:
         self.chain, self.L, self.ind = chain, L, ind
-        self.dep = np.setdiff1d(np.arange(L.nv), ind)
+        self.dep = _complement(L.nv, ind)
         self.data = _shared_data(chain)
         # Newton stops at this residual; a residual that stagnates below tol.loop is the round-off floor.
         self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale)
@@ -668,15 +761,14 @@ class _Solver:
         # Single-sample evaluation: live views into data, constant buffers.
         self._identity_q = not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv))
         self._Jview = self.data.J
-        self._Rviews, self._oviews = _placement_views(self.data, L.read_joints)
-        self._R = np.tile(np.eye(3), (len(L.read_joints) + 1, 1, 1))
-        self._o = np.zeros((len(L.read_joints) + 1, 3))
-        self._t = L.side_M[:, :3, 3, None]
+        self._read = _placement_reader(_chain_cache(chain), *L.read)
+        self._P = np.empty((L.read[1] - L.read[0], _SE3_DOUBLES))
+        self._t = L.side_t[:, None, :]
         self._mask3 = L.side_mask[:, None, :]
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, Placements, _Kinematics]:
-        Jw, H = _position_pass(self.chain, self.L, self.data, _to_q(self.L, x))
-        return Jw, H, _cut_kinematics(self.L, Jw, H)
+        Jw, P = _position_pass(self.chain, self.L, _to_q(self.L, x))
+        return Jw, P, _cut_kinematics(self.L, Jw, P)
 
     def evaluate_one(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """phi (nc,) and J (nc, nv) at one configuration x (nv,), with as few numpy operations as possible."""
@@ -686,10 +778,9 @@ class _Solver:
             return kin.phi[0], kin.J[0]
         q = x if self._identity_q else _to_q(L, x[None])[0]
         pin.computeJointJacobians(self.chain.model, self.data, q)
-        self._R[1:] = self._Rviews
-        self._o[1:] = self._oviews
-        Rs = self._R[L.side_slot]
-        p = self._o[L.side_slot] + (Rs @ self._t)[..., 0]
+        self._read(self._P)
+        Ps = self._P[L.side_slot]
+        p = Ps[:, 9:] + (self._t @ Ps[:, :9].reshape(-1, 3, 3))[:, 0]
         Jw = self._Jview
         Js = (Jw[:3] - (p @ _NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
         return (p[0::2] - p[1::2]).reshape(-1), (Js[0::2] - Js[1::2]).reshape(-1, L.nv)
@@ -890,7 +981,7 @@ def complete_states(
     V[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.v))
     q = _to_q(L, X)
     wanted = tuple(dict.fromkeys(int(j) for j in placements))
-    dJw, Hw = _velocity_pass(chain, q, V, wanted)
+    dJw, Pw, lo = _velocity_pass(chain, q, V, wanted)
     gamma = _drift(L, kin, dJw, V)
     A = np.zeros((N, L.nv))
     A[:, ind] = motion.a
@@ -916,7 +1007,7 @@ def complete_states(
         cut_points=kin.p.reshape(N, L.K, 2, 3),
         closure_residual=res,
         motion=motion,
-        placements={j: (Hw[0][:, i + 1].copy(), Hw[1][:, i + 1].copy()) for i, j in enumerate(wanted)},
+        placements={j: (_rotations(Pw[:, j - lo]), Pw[:, j - lo, 9:]) for j in wanted},
         _dep_pinv=pd,
     )
 
@@ -971,20 +1062,17 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
     L = solver.L
     N = guess.shape[0]
     X = np.empty((N, L.nv))
-    n_max = L.side_cols.shape[1]
     S = 2 * L.K
     kin = _Kinematics(
         np.empty((N, S, 3)),
         np.empty((N, L.nc)),
         np.empty((N, L.nc, L.nv)),
-        np.empty((N, 3, S, n_max)),
-        np.empty((N, 3, S, n_max)),
+        np.empty((N, 6, L.nv)),
     )
 
     def store(where: np.ndarray, x: np.ndarray, k: _Kinematics, ok: np.ndarray | slice) -> None:
         X[where] = x[ok]
-        kin.p[where], kin.phi[where], kin.J[where] = k.p[ok], k.phi[ok], k.J[ok]
-        kin.Jlin[where], kin.Jang[where] = k.Jlin[ok], k.Jang[ok]
+        kin.p[where], kin.phi[where], kin.J[where], kin.Jw[where] = k.p[ok], k.phi[ok], k.J[ok], k.Jw[ok]
 
     done = np.zeros(N, dtype=bool)
     x = guess.copy()
@@ -1022,24 +1110,25 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
 
 def _velocity_pass(
     chain: ClosedChain, q: np.ndarray, v: np.ndarray, wanted: tuple[int, ...]
-) -> tuple[np.ndarray, Placements]:
-    """One ``computeJointJacobiansTimeVariation`` per sample: dJ (N, 6, nv) and the world placements of the
-    wanted joints (slot i + 1: ``wanted[i]``)."""
+) -> tuple[np.ndarray, Placements, int]:
+    """One ``computeJointJacobiansTimeVariation`` per sample: dJ (N, 6, nv), the placements of the joints
+    lo <= j <= max(wanted) (slot j - lo) and lo (no placement when nothing is wanted)."""
     model = chain.model
-    data = _shared_data(chain)
+    cache = _chain_cache(chain)
+    data = cache.data
     N = q.shape[0]
     dJ = np.empty((N, 6, model.nv))
-    R, o = _placements(N, len(wanted))
-    Rv, ov = _placement_views(data, wanted)
+    lo, hi = (min(wanted), max(wanted) + 1) if wanted else (0, 0)
+    P = np.empty((N, hi - lo, _SE3_DOUBLES))
+    read = _placement_reader(cache, lo, hi)
     dJview = data.dJ
     cjj_tv = pin.computeJointJacobiansTimeVariation
     for n in range(N):
         cjj_tv(model, data, q[n], v[n])
         dJ[n] = dJview
         if wanted:
-            R[n, 1:] = Rv
-            o[n, 1:] = ov
-    return dJ, (R, o)
+            read(P[n])
+    return dJ, P, lo
 
 
 class _ChainCache:
@@ -1050,6 +1139,9 @@ class _ChainCache:
         self.ref = weakref.ref(chain)
         self.layout = _layout(chain)
         self.data = chain.model.createData()
+        # live views into self.data (or None: then the values are read one by one)
+        self.block = _placement_block(chain.model, self.data)
+        self.forces = _force_block(chain.model, self.data)
 
 
 _CACHES: dict[int, _ChainCache] = {}

@@ -58,6 +58,7 @@ from pus3sp.model.mechanism import MIDDLE_JOINTS, PRISMATIC_JOINTS, SLIDE_JOINT,
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion, check_locked_slide
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+from pus3sp.vectors import cross
 
 ENGINE = "reference"
 Progress = Callable[[int, int], None]
@@ -106,7 +107,7 @@ def middle_leg_motion(mech: Mechanism, motion: PlatformMotion, pk: PlatformKinem
 
     dq = solve_e(pk.omega)
     w_xy = dq[:, :1] * ex + dq[:, 1:2] * ey
-    bias = dq[:, :1] * dq[:, 1:2] * np.cross(ex, ey) + dq[:, 2:3] * np.cross(w_xy, ez)
+    bias = dq[:, :1] * dq[:, 1:2] * cross(ex, ey) + dq[:, 2:3] * cross(w_xy, ez)
     ddq = solve_e(pk.alpha - bias)
     q = np.column_stack([ang, motion.d - mech.params.d0])
     v = np.column_stack([dq, motion.dd])

@@ -56,7 +56,7 @@ class PlatformMotion:
         if np.any(self.d <= 0.0):
             k = int(np.argmax(self.d <= 0.0))
             raise MotionError(f"slide length d = {float(self.d[k])!r} m at t = {float(self.t[k])!r} s must be > 0")
-        if not np.all(np.isin(self.config, (1, 2))):
+        if not np.all((self.config == 1) | (self.config == 2)):
             raise MotionError(f"config must be 1 or 2, got values {sorted(set(np.unique(self.config)))}")
 
     def __len__(self) -> int:
