@@ -143,24 +143,19 @@ def force_systems(
     tau = np.empty((N, model.nv))
     lo, hi = (min(wrench_joints), max(wrench_joints) + 1) if wrench_joints else (0, 0)
     F = np.empty((N, hi - lo, 6))
-    if cache.forces is not None:
-        fblock = cache.forces[lo:hi]
-
-        def read(out: np.ndarray) -> None:
-            out[...] = fblock
-
-    else:
-
-        def read(out: np.ndarray) -> None:
-            for i, j in enumerate(range(lo, hi)):
-                out[i] = data.f[j].vector
-
     rnea = pin.rnea
     q, v, a = states.q, states.v, states.a
-    for n in range(N):
-        tau[n] = rnea(model, data, q[n], v[n], a[n])
-        if wrench_joints:
-            read(F[n])
+    if not wrench_joints or cache.forces is not None:  # the usual path: the joint wrenches in one copy
+        fblock = None if cache.forces is None else cache.forces[lo:hi]
+        for n in range(N):
+            tau[n] = rnea(model, data, q[n], v[n], a[n])
+            if wrench_joints:
+                F[n] = fblock
+    else:
+        for n in range(N):
+            tau[n] = rnea(model, data, q[n], v[n], a[n])
+            for i, j in enumerate(range(lo, hi)):
+                F[n, i] = data.f[j].vector
     b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
     base = {j: F[:, j - lo] for j in wrench_joints}
     cut = {j: _cut_force_map(states, j) for j in wrench_joints}
@@ -483,7 +478,9 @@ def trajectory_inverse_dynamics(
     rank = np.full(N, r0, dtype=int)
     singular, found = _classify(problem, systems, x, cond, pp, r0, rank, determined)
     x = np.where(determined, x, np.nan)
-    Ax = np.einsum("nij,nj->ni", systems.A(), np.where(np.isfinite(x), x, 0.0))
+    xf = np.where(np.isfinite(x), x, 0.0)
+    Ax = np.einsum("nki,nk->ni", states.J, xf[:, na:])  # S_U^T u + J^T lambda, without forming the matrix
+    Ax[:, U] += xf[:, :na]
     resid = np.max(np.abs(Ax - systems.b), axis=1)
     resid[~np.all(np.isfinite(x[:, :na]), axis=1)] = np.inf
     lam = x[:, na:]

@@ -473,9 +473,16 @@ def _position_pass(chain: ClosedChain, L: _Layout, q: np.ndarray) -> tuple[np.nd
     M = q.shape[0]
     Jw = np.empty((M, 6, L.nv))
     P = np.empty((M, L.read[1] - L.read[0], _SE3_DOUBLES))
-    read = _placement_reader(cache, *L.read)
     Jview = data.J
     cjj = pin.computeJointJacobians
+    if cache.block is not None:  # the usual path: two copies per sample
+        view = cache.block[L.read[0] : L.read[1]]
+        for n in range(M):
+            cjj(model, data, q[n])
+            Jw[n] = Jview
+            P[n] = view
+        return Jw, P
+    read = _placement_reader(cache, *L.read)
     for n in range(M):
         cjj(model, data, q[n])
         Jw[n] = Jview
@@ -564,24 +571,86 @@ def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.n
     return _samples_first(gammaT)
 
 
-def _newton_steps(Jd: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Gauss-Newton steps dx (M, n) with Jd dx = -phi (least squares for tall Jd (M, m, n)); NaN where
-    Jd is singular."""
+def _newton_steps(Jd: np.ndarray, phi: np.ndarray, blocks: _Blocks | None = None) -> np.ndarray:
+    """Gauss-Newton steps dx (M, n) with Jd dx = -phi (least squares for tall Jd (M, m, n); block by block
+    for a block-diagonal one); NaN where Jd is singular."""
+    if blocks is not None:
+        dx = np.empty((Jd.shape[0], Jd.shape[2]))
+        for rows, cols in blocks.groups:
+            nb, size = rows.shape
+            sub = Jd[:, rows[:, :, None], cols[:, None, :]].reshape(-1, size, size)
+            dx[:, cols] = _solve_each(sub, -phi[:, rows].reshape(-1, size)).reshape(-1, nb, size)
+        return dx
     if Jd.shape[1] != Jd.shape[2]:
         rhs = -np.einsum("mki,mk->mi", Jd, phi)
         Jd = np.einsum("mki,mkj->mij", Jd, Jd)
     else:
         rhs = -phi
+    return _solve_each(Jd, rhs)
+
+
+def _solve_each(A: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x (M, n) with A x = rhs for square A (M, n, n); NaN where A is exactly singular."""
     try:
-        return np.linalg.solve(Jd, rhs[..., None])[..., 0]
+        return np.linalg.solve(A, rhs[..., None])[..., 0]
     except np.linalg.LinAlgError:
         out = np.full(rhs.shape, np.nan)
-        for n in range(Jd.shape[0]):
+        for n in range(A.shape[0]):
             try:
-                out[n] = np.linalg.solve(Jd[n], rhs[n])
+                out[n] = np.linalg.solve(A[n], rhs[n])
             except np.linalg.LinAlgError:
                 pass
         return out
+
+
+@dataclass(frozen=True)
+class _Blocks:
+    """A square matrix (N, n, n) that is block diagonal up to permutations of its rows and columns: each
+    block is B[:, rows, cols] and every entry outside the blocks is structurally zero. ``groups`` holds,
+    per block size s, the rows (nb, s) and columns (nb, s) of its nb blocks."""
+
+    groups: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+
+def _dependent_blocks(L: _Layout, dep: np.ndarray) -> _Blocks | None:
+    """The blocks of the loop Jacobian of the dependent joints (nc, n_dep) (columns indexed in dep): a
+    loop's rows involve the dependent joints supporting either of its sides, and loops that share such a
+    joint form one block. None unless there are several blocks, all square (then the linear algebra runs
+    on the blocks: LAPACK's cost per matrix grows quickly with its size)."""
+    position = {int(c): i for i, c in enumerate(dep)}
+    loop_cols = [
+        {position[int(c)] for c in np.flatnonzero(L.side_mask[2 * k] + L.side_mask[2 * k + 1]) if int(c) in position}
+        for k in range(L.K)
+    ]
+    parent = list(range(L.K))
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    owner: dict[int, int] = {}
+    for k, cols in enumerate(loop_cols):
+        for c in cols:
+            if c in owner:
+                parent[root(k)] = root(owner[c])
+            else:
+                owner[c] = k
+    members: dict[int, list[int]] = {}
+    for k in range(L.K):
+        members.setdefault(root(k), []).append(k)
+    if len(members) < 2 or L.nc != dep.size:
+        return None
+    ang_of = {int(k): L.ang_rows[i] for i, k in enumerate(L.ang_loops)}
+    by_size: dict[int, tuple[list[list[int]], list[list[int]]]] = {}
+    for loops in members.values():
+        rows = sorted(int(r) for k in loops for r in (*L.lin_rows[k], *ang_of.get(k, ())))
+        block_cols = sorted(set().union(*(loop_cols[k] for k in loops)))
+        if len(rows) != len(block_cols):
+            return None
+        by_size.setdefault(len(rows), ([], []))[0].append(rows)
+        by_size[len(rows)][1].append(block_cols)
+    return _Blocks(tuple((np.array(r), np.array(c)) for r, c in by_size.values()))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -645,12 +714,28 @@ def _norm1(B: np.ndarray) -> np.ndarray:
     return np.max(np.einsum("nij->nj", np.abs(B)), axis=1)
 
 
-def _pseudo(B: np.ndarray) -> _Pseudo:
+def _block_inverse(Bs: np.ndarray, blocks: _Blocks) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of a block-diagonal Bs (N, n, n) from its blocks' inverses; (inv, ok (N,))."""
+    N, n = Bs.shape[:2]
+    inv = np.zeros((N, n, n))
+    ok = np.ones(N, dtype=bool)
+    for rows, cols in blocks.groups:
+        nb, size = rows.shape
+        sub, sub_ok = _inverse(Bs[:, rows[:, :, None], cols[:, None, :]].reshape(-1, size, size))
+        inv[:, cols[:, :, None], rows[:, None, :]] = sub.reshape(N, nb, size, size)
+        ok &= sub_ok.reshape(N, nb).all(axis=1)
+    return inv, ok
+
+
+def _pseudo(B: np.ndarray, blocks: _Blocks | None = None) -> _Pseudo:
+    """The pseudo-inverse of B (N, m, n) (block by block when B is square and ``blocks`` are given)."""
     m, n = B.shape[1:]
     norms = _column_norms(B)
     norms = np.where(norms > 0.0, norms, 1.0)
     Bs = B / norms[:, None, :]
-    if m == n:
+    if blocks is not None:
+        inv, ok = _block_inverse(Bs, blocks)
+    elif m == n:
         inv, ok = _inverse(Bs)
     else:  # through a QR factorisation (the normal equations would square the conditioning)
         Q, R = np.linalg.qr(Bs)
@@ -748,6 +833,7 @@ class _Solver:
     def __init__(self, chain: ClosedChain, L: _Layout, ind: np.ndarray, tol: Tolerances) -> None:
         self.chain, self.L, self.ind = chain, L, ind
         self.dep = _complement(L.nv, ind)
+        self.blocks = _chain_cache(chain).blocks(self.dep)
         self.data = _shared_data(chain)
         # Newton stops at this residual; a residual that stagnates below tol.loop is the round-off floor.
         self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale)
@@ -787,7 +873,7 @@ class _Solver:
 
     def step(self, kin: _Kinematics) -> np.ndarray:
         """Newton steps of the dependent coordinates (M, n_dep) (NaN where J_dep is singular)."""
-        return _newton_steps(kin.J[:, :, self.dep], kin.phi)
+        return _newton_steps(kin.J[:, :, self.dep], kin.phi, self.blocks)
 
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
@@ -967,7 +1053,7 @@ def complete_states(
         guess = _hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
         guess[:, ind] = motion.q
     X, kin = _polish(solver, motion, guess)
-    pd = _pseudo(kin.J[:, :, dep])
+    pd = _pseudo(kin.J[:, :, dep], solver.blocks)
     bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
     if bad.size:
         n = int(bad[0])
@@ -1090,9 +1176,9 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
         if it == MAX_POLISH or not np.any(keep):
             break
         if keep.all():
-            dx = _newton_steps(k.J[:, :, solver.dep], k.phi)
+            dx = solver.step(k)
         else:
-            dx = _newton_steps(k.J[keep][:, :, solver.dep], k.phi[keep])
+            dx = solver.step(k.subset(keep))
         x, active, prev = x[keep], active[keep], res[keep]
         finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
         x, active, prev = x[finite], active[finite], prev[finite]
@@ -1120,14 +1206,21 @@ def _velocity_pass(
     dJ = np.empty((N, 6, model.nv))
     lo, hi = (min(wanted), max(wanted) + 1) if wanted else (0, 0)
     P = np.empty((N, hi - lo, _SE3_DOUBLES))
-    read = _placement_reader(cache, lo, hi)
     dJview = data.dJ
     cjj_tv = pin.computeJointJacobiansTimeVariation
+    if not wanted or cache.block is not None:
+        view = None if cache.block is None else cache.block[lo:hi]
+        for n in range(N):
+            cjj_tv(model, data, q[n], v[n])
+            dJ[n] = dJview
+            if wanted:
+                P[n] = view
+        return dJ, P, lo
+    read = _placement_reader(cache, lo, hi)
     for n in range(N):
         cjj_tv(model, data, q[n], v[n])
         dJ[n] = dJview
-        if wanted:
-            read(P[n])
+        read(P[n])
     return dJ, P, lo
 
 
@@ -1142,6 +1235,14 @@ class _ChainCache:
         # live views into self.data (or None: then the values are read one by one)
         self.block = _placement_block(chain.model, self.data)
         self.forces = _force_block(chain.model, self.data)
+        self._blocks: dict[tuple[int, ...], _Blocks | None] = {}
+
+    def blocks(self, dep: np.ndarray) -> _Blocks | None:
+        """:func:`_dependent_blocks` of these dependent joints, computed once."""
+        key = tuple(int(c) for c in dep)
+        if key not in self._blocks:
+            self._blocks[key] = _dependent_blocks(self.layout, dep)
+        return self._blocks[key]
 
 
 _CACHES: dict[int, _ChainCache] = {}
