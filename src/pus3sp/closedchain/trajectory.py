@@ -21,8 +21,12 @@ This is the library's main path for any :class:`~pus3sp.closedchain.model.Closed
    (NaN), the actuator force still unique.
 
 Per sample only the Pinocchio passes that are needed run (Jacobians at q, their time variation at
-(q, v), RNEA at (q, v, a)) and their results are copied out; every linear solve is batched over the
-samples with numpy.
+(q, v), RNEA at (q, v, a)) and their results are copied out, each in one copy: ``data.J``, and the
+placements ``data.oMi`` and joint wrenches ``data.f`` through a live view of Pinocchio's contiguous
+storage (checked when a chain is first used; joint by joint otherwise). Everything else is batched
+over the samples with numpy: the cut kinematics with the samples on the last axis (long contiguous
+loops), the linear solves of the dependent joints block by block where the loops split them (each
+leg of a parallel mechanism closing its own loop).
 
 Conventions (all arrays in {world} axes, SI units):
   * cut point p_k of side k of a loop (link1: side 1, link2: side 2); residual phi = p1 - p2, and for
@@ -39,6 +43,7 @@ supported in the tree here; model a free body by a chain of such joints.
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -510,38 +515,44 @@ def _cut_kinematics(L: _Layout, Jw: np.ndarray, P: Placements) -> _Kinematics:
     """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements P.
 
     A side's point Jacobian is J_side = (Jw_lin - p x Jw_ang) on the columns of the joints supporting its
-    body (evaluated on those (side, column) pairs only); loop k's rows are J_side(2k) - J_side(2k + 1).
+    body (evaluated on those (side, column) pairs only, samples on the last axis); loop k's rows are
+    J_side(2k) - J_side(2k + 1). Temporaries are few and reused: fresh memory costs page faults.
     """
     M = Jw.shape[0]
-    W = _samples_last(Jw)  # (6, nv, M)
-    Ps = _samples_last(P[:, L.side_slot])  # (S, 12, M)
+    Wp = Jw.transpose(1, 2, 0)[:, L.pair_col]  # (6, Np, M)
+    Ps = P.transpose(1, 2, 0)[L.side_slot]  # (S, 12, M)
     t = L.side_t[:, :, None, None]
-    p = Ps[:, 9:] + Ps[:, 0:3] * t[:, 0] + Ps[:, 3:6] * t[:, 1] + Ps[:, 6:9] * t[:, 2]  # (S, 3, M)
+    p = Ps[:, 0:3] * t[:, 0]  # (S, 3, M)
+    p += Ps[:, 3:6] * t[:, 1]
+    p += Ps[:, 6:9] * t[:, 2]
+    p += Ps[:, 9:]
     pp = p[L.pair_side]  # (Np, 3, M)
-    Wp = W[:, L.pair_col]  # (6, Np, M)
     Jp = np.empty((L.pair_side.size, 3, M))
-    np.subtract(Wp[0], pp[:, 1] * Wp[5] - pp[:, 2] * Wp[4], out=Jp[:, 0])
-    np.subtract(Wp[1], pp[:, 2] * Wp[3] - pp[:, 0] * Wp[5], out=Jp[:, 1])
-    np.subtract(Wp[2], pp[:, 0] * Wp[4] - pp[:, 1] * Wp[3], out=Jp[:, 2])
+    tmp = np.empty((L.pair_side.size, M))
+    for i, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):  # Jp_i = W_i - p_a w_b + p_b w_a
+        np.multiply(pp[:, b], Wp[3 + a], out=Jp[:, i])
+        Jp[:, i] -= np.multiply(pp[:, a], Wp[3 + b], out=tmp)
+        Jp[:, i] += Wp[i]
     n1 = L.n_link1
-    JT = np.zeros((L.nc, L.nv, M))
+    J = np.zeros((M, L.nc, L.nv))
     col = L.pair_col[:, None]
-    JT[L.pair_lin_rows[:n1], col[:n1]] = Jp[:n1]  # within each group every (row, column) is distinct
-    JT[L.pair_lin_rows[n1:], col[n1:]] -= Jp[n1:]
-    phiT = np.empty((L.nc, M))
-    phiT[L.lin_rows] = p[0::2] - p[1::2]
+    # within each group (link1 sides, link2 sides) every (row, column) is distinct
+    J[:, L.pair_lin_rows[:n1], col[:n1]] = Jp[:n1].transpose(2, 0, 1)
+    J[:, L.pair_lin_rows[n1:], col[n1:]] -= Jp[n1:].transpose(2, 0, 1)
+    phi = np.empty((M, L.nc))
+    phi[:, L.lin_rows] = (p[0::2] - p[1::2]).transpose(2, 0, 1)
     if L.ang_loops.size:
         weld = L.pair_ang_rows[:, 0] >= 0
         w1, w2 = np.flatnonzero(weld[:n1]), n1 + np.flatnonzero(weld[n1:])
-        Wa = Wp[3:].transpose(1, 0, 2)  # (Np, 3, M)
-        JT[L.pair_ang_rows[w1], col[w1]] = Wa[w1]
-        JT[L.pair_ang_rows[w2], col[w2]] -= Wa[w2]
+        Wa = Wp[3:].transpose(2, 1, 0)  # (M, Np, 3)
+        J[:, L.pair_ang_rows[w1], col[w1]] = Wa[:, w1]
+        J[:, L.pair_ang_rows[w2], col[w2]] -= Wa[:, w2]
         s1, s2 = 2 * L.ang_loops, 2 * L.ang_loops + 1
         R = _rotations(P[:, L.side_slot])
         R1 = R[:, s1] @ L.side_R[s1]
         R2 = R[:, s2] @ L.side_R[s2]
-        phiT[L.ang_rows] = _log3(R1 @ np.swapaxes(R2, -1, -2)).transpose(1, 2, 0)
-    return _Kinematics(_samples_first(p), _samples_first(phiT), _samples_first(JT), Jw)
+        phi[:, L.ang_rows] = _log3(R1 @ np.swapaxes(R2, -1, -2))
+    return _Kinematics(_samples_first(p), phi, J, Jw)
 
 
 def _cross0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -849,7 +860,15 @@ class _Solver:
         self._Jview = self.data.J
         self._read = _placement_reader(_chain_cache(chain), *L.read)
         self._P = np.empty((L.read[1] - L.read[0], _SE3_DOUBLES))
-        self._t = L.side_t[:, None, :]
+        self._Pflat = self._P.reshape(-1)
+        # the cut points p (S * 3,) = G @ P.ravel(): p_s = o_j + R_j t_s, R_j column-major in P
+        S = L.side_slot.size
+        G = np.zeros((S, 3, self._P.shape[0], _SE3_DOUBLES))
+        for side, slot in enumerate(L.side_slot.tolist()):
+            for a in range(3):
+                G[side, a, slot, 9 + a] = 1.0
+                G[side, a, slot, a:9:3] = L.side_t[side]
+        self._G = G.reshape(3 * S, -1)
         self._mask3 = L.side_mask[:, None, :]
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, Placements, _Kinematics]:
@@ -865,8 +884,7 @@ class _Solver:
         q = x if self._identity_q else _to_q(L, x[None])[0]
         pin.computeJointJacobians(self.chain.model, self.data, q)
         self._read(self._P)
-        Ps = self._P[L.side_slot]
-        p = Ps[:, 9:] + (self._t @ Ps[:, :9].reshape(-1, 3, 3))[:, 0]
+        p = (self._G @ self._Pflat).reshape(-1, 3)
         Jw = self._Jview
         Js = (Jw[:3] - (p @ _NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
         return (p[0::2] - p[1::2]).reshape(-1), (Js[0::2] - Js[1::2]).reshape(-1, L.nv)
@@ -882,7 +900,7 @@ class _Solver:
             rhs = Jd.T @ rhs
             Jd = Jd.T @ Jd
         sol, info = _dgesv(Jd, rhs)[2:]
-        return sol if info == 0 and np.all(np.isfinite(sol)) else None
+        return sol if info == 0 and math.isfinite(sol.sum()) else None
 
     def singular_error(self, J: np.ndarray, where: str, res: float) -> ClosureError:
         cond = _pseudo(J[None][:, :, self.dep]).cond[0]
@@ -905,7 +923,7 @@ class _Solver:
         """
         x = x0.copy()
         phi, J = self.evaluate_one(x)
-        res = float(np.max(np.abs(phi)))
+        res = float(np.abs(phi).max())
         rhs = np.empty((phi.size, 2))
         for _ in range(MAX_NEWTON):
             np.negative(phi, out=rhs[:, 0])
@@ -916,7 +934,7 @@ class _Solver:
             dx, v_dep = sol[:, 0], sol[:, 1]
             if res <= self.target:
                 return x, v_dep
-            if accept > 0.0 and float(np.max(np.abs(dx))) <= accept:
+            if accept > 0.0 and float(np.abs(dx).max()) <= accept:
                 x[self.dep] += dx
                 return x, v_dep
             step = 1.0
@@ -924,7 +942,7 @@ class _Solver:
                 x_try = x.copy()
                 x_try[self.dep] += step * dx
                 phi_t, J_t = self.evaluate_one(x_try)
-                res_t = float(np.max(np.abs(phi_t)))
+                res_t = float(np.abs(phi_t).max())
                 if res_t < res:
                     break
                 step *= 0.5
