@@ -35,7 +35,7 @@ and very sensitive).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -61,9 +61,11 @@ from pus3sp.closedchain.trajectory import (
     _from_q,
     _independent_indices,
     _layout_cache,
+    _permuted,
     _polish,
     _Pseudo,
     _pseudo,
+    _reordered,
     _Solver,
     _to_q,
     complete_states,
@@ -454,6 +456,20 @@ def trajectory_inverse_dynamics(
         ClosureError: the states cannot be completed (see ``complete_states``).
         SingularityError: a sample lies exactly on a removable singularity but the motion has no law.
     """
+    if motion.t.size > 1 and np.any(np.diff(motion.t) < 0.0):  # singular instants are located in time order
+        order = np.argsort(motion.t, kind="stable")
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        given = motion.motion if isinstance(motion, ChainStates) else motion
+        in_order: JointMotion | ChainStates = (
+            _permuted(motion, order, None if given is None else _reordered(given, order))
+            if isinstance(motion, ChainStates)
+            else _reordered(motion, order)
+        )
+        forces = trajectory_inverse_dynamics(
+            chain, in_order, unknown=unknown, tau_known=tau_known, wrench_joints=wrench_joints, q0=q0, tol=tol
+        )
+        return _permuted_forces(forces, back, given)
     model = chain.model
     names = list(chain.actuated) if unknown is None else list(unknown)
     if not names:
@@ -508,6 +524,23 @@ def trajectory_inverse_dynamics(
         singular=singular.astype(str),
         singularities=tuple(found),
         undetermined=undetermined,
+    )
+
+
+def _permuted_forces(forces: ChainForces, idx: np.ndarray, motion: JointMotion | None) -> ChainForces:
+    """The samples idx of the forces (the instants unchanged), carrying ``motion``."""
+    return replace(
+        forces,
+        states=_permuted(forces.states, idx, motion),
+        u=forces.u[idx],
+        lam=forces.lam[idx],
+        tau_tree=forces.tau_tree[idx],
+        joint_wrench={k: w[idx] for k, w in forces.joint_wrench.items()},
+        rank=forces.rank[idx],
+        cond=forces.cond[idx],
+        dynamics_residual=forces.dynamics_residual[idx],
+        determined=forces.determined[idx],
+        singular=forces.singular[idx],
     )
 
 
@@ -666,15 +699,16 @@ def _sign_changes(
         ]
     idx = np.array(ks)
     refs = B[idx]
-    states = systems.states
+    # each bracket's states start from its left sample's (a sample interval can be long: no extrapolation)
+    guesses = systems.states.q[idx]
     f_lo = np.linalg.det(np.einsum("mki,mkj->mij", refs, refs))
 
     def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
-        return problem.passive_dets_at(tt, _taylor_guesses(states, idx[which], tt), refs[which])
+        return problem.passive_dets_at(tt, guesses[which], refs[which])
 
     first = np.array([np.nan if (f := _first_trial(t, B, k)) is None else f for k in ks])
     roots = refine_roots(values_at, t[idx], t[idx + 1], f_lo, det[idx], tol=tol.instant_s, first=first)
-    at = problem.at(roots, _taylor_guesses(states, idx, roots))
+    at = problem.at(roots, guesses)
     for i, t_s in enumerate(roots):
         incons = inconsistency(at.A(i), at.b[i], tol.rcond, max_rank=r0 - 1)
         kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL

@@ -836,6 +836,19 @@ _NEG_EPS = -np.array(
 #: error left is of the order of its square (~1e-8), which only seeds the interpolated guesses; every
 #: sample is polished to round-off and checked afterwards.
 ACCEPT_STEP = 1e-4
+#: A continuation step is trusted when it moves no joint by more than MAX_MOVE (rad or m) and Newton
+#: corrected its prediction by at most TRUST_FRACTION of that move (or MIN_CORRECTION): a long step, or a
+#: correction of the order of the move itself, means that the prediction was poor and that Newton may
+#: have landed on another assembly mode; the step is then halved.
+MAX_MOVE = 0.2
+TRUST_FRACTION = 0.25
+MIN_CORRECTION = 1e-3
+
+
+def _trusted(correction: np.ndarray, move: np.ndarray) -> bool:
+    """Whether a continuation step, its Newton correction (nv,) and its predicted move (nv,), is trusted."""
+    step = float(np.abs(move + correction).max())
+    return step <= MAX_MOVE and float(np.abs(correction).max()) <= max(MIN_CORRECTION, TRUST_FRACTION * step)
 
 
 class _Solver:
@@ -976,6 +989,52 @@ def _predict(xs: list[np.ndarray], vs: list[np.ndarray], ts: list[float], t: flo
     return w @ np.array([xs[-2], vs[-2], xs[-1], vs[-1]])
 
 
+_History = tuple[list[np.ndarray], list[np.ndarray], list[float]]  # solutions x, velocities v, times t
+
+#: Sub-steps tried (in halvings) to bridge one sample interval through the motion's law.
+MAX_BRIDGE_HALVINGS = 6
+
+
+def _bridge(
+    solver: _Solver,
+    motion: JointMotion,
+    n: int,
+    hist: _History,
+    landing: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The solution at sample n + 1 continued from sample n through 2, 4, ... 64 intermediate times of the
+    motion's law, each step trusted (:func:`_trusted`); the intermediate solutions join ``hist``. Without a
+    law, or when no subdivision is trusted, the direct landing is kept (the samples define the motion)."""
+    if motion.law is None:
+        return landing
+    L, ind, dep = solver.L, solver.ind, solver.dep
+    t0, t1 = float(motion.t[n]), float(motion.t[n + 1])
+    for halvings in range(1, MAX_BRIDGE_HALVINGS + 1):
+        times = t0 + (t1 - t0) * np.arange(1, 2**halvings + 1) / 2**halvings
+        q_ind, v_ind, _ = motion.evaluate(times[:-1])
+        q_ind = np.vstack([q_ind, motion.q[n + 1]])
+        v_ind = np.vstack([v_ind, motion.v[n + 1]])
+        xs, vs, ts = list(hist[0][-2:]), list(hist[1][-2:]), list(hist[2][-2:])
+        try:
+            for i, t in enumerate(times.tolist()):
+                x0 = _predict(xs[-2:], vs[-2:], ts[-2:], t)
+                x0[ind] = q_ind[i]
+                x, v_dep = solver.newton(x0, v_ind[i], _where(motion, n + 1), accept=ACCEPT_STEP)
+                if not _trusted(x - x0, x0 - xs[-1]):
+                    raise ClosureError("untrusted sub-step")
+                xs.append(x)
+                vs.append(_full(L, ind, dep, v_ind[i], v_dep))
+                ts.append(t)
+        except ClosureError:
+            continue
+        start = len(hist[0][-2:])  # the intermediate solutions join the history, the landing is the caller's
+        hist[0].extend(xs[start:-1])
+        hist[1].extend(vs[start:-1])
+        hist[2].extend(ts[start:-1])
+        return x, v_dep
+    return landing
+
+
 def _first_sample(solver: _Solver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
     """The first sample from the start configuration: directly, else by moving the independent joints
     there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
@@ -1043,29 +1102,35 @@ def complete_states(
         order = np.argsort(motion.t, kind="stable")
         back = np.empty_like(order)
         back[order] = np.arange(order.size)
-        sorted_motion = JointMotion(motion.joints, motion.t[order], motion.q[order], motion.v[order], motion.a[order])
-        st = complete_states(chain, sorted_motion, q0=q0, placements=placements, tol=tol, stride=stride)
+        st = complete_states(chain, _reordered(motion, order), q0=q0, placements=placements, tol=tol, stride=stride)
         return _permuted(st, back, motion)
     else:
         start = _from_q(L, pin.neutral(chain.model) if q0 is None else np.asarray(q0, dtype=float))[0]
         x, v_dep = _first_sample(solver, start, motion)
         xs, vs, ts, anchors = [x], [_full(L, ind, dep, motion.v[0], v_dep)], [float(motion.t[0])], [0]
+        hist: _History = (list(xs), list(vs), list(ts))  # what predictions start from (anchors and sub-steps)
         n = 0
         while n < N - 1:
             m = min(n + max(1, stride), N - 1)
             while True:
-                x0 = _predict(xs[-2:], vs[-2:], ts[-2:], float(motion.t[m]))
+                x0 = _predict(hist[0][-2:], hist[1][-2:], hist[2][-2:], float(motion.t[m]))
                 x0[ind] = motion.q[m]
                 try:
                     x, v_dep = solver.newton(x0, motion.v[m], _where(motion, m), accept=ACCEPT_STEP)
-                    break
+                    if _trusted(x - x0, x0 - hist[0][-1]):
+                        break
+                    if m == n + 1:  # one sample interval: bridge it through the law, if there is one
+                        x, v_dep = _bridge(solver, motion, n, hist, (x, v_dep))
+                        break
                 except ClosureError:
                     if m == n + 1:
                         raise
-                    m = n + max(1, (m - n) // 2)  # too far to jump: halve the step
-            xs.append(x)
-            vs.append(_full(L, ind, dep, motion.v[m], v_dep))
-            ts.append(float(motion.t[m]))
+                m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
+            v = _full(L, ind, dep, motion.v[m], v_dep)
+            for h in ((xs, vs, ts), hist):
+                h[0].append(x)
+                h[1].append(v)
+                h[2].append(float(motion.t[m]))
             anchors.append(m)
             n = m
         guess = _hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
@@ -1116,7 +1181,14 @@ def complete_states(
     )
 
 
-def _permuted(st: ChainStates, idx: np.ndarray, motion: JointMotion) -> ChainStates:
+def _reordered(motion: JointMotion, idx: np.ndarray) -> JointMotion:
+    """The samples idx of a motion (the same law and derivative errors)."""
+    return JointMotion(
+        motion.joints, motion.t[idx], motion.q[idx], motion.v[idx], motion.a[idx], motion.law, motion.derivative_errors
+    )
+
+
+def _permuted(st: ChainStates, idx: np.ndarray, motion: JointMotion | None) -> ChainStates:
     pd = st._dep_pinv
     return ChainStates(
         chain=st.chain,

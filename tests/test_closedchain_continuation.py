@@ -1,0 +1,76 @@
+"""The state completion follows one assembly mode however coarsely the motion is sampled, and the
+classification does not depend on the order the samples are given in.
+
+A Newton step from a poor prediction can converge to another assembly mode with a closure residual
+at round-off: nothing in the residual shows it. The continuation therefore trusts a step only when it
+is short and Newton barely corrected its prediction, halves the others, and bridges a single sample
+interval through the motion's law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from closedchain_reference import motion, periodic_law
+from pus3sp.closedchain import JointMotion, complete_states, trajectory_inverse_dynamics
+from pus3sp.library import build_fivebar, build_fourbar
+
+CRANKS = ("crank1", "crank2")
+FINE = np.linspace(0.0, 1.0, 4001)
+
+
+def _wrapped(a: np.ndarray) -> np.ndarray:
+    return np.angle(np.exp(1j * a))
+
+
+@pytest.fixture(scope="module")
+def fivebar():
+    chain = build_fivebar()
+    law = periodic_law(CRANKS, [0.3, -0.25])
+    return chain, law, complete_states(chain, motion(CRANKS, FINE, law))
+
+
+@pytest.mark.parametrize("n", [11, 21, 41])
+def test_a_coarsely_sampled_motion_stays_on_the_assembly_mode_of_the_fine_one(fivebar, n):
+    chain, law, fine = fivebar
+    t = np.linspace(0.0, 1.0, n)
+    coarse = complete_states(chain, motion(CRANKS, t, law))
+    at = np.round(t * (FINE.size - 1)).astype(int)  # the coarse times are fine samples
+    # both are polished to the closure's round-off floor (1e-13 m on a mechanism of about a metre),
+    # which the joint angles inherit through a well-conditioned J_dep
+    assert np.abs(_wrapped(coarse.x - fine.x[at])).max() <= 1e-9
+
+
+def test_a_motion_given_as_samples_only_is_followed_sample_to_sample(fivebar):
+    chain, law, fine = fivebar
+    t = np.linspace(0.0, 1.0, 401)
+    q, v, a = law(t)
+    sampled = complete_states(chain, JointMotion(CRANKS, t, q, v, a))  # no law to bridge with
+    at = np.round(t * (FINE.size - 1)).astype(int)
+    assert np.abs(_wrapped(sampled.x - fine.x[at])).max() <= 1e-9
+
+
+def test_shuffled_samples_give_the_same_forces_and_instants_as_sorted_ones():
+    chain = build_fourbar()
+    law = periodic_law(["crank"], [0.8], drift=[3.0])
+    t = np.linspace(0.0, 1.0, 201)
+    perm = np.random.default_rng(0).permutation(t.size)
+    in_order = trajectory_inverse_dynamics(chain, motion(["crank"], t, law), unknown=["rocker"])
+    shuffled = trajectory_inverse_dynamics(chain, motion(["crank"], t[perm], law), unknown=["rocker"])
+    assert [(s.t_s, s.kind) for s in shuffled.singularities] == [(s.t_s, s.kind) for s in in_order.singularities]
+    np.testing.assert_array_equal(shuffled.singular, in_order.singular[perm])
+    np.testing.assert_array_equal(shuffled.u, in_order.u[perm])
+    np.testing.assert_array_equal(shuffled.states.t, t[perm])
+
+
+def test_shuffled_states_give_the_same_instants_as_sorted_ones():
+    chain = build_fourbar()
+    law = periodic_law(["crank"], [0.8], drift=[3.0])
+    t = np.linspace(0.0, 1.0, 201)
+    perm = np.random.default_rng(1).permutation(t.size)
+    states = complete_states(chain, motion(["crank"], t[perm], law))
+    from_states = trajectory_inverse_dynamics(chain, states, unknown=["rocker"])
+    from_motion = trajectory_inverse_dynamics(chain, motion(["crank"], t, law), unknown=["rocker"])
+    assert [s.t_s for s in from_states.singularities] == [s.t_s for s in from_motion.singularities]
+    np.testing.assert_array_equal(from_states.u, from_motion.u[perm])
