@@ -74,3 +74,16 @@ def test_shuffled_states_give_the_same_instants_as_sorted_ones():
     from_motion = trajectory_inverse_dynamics(chain, motion(["crank"], t, law), unknown=["rocker"])
     assert [s.t_s for s in from_states.singularities] == [s.t_s for s in from_motion.singularities]
     np.testing.assert_array_equal(from_states.u, from_motion.u[perm])
+
+
+@pytest.mark.parametrize("n", [5, 6, 8, 11])
+def test_parallel_instants_do_not_depend_on_how_coarsely_the_motion_is_sampled(n):
+    """The states inside a long sample interval are continued from its left sample through the law, so
+    the bisection sees the assembly mode the motion is on (it used to land on the other one)."""
+    chain = build_fourbar()
+    law = periodic_law(["crank"], [0.3], drift=[6.0])
+    fine = trajectory_inverse_dynamics(chain, motion(["crank"], FINE, law), unknown=["rocker"])
+    coarse = trajectory_inverse_dynamics(chain, motion(["crank"], np.linspace(0.0, 1.0, n), law), unknown=["rocker"])
+    assert [s.kind for s in coarse.singularities] == [s.kind for s in fine.singularities]
+    # each run locates its instants to Tolerances.instant_s = 1e-12 s, on its own bracket
+    np.testing.assert_allclose([s.t_s for s in coarse.singularities], [s.t_s for s in fine.singularities], atol=2e-12)

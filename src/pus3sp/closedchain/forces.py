@@ -58,11 +58,10 @@ from pus3sp.closedchain.trajectory import (
     JointMotion,
     _chain_cache,
     _complement,
-    _from_q,
     _independent_indices,
     _layout_cache,
+    _near,
     _permuted,
-    _polish,
     _Pseudo,
     _pseudo,
     _reordered,
@@ -74,6 +73,7 @@ from pus3sp.errors import InputError, ModelError, SingularityError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 KnownForces = Callable[[ChainStates], np.ndarray]
+_Start = tuple[np.ndarray, np.ndarray, np.ndarray]  # states x, v (M, nv) at times (M,) to continue from
 
 
 @dataclass(frozen=True)
@@ -320,18 +320,21 @@ class _Problem:
             self._passive = _complement(L.nv, self.unknown)
         return self._solver
 
-    def passive_dets_at(self, t: np.ndarray, q_guess: np.ndarray, refs: np.ndarray) -> np.ndarray:
-        """det(ref_i^T J_P(t_i)) with J_P column-scaled, the closure at each time t (M,) solved from its
-        guess (M, nq): position-level evaluations only, all together (for locating rank losses)."""
+    def passive_dets_at(self, t: np.ndarray, start: _Start, refs: np.ndarray) -> np.ndarray:
+        """det(ref_i^T J_P(t_i)) with J_P column-scaled, the closure at each time t (M,) continued from the
+        state ``start`` (x, v (M, nv) at times (M,)) of the same assembly mode: position-level evaluations
+        only, all together (for locating rank losses)."""
         assert self.motion is not None
-        solver = self._position_solver()
-        motion = self.motion.at(np.asarray(t, dtype=float))
-        x0 = _from_q(solver.L, q_guess)
-        x0[:, solver.ind] = motion.q
-        kin = _polish(solver, motion, x0)[1]
+        kin = _near(self._position_solver(), self.motion, np.asarray(t, dtype=float), *start)[1]
         JP = kin.J[:, :, self._passive]
         B = JP / np.linalg.norm(JP, axis=1)[:, None, :]
         return np.linalg.det(np.einsum("mki,mkj->mij", refs, B))
+
+    def configurations_near(self, t: np.ndarray, start: _Start) -> np.ndarray:
+        """Configurations (M, nq) at the times t (M,), continued from ``start`` as in :meth:`passive_dets_at`."""
+        assert self.motion is not None
+        solver = self._position_solver()
+        return _to_q(solver.L, _near(solver, self.motion, np.asarray(t, dtype=float), *start)[0])
 
     def at(self, t: np.ndarray, q_guess: np.ndarray) -> ForceSystems:
         """The force systems at times t (M,), each state solved from its guess (q_guess (M, nq), or (nq,) for
@@ -699,16 +702,17 @@ def _sign_changes(
         ]
     idx = np.array(ks)
     refs = B[idx]
-    # each bracket's states start from its left sample's (a sample interval can be long: no extrapolation)
-    guesses = systems.states.q[idx]
+    # every state inside a bracket is continued from its left sample's (on the same assembly mode)
+    states = systems.states
+    start = (states.x[idx], states.v[idx], t[idx])
     f_lo = np.linalg.det(np.einsum("mki,mkj->mij", refs, refs))
 
     def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
-        return problem.passive_dets_at(tt, guesses[which], refs[which])
+        return problem.passive_dets_at(tt, (start[0][which], start[1][which], start[2][which]), refs[which])
 
     first = np.array([np.nan if (f := _first_trial(t, B, k)) is None else f for k in ks])
     roots = refine_roots(values_at, t[idx], t[idx + 1], f_lo, det[idx], tol=tol.instant_s, first=first)
-    at = problem.at(roots, guesses)
+    at = problem.at(roots, problem.configurations_near(roots, start))
     for i, t_s in enumerate(roots):
         incons = inconsistency(at.A(i), at.b[i], tol.rcond, max_rank=r0 - 1)
         kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL

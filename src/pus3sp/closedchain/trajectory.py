@@ -1002,37 +1002,76 @@ def _bridge(
     hist: _History,
     landing: tuple[np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The solution at sample n + 1 continued from sample n through 2, 4, ... 64 intermediate times of the
-    motion's law, each step trusted (:func:`_trusted`); the intermediate solutions join ``hist``. Without a
-    law, or when no subdivision is trusted, the direct landing is kept (the samples define the motion)."""
-    if motion.law is None:
+    """The solution at sample n + 1 walked to from sample n through the motion's law (:func:`_walk`); the
+    intermediate solutions join ``hist``. Without a law, or when no walk is trusted, the direct landing is
+    kept (the samples define the motion)."""
+    end = (float(motion.t[n + 1]), motion.q[n + 1], motion.v[n + 1])
+    walked = None if motion.law is None else _walk(solver, motion, hist, end, _where(motion, n + 1))
+    if walked is None:
         return landing
+    start = len(hist[0][-2:])  # the intermediate solutions join the history, the landing is the caller's
+    hist[0].extend(walked[0][start:-1])
+    hist[1].extend(walked[1][start:-1])
+    hist[2].extend(walked[2][start:-1])
+    return walked[0][-1], walked[1][-1][solver.dep]
+
+
+def _walk(
+    solver: _Solver, motion: JointMotion, hist: _History, end: tuple[float, np.ndarray, np.ndarray], where: str
+) -> _History | None:
+    """Continue the last solutions of ``hist`` to the time ``end[0]`` (where the independent joints are at
+    ``end[1]`` with rates ``end[2]``) through 2, 4, ... 64 equal steps along the motion's law, every step
+    trusted (:func:`_trusted`): the last two solutions of hist, then every step's, or None."""
     L, ind, dep = solver.L, solver.ind, solver.dep
-    t0, t1 = float(motion.t[n]), float(motion.t[n + 1])
+    t0, t1 = hist[2][-1], end[0]
     for halvings in range(1, MAX_BRIDGE_HALVINGS + 1):
         times = t0 + (t1 - t0) * np.arange(1, 2**halvings + 1) / 2**halvings
         q_ind, v_ind, _ = motion.evaluate(times[:-1])
-        q_ind = np.vstack([q_ind, motion.q[n + 1]])
-        v_ind = np.vstack([v_ind, motion.v[n + 1]])
+        q_ind, v_ind = np.vstack([q_ind, end[1]]), np.vstack([v_ind, end[2]])
         xs, vs, ts = list(hist[0][-2:]), list(hist[1][-2:]), list(hist[2][-2:])
         try:
             for i, t in enumerate(times.tolist()):
                 x0 = _predict(xs[-2:], vs[-2:], ts[-2:], t)
                 x0[ind] = q_ind[i]
-                x, v_dep = solver.newton(x0, v_ind[i], _where(motion, n + 1), accept=ACCEPT_STEP)
+                x, v_dep = solver.newton(x0, v_ind[i], where, accept=ACCEPT_STEP)
                 if not _trusted(x - x0, x0 - xs[-1]):
-                    raise ClosureError("untrusted sub-step")
+                    break
                 xs.append(x)
                 vs.append(_full(L, ind, dep, v_ind[i], v_dep))
                 ts.append(t)
+            else:
+                return xs, vs, ts
         except ClosureError:
             continue
-        start = len(hist[0][-2:])  # the intermediate solutions join the history, the landing is the caller's
-        hist[0].extend(xs[start:-1])
-        hist[1].extend(vs[start:-1])
-        hist[2].extend(ts[start:-1])
-        return x, v_dep
-    return landing
+    return None
+
+
+def _near(
+    solver: _Solver, motion: JointMotion, t: np.ndarray, x_from: np.ndarray, v_from: np.ndarray, t_from: np.ndarray
+) -> tuple[np.ndarray, _Kinematics]:
+    """The closure at the times t (M,) (solutions (M, nv) and their cut kinematics), each continued from a
+    state (x_from, v_from (M, nv) at t_from (M,)) of the same assembly mode: from it directly, all together,
+    and where that step is not trusted (:func:`_trusted`: a long sample interval), walked to through the
+    motion's law."""
+    at = motion.at(np.asarray(t, dtype=float))
+    x0 = np.array(x_from, dtype=float)
+    x0[:, solver.ind] = at.q
+    X, kin = _polish(solver, at, x0)
+    redo = []
+    for i in range(t.size):
+        if _trusted(X[i] - x0[i], x0[i] - x_from[i]):
+            continue
+        start = ([x_from[i]], [v_from[i]], [float(t_from[i])])
+        walked = _walk(solver, motion, start, (float(t[i]), at.q[i], at.v[i]), _where(at, i))
+        if walked is not None:
+            x0[i] = walked[0][-1]
+            redo.append(i)
+    if redo:
+        idx = np.array(redo)
+        X[idx], again = _polish(solver, _reordered(at, idx), x0[idx])
+        for name in ("p", "phi", "J", "Jw"):
+            getattr(kin, name)[idx] = getattr(again, name)
+    return X, kin
 
 
 def _first_sample(solver: _Solver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
