@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from closedchain_reference import motion, periodic_law
-from pus3sp.closedchain import JointMotion, complete_states, trajectory_inverse_dynamics
+from pus3sp.closedchain import JointMotion, complete_states, trajectory, trajectory_inverse_dynamics
 from pus3sp.library import build_fivebar, build_fourbar
+from pus3sp.tolerances import DEFAULT_TOLERANCES
 
 CRANKS = ("crank1", "crank2")
 FINE = np.linspace(0.0, 1.0, 4001)
@@ -87,3 +88,18 @@ def test_parallel_instants_do_not_depend_on_how_coarsely_the_motion_is_sampled(n
     assert [s.kind for s in coarse.singularities] == [s.kind for s in fine.singularities]
     # each run locates its instants to Tolerances.instant_s = 1e-12 s, on its own bracket
     np.testing.assert_allclose([s.t_s for s in coarse.singularities], [s.t_s for s in fine.singularities], atol=2e-12)
+
+
+def test_a_polished_sample_that_lands_far_from_its_guess_is_solved_again_from_its_predecessor(fivebar):
+    """The polish runs Newton from interpolated guesses; one that converges far from its guess has
+    probably left the anchors' assembly mode, and is solved from the sample before it instead."""
+    chain, law, _ = fivebar
+    m = motion(CRANKS, np.linspace(0.0, 1.0, 41), law)
+    states = complete_states(chain, m)
+    solver = trajectory._Solver(chain, trajectory._layout_cache(chain), np.array([0, 2]), DEFAULT_TOLERANCES)
+    guess = states.x.copy()
+    guess[20, solver.dep] += [-1.8, 1.8]  # Newton from here converges to the other elbow configuration
+    unguarded = trajectory._polish(solver, m, guess)[0]
+    assert np.abs(_wrapped(unguarded[20] - states.x[20])).max() > 1.0  # the premise: another mode
+    guarded = trajectory._polish(solver, m, guess, max_jump=trajectory.MAX_INTERPOLATION_ERROR)[0]
+    assert np.abs(_wrapped(guarded - states.x)).max() <= 1e-9

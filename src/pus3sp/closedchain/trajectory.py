@@ -843,6 +843,10 @@ ACCEPT_STEP = 1e-4
 MAX_MOVE = 0.2
 TRUST_FRACTION = 0.25
 MIN_CORRECTION = 1e-3
+#: A sample polished from its interpolated guess that lands farther than this from it (rad or m) left the
+#: anchors' assembly mode (e.g. across a turning point of a joint, where J_dep is nearly singular); it is
+#: solved again from its predecessor.
+MAX_INTERPOLATION_ERROR = TRUST_FRACTION * MAX_MOVE
 
 
 def _trusted(correction: np.ndarray, move: np.ndarray) -> bool:
@@ -1148,9 +1152,9 @@ def complete_states(
         x, v_dep = _first_sample(solver, start, motion)
         xs, vs, ts, anchors = [x], [_full(L, ind, dep, motion.v[0], v_dep)], [float(motion.t[0])], [0]
         hist: _History = (list(xs), list(vs), list(ts))  # what predictions start from (anchors and sub-steps)
-        n = 0
+        n, step = 0, max(1, stride)
         while n < N - 1:
-            m = min(n + max(1, stride), N - 1)
+            m = min(n + step, N - 1)
             while True:
                 x0 = _predict(hist[0][-2:], hist[1][-2:], hist[2][-2:], float(motion.t[m]))
                 x0[ind] = motion.q[m]
@@ -1166,6 +1170,9 @@ def complete_states(
                         raise
                 m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
             v = _full(L, ind, dep, motion.v[m], v_dep)
+            # the next step: as long as this one, or twice as long (up to stride) if this one moved little
+            moved = float(np.abs(x - hist[0][-1]).max())
+            step = min(max(1, stride), (m - n) * (2 if moved < 0.5 * MAX_MOVE else 1))
             for h in ((xs, vs, ts), hist):
                 h[0].append(x)
                 h[1].append(v)
@@ -1174,7 +1181,7 @@ def complete_states(
             n = m
         guess = _hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
         guess[:, ind] = motion.q
-    X, kin = _polish(solver, motion, guess)
+    X, kin = _polish(solver, motion, guess, max_jump=None if q_guess is not None else MAX_INTERPOLATION_ERROR)
     pd = _pseudo(kin.J[:, :, dep], solver.blocks)
     bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
     if bad.size:
@@ -1270,10 +1277,13 @@ def _hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors:
     )
 
 
-def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np.ndarray, _Kinematics]:
+def _polish(
+    solver: _Solver, motion: JointMotion, guess: np.ndarray, max_jump: float | None = None
+) -> tuple[np.ndarray, _Kinematics]:
     """Newton on all samples at once from their guesses; returns the solutions (N, nv) and the cut kinematics
-    at them. Samples that do not converge within MAX_POLISH steps are solved sequentially from their
-    predecessor's solution."""
+    at them. Samples that do not converge within MAX_POLISH steps, or (with ``max_jump``, rad or m) that
+    converged farther than that from their guess (to another assembly mode), are solved sequentially from
+    their predecessor's solution."""
     L = solver.L
     N = guess.shape[0]
     X = np.empty((N, L.nv))
@@ -1298,7 +1308,8 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
         res = np.max(np.abs(k.phi), axis=1)
         ok = (res <= solver.target) | ((res <= solver.loop_tol) & (res >= 0.5 * prev))
         if active.size == N and ok.all():  # the usual end: every sample converged together
-            return x, k
+            if max_jump is None or np.abs(x - guess).max() <= max_jump:
+                return x, k
         store(active[ok], x, k, ok)
         done[active[ok]] = True
         keep = ~ok & (res < prev)  # diverging samples leave the batch
@@ -1314,6 +1325,8 @@ def _polish(solver: _Solver, motion: JointMotion, guess: np.ndarray) -> tuple[np
         x[:, solver.dep] += dx[finite]
         if not active.size:
             break
+    if max_jump is not None:
+        done &= np.abs(X - guess).max(axis=1) <= max_jump
     for n in np.flatnonzero(~done).tolist():
         x0 = guess[n].copy() if n == 0 or not done[n - 1] else X[n - 1].copy()
         x0[solver.ind] = motion.q[n]
