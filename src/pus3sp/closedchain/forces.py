@@ -65,7 +65,9 @@ from pus3sp.closedchain.trajectory import (
     _Pseudo,
     _pseudo,
     _reordered,
+    _skew,
     _Solver,
+    _time_order,
     _to_q,
     complete_states,
 )
@@ -145,19 +147,13 @@ def force_systems(
     tau = np.empty((N, model.nv))
     lo, hi = (min(wrench_joints), max(wrench_joints) + 1) if wrench_joints else (0, 0)
     F = np.empty((N, hi - lo, 6))
+    wrenches = cache.wrenches(lo, hi)
     rnea = pin.rnea
     q, v, a = states.q, states.v, states.a
-    if not wrench_joints or cache.forces is not None:  # the usual path: the joint wrenches in one copy
-        fblock = None if cache.forces is None else cache.forces[lo:hi]
-        for n in range(N):
-            tau[n] = rnea(model, data, q[n], v[n], a[n])
-            if wrench_joints:
-                F[n] = fblock
-    else:
-        for n in range(N):
-            tau[n] = rnea(model, data, q[n], v[n], a[n])
-            for i, j in enumerate(range(lo, hi)):
-                F[n, i] = data.f[j].vector
+    for n in range(N):
+        tau[n] = rnea(model, data, q[n], v[n], a[n])
+        if wrench_joints:
+            F[n] = wrenches
     b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
     base = {j: F[:, j - lo] for j in wrench_joints}
     cut = {j: _cut_force_map(states, j) for j in wrench_joints}
@@ -186,12 +182,8 @@ def _cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
         for side, sign in ((2 * k, 1.0), (2 * k + 1, -1.0)):
             if L.side_mask[side, col] == 0.0:
                 continue
-            r = p[:, side] - o
-            skew = np.zeros((N, 3, 3))
-            skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-            skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
             C[:, :3, rows] += sign * Rt
-            C[:, 3:, rows] += sign * Rt @ skew
+            C[:, 3:, rows] += sign * Rt @ _skew(p[:, side] - o)
             if L.six[k]:
                 ang = L.ang_rows[list(L.ang_loops).index(k)]
                 C[:, 3:, ang] += sign * Rt
@@ -459,16 +451,15 @@ def trajectory_inverse_dynamics(
         ClosureError: the states cannot be completed (see ``complete_states``).
         SingularityError: a sample lies exactly on a removable singularity but the motion has no law.
     """
-    if motion.t.size > 1 and np.any(np.diff(motion.t) < 0.0):  # singular instants are located in time order
-        order = np.argsort(motion.t, kind="stable")
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
-        given = motion.motion if isinstance(motion, ChainStates) else motion
-        in_order: JointMotion | ChainStates = (
-            _permuted(motion, order, None if given is None else _reordered(given, order))
-            if isinstance(motion, ChainStates)
-            else _reordered(motion, order)
-        )
+    if (ordering := _time_order(motion.t)) is not None:  # singular instants are located in time order
+        order, back = ordering
+        if isinstance(motion, ChainStates):
+            given = motion.motion
+            in_order: JointMotion | ChainStates = _permuted(
+                motion, order, None if given is None else _reordered(given, order)
+            )
+        else:
+            given, in_order = motion, _reordered(motion, order)
         forces = trajectory_inverse_dynamics(
             chain, in_order, unknown=unknown, tau_known=tau_known, wrench_joints=wrench_joints, q0=q0, tol=tol
         )

@@ -57,6 +57,7 @@ from pus3sp.closedchain.model import ClosedChain
 from pus3sp.errors import ClosureError, ModelError, MotionError, SingularityError
 from pus3sp.motion.files import DerivativeErrors, read_motion_table, spline_derivatives
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+from pus3sp.vectors import cross_c
 
 
 def _dgesv(*args: Any, **kwargs: Any) -> Any:
@@ -449,25 +450,15 @@ def _force_block(model: pin.Model, data: pin.Data) -> np.ndarray | None:
     return block
 
 
-def _placement_reader(cache: _ChainCache, lo: int, hi: int) -> Callable[[np.ndarray], None]:
-    """``read(out)`` writes the placements of the joints lo <= j < hi, as they are in the cache's data now,
-    into out (hi - lo, 12)."""
-    if cache.block is not None:
-        view = cache.block[lo:hi]
+class _JointByJoint:
+    """Stands in for a live block where Pinocchio's storage is not laid out as expected: ``out[...] = self``
+    reads the rows lo <= j < hi one joint at a time (numpy converts it through ``__array__``)."""
 
-        def read(out: np.ndarray) -> None:
-            out[...] = view
+    def __init__(self, row: Callable[[int], np.ndarray], lo: int, hi: int) -> None:
+        self.row, self.joints = row, range(lo, hi)
 
-        return read
-    data = cache.data
-
-    def read_each(out: np.ndarray) -> None:
-        for i, j in enumerate(range(lo, hi)):
-            M = data.oMi[j]
-            out[i, :9] = M.rotation.ravel(order="F")
-            out[i, 9:] = M.translation
-
-    return read_each
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        return np.array([self.row(j) for j in self.joints], dtype=dtype).reshape(len(self.joints), -1)
 
 
 def _position_pass(chain: ClosedChain, L: _Layout, q: np.ndarray) -> tuple[np.ndarray, Placements]:
@@ -478,32 +469,19 @@ def _position_pass(chain: ClosedChain, L: _Layout, q: np.ndarray) -> tuple[np.nd
     M = q.shape[0]
     Jw = np.empty((M, 6, L.nv))
     P = np.empty((M, L.read[1] - L.read[0], _SE3_DOUBLES))
+    placements = cache.placements(*L.read)
     Jview = data.J
     cjj = pin.computeJointJacobians
-    if cache.block is not None:  # the usual path: two copies per sample
-        view = cache.block[L.read[0] : L.read[1]]
-        for n in range(M):
-            cjj(model, data, q[n])
-            Jw[n] = Jview
-            P[n] = view
-        return Jw, P
-    read = _placement_reader(cache, *L.read)
     for n in range(M):
         cjj(model, data, q[n])
         Jw[n] = Jview
-        read(P[n])
+        P[n] = placements
     return Jw, P
 
 
 def _rotations(P: np.ndarray) -> np.ndarray:
     """World rotations (..., 3, 3) from placements (..., 12) (a view)."""
     return np.swapaxes(P[..., :9].reshape(*P.shape[:-1], 3, 3), -1, -2)
-
-
-def _samples_last(x: np.ndarray) -> np.ndarray:
-    """x (M, ...) as a contiguous (..., M) array: elementwise work over the samples then runs in long
-    contiguous loops (broadcasting over short trailing axes is several times slower in numpy)."""
-    return np.ascontiguousarray(x.transpose(*range(1, x.ndim), 0))
 
 
 def _samples_first(x: np.ndarray) -> np.ndarray:
@@ -555,11 +533,6 @@ def _cut_kinematics(L: _Layout, Jw: np.ndarray, P: Placements) -> _Kinematics:
     return _Kinematics(_samples_first(p), phi, J, Jw)
 
 
-def _cross0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the first axis (3, ...)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
     the velocities v (M, nv). With each side's body's spatial velocity (v_O, omega) at the world origin
@@ -568,13 +541,13 @@ def _drift(L: _Layout, kin: _Kinematics, dJw: np.ndarray, v: np.ndarray) -> np.n
     one is (dJ v)_ang."""
     M = v.shape[0]
     cols = L.pair_col
-    WW = np.concatenate([_samples_last(kin.Jw)[:, cols], _samples_last(dJw)[:, cols]])  # (12, Np, M)
+    WW = np.concatenate([kin.Jw.transpose(1, 2, 0)[:, cols], dJw.transpose(1, 2, 0)[:, cols]])  # (12, Np, M)
     WW *= v.T[cols]
     tw = (WW.transpose(0, 2, 1) @ L.seg).transpose(0, 2, 1)  # (12, S, M): [v_O, omega, (dJ v)_lin, (dJ v)_ang]
     p = kin.p.transpose(2, 1, 0)  # (3, S, M)
     w, d_ang = tw[3:6], tw[9:12]
-    pdot = tw[0:3] + _cross0(w, p)
-    d_lin = tw[6:9] - _cross0(p, d_ang) + _cross0(w, pdot)
+    pdot = tw[0:3] + cross_c(w, p)
+    d_lin = tw[6:9] - cross_c(p, d_ang) + cross_c(w, pdot)
     gammaT = np.empty((L.nc, M))
     gammaT[L.lin_rows] = np.swapaxes(d_lin[:, 0::2] - d_lin[:, 1::2], 0, 1)
     if L.ang_loops.size:
@@ -875,7 +848,7 @@ class _Solver:
         # Single-sample evaluation: live views into data, constant buffers.
         self._identity_q = not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv))
         self._Jview = self.data.J
-        self._read = _placement_reader(_chain_cache(chain), *L.read)
+        self._placements = _chain_cache(chain).placements(*L.read)
         self._P = np.empty((L.read[1] - L.read[0], _SE3_DOUBLES))
         self._Pflat = self._P.reshape(-1)
         # the cut points p (S * 3,) = G @ P.ravel(): p_s = o_j + R_j t_s, R_j column-major in P
@@ -900,7 +873,7 @@ class _Solver:
             return kin.phi[0], kin.J[0]
         q = x if self._identity_q else _to_q(L, x[None])[0]
         pin.computeJointJacobians(self.chain.model, self.data, q)
-        self._read(self._P)
+        self._P[...] = self._placements
         p = (self._G @ self._Pflat).reshape(-1, 3)
         Jw = self._Jview
         Js = (Jw[:3] - (p @ _NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
@@ -1141,10 +1114,8 @@ def complete_states(
     if q_guess is not None:
         guess = _from_q(L, np.asarray(q_guess, dtype=float).reshape(N, L.nq))
         guess[:, ind] = motion.q
-    elif np.any(np.diff(motion.t) < 0.0):  # the continuation runs in time order
-        order = np.argsort(motion.t, kind="stable")
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
+    elif (ordering := _time_order(motion.t)) is not None:  # the continuation runs in time order
+        order, back = ordering
         st = complete_states(chain, _reordered(motion, order), q0=q0, placements=placements, tol=tol, stride=stride)
         return _permuted(st, back, motion)
     else:
@@ -1225,6 +1196,16 @@ def complete_states(
         placements={j: (_rotations(Pw[:, j - lo]), Pw[:, j - lo, 9:]) for j in wanted},
         _dep_pinv=pd,
     )
+
+
+def _time_order(t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(order, back) sorting the times t (N,) stably and undoing it, or None when they are in order."""
+    if not np.any(np.diff(t) < 0.0):
+        return None
+    order = np.argsort(t, kind="stable")
+    back = np.empty_like(order)
+    back[order] = np.arange(order.size)
+    return order, back
 
 
 def _reordered(motion: JointMotion, idx: np.ndarray) -> JointMotion:
@@ -1348,21 +1329,14 @@ def _velocity_pass(
     dJ = np.empty((N, 6, model.nv))
     lo, hi = (min(wanted), max(wanted) + 1) if wanted else (0, 0)
     P = np.empty((N, hi - lo, _SE3_DOUBLES))
+    placements = cache.placements(lo, hi)
     dJview = data.dJ
     cjj_tv = pin.computeJointJacobiansTimeVariation
-    if not wanted or cache.block is not None:
-        view = None if cache.block is None else cache.block[lo:hi]
-        for n in range(N):
-            cjj_tv(model, data, q[n], v[n])
-            dJ[n] = dJview
-            if wanted:
-                P[n] = view
-        return dJ, P, lo
-    read = _placement_reader(cache, lo, hi)
     for n in range(N):
         cjj_tv(model, data, q[n], v[n])
         dJ[n] = dJview
-        read(P[n])
+        if wanted:
+            P[n] = placements
     return dJ, P, lo
 
 
@@ -1378,6 +1352,24 @@ class _ChainCache:
         self.block = _placement_block(chain.model, self.data)
         self.forces = _force_block(chain.model, self.data)
         self._blocks: dict[tuple[int, ...], _Blocks | None] = {}
+
+    def placements(self, lo: int, hi: int) -> np.ndarray | _JointByJoint:
+        """What ``out[...] = `` copies the current placements of the joints lo <= j < hi from, (hi - lo, 12)."""
+        if self.block is not None:
+            return self.block[lo:hi]
+        data = self.data
+
+        def row(j: int) -> np.ndarray:
+            return np.concatenate([data.oMi[j].rotation.ravel(order="F"), data.oMi[j].translation])
+
+        return _JointByJoint(row, lo, hi)
+
+    def wrenches(self, lo: int, hi: int) -> np.ndarray | _JointByJoint:
+        """The same for RNEA's joint wrenches ``data.f[j]``, (hi - lo, 6)."""
+        if self.forces is not None:
+            return self.forces[lo:hi]
+        data = self.data
+        return _JointByJoint(lambda j: data.f[j].vector, lo, hi)
 
     def blocks(self, dep: np.ndarray) -> _Blocks | None:
         """:func:`_dependent_blocks` of these dependent joints, computed once."""
