@@ -15,7 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.forces import ChainForces
-from pus3sp.closedchain.trajectory import ChainStates, JointMotion
+from pus3sp.closedchain.motion import JointMotion
+from pus3sp.closedchain.states import ChainStates
 
 
 def periodic_law(joints, amplitude, omega: float = 2 * np.pi, offset=None, drift=None):

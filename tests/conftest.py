@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.model.mechanism import Mechanism, build_mechanism
 from pus3sp.motion.laws import case_study_motion
 from pus3sp.motion.samples import PlatformMotion

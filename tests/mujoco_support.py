@@ -37,9 +37,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.dynamics import solve_at
 from pus3sp.closedchain.mjcf import regularise_inertias
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.one_state import solve_at
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf
 from pus3sp.dynamics.kinematics import platform_kinematics, platform_tree_state, tree_configurations
 from pus3sp.dynamics.reference import inverse_dynamics

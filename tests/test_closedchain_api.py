@@ -22,7 +22,8 @@ from pus3sp.closedchain import (
     load_closed_chain,
     trajectory_inverse_dynamics,
 )
-from pus3sp.closedchain.state import Workspace, chain_state
+from pus3sp.closedchain.one_state import chain_state
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.errors import ClosureError, ModelError, MotionError, URDFError
 from pus3sp.library import DeltaParams, FiveBarParams, FourBarParams, build_delta, build_fivebar, build_fourbar
 from pus3sp.library.planar import AXIS, _planar_rotation

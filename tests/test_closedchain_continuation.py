@@ -13,7 +13,10 @@ import numpy as np
 import pytest
 
 from closedchain_reference import motion, periodic_law
-from pus3sp.closedchain import JointMotion, complete_states, trajectory, trajectory_inverse_dynamics
+from pus3sp.closedchain import JointMotion, complete_states, trajectory_inverse_dynamics
+from pus3sp.closedchain.closure import ClosureSolver, polish
+from pus3sp.closedchain.continuation import MAX_INTERPOLATION_ERROR
+from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.library import build_fivebar, build_fourbar
 from pus3sp.tolerances import DEFAULT_TOLERANCES
 
@@ -96,10 +99,10 @@ def test_a_polished_sample_that_lands_far_from_its_guess_is_solved_again_from_it
     chain, law, _ = fivebar
     m = motion(CRANKS, np.linspace(0.0, 1.0, 41), law)
     states = complete_states(chain, m)
-    solver = trajectory._Solver(chain, trajectory._layout_cache(chain), np.array([0, 2]), DEFAULT_TOLERANCES)
+    solver = ClosureSolver(chain, chain_layout(chain), np.array([0, 2]), DEFAULT_TOLERANCES)
     guess = states.x.copy()
     guess[20, solver.dep] += [-1.8, 1.8]  # Newton from here converges to the other elbow configuration
-    unguarded = trajectory._polish(solver, m, guess)[0]
+    unguarded = polish(solver, m, guess)[0]
     assert np.abs(_wrapped(unguarded[20] - states.x[20])).max() > 1.0  # the premise: another mode
-    guarded = trajectory._polish(solver, m, guess, max_jump=trajectory.MAX_INTERPOLATION_ERROR)[0]
+    guarded = polish(solver, m, guess, max_jump=MAX_INTERPOLATION_ERROR)[0]
     assert np.abs(_wrapped(guarded - states.x)).max() <= 1e-9

@@ -15,8 +15,8 @@ import pinocchio as pin
 import pytest
 
 from closedchain_reference import motion, periodic_law
-from pus3sp.closedchain import trajectory
 from pus3sp.closedchain.forces import trajectory_inverse_dynamics
+from pus3sp.closedchain.workspace import default_workspace, forget_default_workspace, live_rows
 from pus3sp.library import DeltaParams, build_delta
 
 PLATFORM = ("px", "py", "pz")
@@ -34,7 +34,7 @@ def _delta_forces(chain):
 
 
 def test_the_placement_view_holds_every_joint_placement_after_any_later_pass(delta):
-    cache = trajectory._chain_cache(delta)
+    cache = default_workspace(delta)
     assert cache.block is not None  # Pinocchio 4.1 stores oMi contiguously
     model, data = delta.model, cache.data
     q = pin.integrate(model, pin.neutral(model), np.full(model.nv, -0.2))
@@ -46,7 +46,7 @@ def test_the_placement_view_holds_every_joint_placement_after_any_later_pass(del
 
 
 def test_the_force_view_holds_every_rnea_joint_wrench(delta):
-    cache = trajectory._chain_cache(delta)
+    cache = default_workspace(delta)
     assert cache.forces is not None
     model, data = delta.model, cache.data
     q = pin.integrate(model, pin.neutral(model), np.full(model.nv, 0.1))
@@ -56,7 +56,7 @@ def test_the_force_view_holds_every_rnea_joint_wrench(delta):
 
 
 def test_the_views_cannot_be_written_through(delta):
-    cache = trajectory._chain_cache(delta)
+    cache = default_workspace(delta)
     with pytest.raises(ValueError):
         cache.block[1, 0] = 0.0
     with pytest.raises(ValueError):
@@ -66,18 +66,18 @@ def test_the_views_cannot_be_written_through(delta):
 def test_views_that_are_not_evenly_spaced_are_refused():
     rows = np.zeros((4, 12))
     views = [rows[0], rows[1], rows[3]]  # a gap between the second and the third
-    assert trajectory._live_rows(views, 12) is None
-    assert trajectory._live_rows([rows[0], rows[1], rows[2]], 12) is not None
+    assert live_rows(views, 12) is None
+    assert live_rows([rows[0], rows[1], rows[2]], 12) is not None
 
 
 def test_reading_joint_by_joint_gives_the_same_states_and_forces_bit_for_bit(delta):
     with_views = _delta_forces(delta)
-    cache = trajectory._chain_cache(delta)
+    cache = default_workspace(delta)
     cache.block, cache.forces = None, None
     try:
         without = _delta_forces(delta)
     finally:
-        trajectory._CACHES.pop(id(delta), None)  # the next user rebuilds the views
+        forget_default_workspace(delta)  # the next user rebuilds the views
     for name in ("q", "v", "a", "J", "gamma", "cut_points", "closure_residual"):
         np.testing.assert_array_equal(getattr(without.states, name), getattr(with_views.states, name), err_msg=name)
     np.testing.assert_array_equal(without.u, with_views.u)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pus3sp.closedchain.motion import read_motion_table, spline_derivatives
 from pus3sp.errors import InputError, MotionError
-from pus3sp.motion.files import read_motion_table, spline_derivatives
 
 
 def _write(tmp_path, text: str, name: str = "motion.csv"):

@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.dynamics import ExternalWrench, inverse_dynamics, joint_wrenches
+from pus3sp.closedchain.loads import ExternalWrench
+from pus3sp.closedchain.one_state import inverse_dynamics, joint_wrenches
 from pus3sp.dynamics import reference
 from pus3sp.dynamics.kinematics import tree_configurations, tree_states
 from pus3sp.dynamics.reference import force_system

@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.dynamics import inverse_dynamics, selection_matrix
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.one_state import inverse_dynamics, selection_matrix
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.dynamics import reference
 from pus3sp.dynamics.kinematics import tree_states
 from pus3sp.model.mechanism import build_mechanism

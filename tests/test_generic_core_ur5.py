@@ -18,10 +18,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.dynamics import inverse_dynamics, selection_matrix
-from pus3sp.closedchain.kinematics import complete_acceleration, complete_velocity, loop_residual
 from pus3sp.closedchain.model import load_closed_chain
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.one_state import (
+    complete_acceleration,
+    complete_velocity,
+    inverse_dynamics,
+    loop_residual,
+    selection_matrix,
+)
+from pus3sp.closedchain.workspace import Workspace
 
 UR5_RELATIVE = Path("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
 ACTUATED = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")

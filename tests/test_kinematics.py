@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 import paper_printed
-from pus3sp.closedchain.kinematics import constraint_drift, constraint_jacobian, loop_residual
+from pus3sp.closedchain.one_state import constraint_drift, constraint_jacobian, loop_residual
 from pus3sp.dynamics.kinematics import (
     forward_kinematics,
     leg_kinematics,

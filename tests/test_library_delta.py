@@ -16,8 +16,8 @@ import pytest
 import delta_reference as ref
 from closedchain_reference import forward_round_trip, motion, periodic_law, power_balance_errors
 from pus3sp.closedchain.forces import trajectory_inverse_dynamics
+from pus3sp.closedchain.motion import JointMotion
 from pus3sp.closedchain.singular import SingularKind
-from pus3sp.closedchain.trajectory import JointMotion
 from pus3sp.library import DeltaParams, build_delta
 
 P = DeltaParams()

@@ -170,8 +170,8 @@ def test_removable_singularity_with_a_consistent_load_gives_the_continuous_limit
     limit of the regular neighbours (a cubic through the samples 1-4 ms away on either side,
     extrapolated to t_s: its own error is ~h^4 times the fourth derivative, ~1e-7 relative here; 1e-6
     relative tells the limit from the minimum-norm point of the singular system, off by O(1))."""
-    from pus3sp.closedchain.forces import force_systems
-    from pus3sp.closedchain.trajectory import complete_states
+    from pus3sp.closedchain.states import complete_states
+    from pus3sp.closedchain.systems import force_systems
 
     chain = build_fourbar(NON_GRASHOF)
     q_s = _dead_point_rocker_angle(NON_GRASHOF) - NON_GRASHOF.assembly()[2]

@@ -18,8 +18,6 @@ import pinocchio as pin
 import pytest
 
 from pus3sp import cli
-from pus3sp.closedchain.dynamics import inverse_dynamics as chain_inverse_dynamics
-from pus3sp.closedchain.kinematics import complete_acceleration, complete_velocity
 from pus3sp.closedchain.mjcf import (
     MIN_BODY_INERTIA,
     MIN_BODY_MASS,
@@ -31,7 +29,9 @@ from pus3sp.closedchain.mjcf import (
     regularise_inertias,
 )
 from pus3sp.closedchain.model import ClosedChain, load_closed_chain
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.one_state import complete_acceleration, complete_velocity
+from pus3sp.closedchain.one_state import inverse_dynamics as chain_inverse_dynamics
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf
 from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.errors import ModelError
@@ -211,7 +211,7 @@ def test_mujoco_and_pus3sp_see_the_same_cut_points_and_loop_jacobian_off_the_clo
     m = mujoco.MjModel.from_xml_path(str(tmp_path / "m.xml"))
     d = mujoco.MjData(m)
     ws = Workspace.for_chain(chain)
-    from pus3sp.closedchain.state import chain_state
+    from pus3sp.closedchain.one_state import chain_state
 
     for _ in range(3):
         q = rng.uniform(-0.3, 0.3, chain.model.nq)
@@ -335,7 +335,7 @@ def test_four_bar_written_by_hand_goes_to_mujoco_and_back(four_bar, tmp_path):
     for qk in (q, np.array([0.3, -0.2, 0.1])):
         d.qpos[:] = qk
         mujoco.mj_forward(m, d)
-        from pus3sp.closedchain.state import chain_state
+        from pus3sp.closedchain.one_state import chain_state
 
         st = chain_state(back, Workspace.for_chain(back), qk)
         assert np.max(np.abs(d.efc_J.reshape(d.nefc, m.nv) - st.J)) <= 1e-12

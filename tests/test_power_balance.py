@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.dynamics.kinematics import tree_states
 from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.model.mechanism import build_mechanism

@@ -66,14 +66,14 @@ _EXPORTS = {
     "chain_to_mjcf": "closedchain.mjcf",
     "load_closed_chain_mjcf": "closedchain.mjcf",
     "constraint_models": "closedchain.model",
-    "JointMotion": "closedchain.trajectory",
-    "ChainStates": "closedchain.trajectory",
-    "complete_states": "closedchain.trajectory",
+    "JointMotion": "closedchain.motion",
+    "ChainStates": "closedchain.states",
+    "complete_states": "closedchain.states",
     "trajectory_inverse_dynamics": "closedchain.forces",
     "ChainForces": "closedchain.forces",
     "ChainSingularity": "closedchain.singular",
-    "read_motion_table": "motion.files",
-    "spline_derivatives": "motion.files",
+    "read_motion_table": "closedchain.motion",
+    "spline_derivatives": "closedchain.motion",
     "FourBarParams": "library.planar",
     "FiveBarParams": "library.planar",
     "DeltaParams": "library.delta",
@@ -100,8 +100,9 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
     from pus3sp.closedchain.mjcf import chain_to_mjcf, load_closed_chain_mjcf
     from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+    from pus3sp.closedchain.motion import JointMotion, read_motion_table, spline_derivatives
     from pus3sp.closedchain.singular import ChainSingularity, SingularKind
-    from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
+    from pus3sp.closedchain.states import ChainStates, complete_states
     from pus3sp.dynamics.engines import ENGINES, inverse_dynamics
     from pus3sp.dynamics.results import ClosureMeasure, ForceTrajectory, SingularInstant
     from pus3sp.errors import (
@@ -122,7 +123,6 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.library.planar import FiveBarParams, FourBarParams, build_fivebar, build_fourbar
     from pus3sp.model.mechanism import Mechanism, build_mechanism
     from pus3sp.model.slide_law import Regime, SlideLaw
-    from pus3sp.motion.files import read_motion_table, spline_derivatives
     from pus3sp.motion.laws import CaseStudyLaw, FunctionLaw, MotionLaw
     from pus3sp.motion.samples import PlatformMotion
     from pus3sp.output.sweep_dataset import read_sweep, run_sweep

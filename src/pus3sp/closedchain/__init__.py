@@ -13,16 +13,13 @@ Modules: :mod:`~pus3sp.closedchain.loops` (the URDF elements), :mod:`~pus3sp.clo
 :mod:`~pus3sp.closedchain.kinematics`, :mod:`~pus3sp.closedchain.dynamics`.
 """
 
-from pus3sp.closedchain.forces import (
-    ChainForces,
-    ForceSystems,
-    force_systems,
-    solve_systems,
-    trajectory_inverse_dynamics,
-)
+from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
 from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+from pus3sp.closedchain.motion import JointMotion, read_joint_motion
 from pus3sp.closedchain.singular import ChainSingularity, SingularKind
-from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states, read_joint_motion
+from pus3sp.closedchain.solve import solve_systems
+from pus3sp.closedchain.states import ChainStates, complete_states
+from pus3sp.closedchain.systems import ForceSystems, force_systems
 
 __all__ = [
     "ChainForces",

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pus3sp.closedchain.trajectory import read_joint_motion
+from pus3sp.closedchain.motion import read_joint_motion
 from pus3sp.errors import ModelError, MotionError
 
 CSV, SUMMARY = "inverse_dynamics.csv", "summary.json"

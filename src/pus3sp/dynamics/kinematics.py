@@ -13,12 +13,19 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import dependent_acceleration, dependent_velocity, loop_residual, solve_closure
-from pus3sp.closedchain.state import ChainState, Workspace, chain_state
+from pus3sp.closedchain.one_state import (
+    ChainState,
+    chain_state,
+    dependent_acceleration,
+    dependent_velocity,
+    loop_residual,
+    solve_closure,
+)
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.errors import ClosureError, UnreachablePoseError
 from pus3sp.model.geometry import base_points, platform_points, sphere_centre, u_joint_rotation
 from pus3sp.model.mechanism import Mechanism
-from pus3sp.motion.euler import _trig, angular_rates_components, euler_rate_matrix, rotation_components
+from pus3sp.motion.euler import angle_trig, angular_rates_components, euler_rate_matrix, rotation_components
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import MechanismParams
 from pus3sp.vectors import cross, cross_c
@@ -51,7 +58,7 @@ def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> Platfo
 
     Q = S + d w; Q' = d' w + d omega x w; Q'' = d'' w + 2 d' omega x w + d (alpha x w + omega x (omega x w)).
     """
-    c, s = _trig(motion.phi)
+    c, s = angle_trig(motion.phi)
     R = rotation_components(c, s)
     om, al = angular_rates_components(c, s, _rows(motion.dphi), _rows(motion.ddphi))
     assert al is not None
@@ -73,7 +80,7 @@ def platform_kinematics(motion: PlatformMotion, mech: MechanismParams) -> Platfo
 
 def platform_rotation_and_centre(motion: PlatformMotion, mech: MechanismParams) -> tuple[np.ndarray, np.ndarray]:
     """R (3, 3, N) and Q (3, N), component-major: the pose part of :func:`platform_kinematics` alone."""
-    R = rotation_components(*_trig(motion.phi))
+    R = rotation_components(*angle_trig(motion.phi))
     Q = motion.d * R[:, 2]
     Q[2] += mech.l0
     return R, Q

@@ -2,7 +2,7 @@
 
 The generic closed-chain path of :mod:`pus3sp.closedchain` along the whole motion: the middle leg's
 joints (S_rx, S_ry, S_rz, slide) follow from the platform's motion and are the independent joints;
-the legs' joints are completed by :func:`~pus3sp.closedchain.trajectory.complete_states` (Newton on
+the legs' joints are completed by :func:`~pus3sp.closedchain.states.complete_states` (Newton on
 the closure from the closed-form leg inverse kinematics, then the linear closures J v = 0,
 J a + gamma = 0), one
 RNEA pass per sample gives the force balance A x = b with A = [S^T J^T] (13 x 13), b = RNEA -
@@ -31,11 +31,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pus3sp.closedchain.dynamics import force_system as chain_force_system
-from pus3sp.closedchain.forces import ChainForces, ForceSystems, force_systems, solve_systems
+from pus3sp.closedchain.forces import ChainForces
+from pus3sp.closedchain.motion import JointMotion
+from pus3sp.closedchain.one_state import force_system as chain_force_system
 from pus3sp.closedchain.singular import inconsistency, refine_roots, removable_limit
-from pus3sp.closedchain.state import Workspace
-from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
+from pus3sp.closedchain.solve import solve_systems
+from pus3sp.closedchain.states import ChainStates, complete_states
+from pus3sp.closedchain.systems import ForceSystems, force_systems
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.dynamics.kinematics import (
     LegKinematics,
     PlatformKinematics,
@@ -75,7 +78,7 @@ def force_system(
     mech: Mechanism, ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, config: int, d: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """A = [S^T J^T] (13 x 13) and b = RNEA(q, v, a) - tau_spring of one consistent state (q, v, a)."""
-    from pus3sp.closedchain.state import chain_state
+    from pus3sp.closedchain.one_state import chain_state
 
     system = chain_force_system(
         chain_state(mech.chain, ws, q, v), a, mech.i_unknown, tau_known=_tau_known(mech, config, d)

@@ -16,7 +16,7 @@ from pus3sp.errors import MotionError
 DEGENERATE_S2 = 1e-7  # |sin phi2| below which only phi1 + phi3 is defined (euler_zyz_near)
 
 
-def _trig(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def angle_trig(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """cos and sin of the angles, component-major: two arrays of shape (3, N), rows contiguous."""
     ang = np.ascontiguousarray(np.asarray(phi, dtype=float).T)
     return np.cos(ang), np.sin(ang)
@@ -44,7 +44,7 @@ def rotation_components(c: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def rotation_zyz(phi: np.ndarray) -> np.ndarray:
     """R = Rz(phi1) Ry(phi2) Rz(phi3), shape (N, 3, 3) (paper eq. (1), entries k1..k9)."""
-    return rotation_components(*_trig(phi)).transpose(2, 0, 1)
+    return rotation_components(*angle_trig(phi)).transpose(2, 0, 1)
 
 
 def euler_rate_matrix(phi: np.ndarray) -> np.ndarray:
@@ -94,7 +94,7 @@ def angular_rates_components(
 
 def angular_velocity(phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
     """Platform angular velocity omega in {O}, shape (N, 3) [rad/s] (eq. (10), corrected x row)."""
-    c, s = _trig(phi)
+    c, s = angle_trig(phi)
     return angular_rates_components(c, s, np.ascontiguousarray(np.asarray(dphi, dtype=float).T), None)[0].T
 
 
@@ -103,7 +103,7 @@ def angular_acceleration(phi: np.ndarray, dphi: np.ndarray, ddphi: np.ndarray) -
 
     d/dt (E dphi) = E ddphi + dE/dt dphi.
     """
-    c, s = _trig(phi)
+    c, s = angle_trig(phi)
     d, dd = (np.ascontiguousarray(np.asarray(x, dtype=float).T) for x in (dphi, ddphi))
     al = angular_rates_components(c, s, d, dd)[1]
     assert al is not None

@@ -7,7 +7,7 @@ configuration: a switch time is a sample of the new configuration, as in the cas
   values and both derivatives (:class:`QuinticHermite`): it passes through every sample with exactly the
   given derivatives, and is C2 between them;
 * without them: the quintic interpolating spline of the values (``make_interp_spline(t, y, k=5)``,
-  not-a-knot end conditions; :func:`pus3sp.motion.files.spline_derivatives`), whose derivatives supply
+  not-a-knot end conditions; :func:`pus3sp.closedchain.motion.spline_derivatives`), whose derivatives supply
   the missing columns. The error this introduces is estimated by the difference between the degree-5 and
   degree-3 splines' derivatives (:attr:`SampledLaw.derivative_error`).
 
@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from pus3sp.closedchain.motion import read_motion_table, spline_derivatives
 from pus3sp.errors import MotionError
-from pus3sp.motion.files import read_motion_table, spline_derivatives
 from pus3sp.motion.laws import MotionLaw
 from pus3sp.motion.samples import PlatformMotion
 
@@ -254,7 +254,7 @@ def read_platform_motion(path: str | Path, d0: float | None = None) -> SampledLa
 
     Raises:
         InputError, MotionError: naming the file, the line and the column (see
-            :func:`pus3sp.motion.files.read_motion_table` and :func:`sampled_law`); the derivative columns
+            :func:`pus3sp.closedchain.motion.read_motion_table` and :func:`sampled_law`); the derivative columns
             must be all present or all absent.
     """
     name = str(path)

@@ -72,8 +72,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.kinematics import constraint_jacobian, loop_residual, solve_closure
-from pus3sp.closedchain.state import Workspace
+from pus3sp.closedchain.one_state import constraint_jacobian, loop_residual, solve_closure
+from pus3sp.closedchain.workspace import Workspace
 from pus3sp.errors import ClosureError, InputError, SimulationError, StartStateError
 from pus3sp.model.mechanism import Mechanism
 from pus3sp.model.slide_law import Regime, SlideLaw

@@ -18,7 +18,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from pus3sp.closedchain.model import ClosedChain
-from pus3sp.closedchain.trajectory import ChainStates
+from pus3sp.closedchain.states import ChainStates
 from pus3sp.errors import InputError
 
 ROOT = "chain"
@@ -116,7 +116,8 @@ def chain_view_states(chain: ClosedChain, motion_path: str, dt: float) -> ChainS
     """
     import csv
 
-    from pus3sp.closedchain.trajectory import complete_states, read_joint_motion
+    from pus3sp.closedchain.motion import read_joint_motion
+    from pus3sp.closedchain.states import complete_states
     from pus3sp.errors import ModelError, MotionError
 
     try:

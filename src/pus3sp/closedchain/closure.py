@@ -1,0 +1,258 @@
+"""Newton's method on the loop closure phi(q) = 0 for the dependent coordinates, one sample or many.
+
+:class:`ClosureSolver` holds, for a chain and a choice of independent coordinates, the evaluation of the
+closure (batched, or one configuration with as few numpy operations as possible) and Newton with
+backtracking; :func:`polish` runs Newton on all samples at once from their guesses.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
+from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
+from pus3sp.closedchain.linalg import complement, newton_steps, pseudo_inverse
+from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.motion import JointMotion, sample_label
+from pus3sp.closedchain.workspace import Workspace, default_workspace, position_pass
+from pus3sp.errors import ClosureError
+from pus3sp.tolerances import Tolerances
+
+
+def _dgesv(*args: Any, **kwargs: Any) -> Any:
+    """LAPACK's dgesv (scipy), imported on first use: scipy.linalg costs ~0.3 s to import."""
+    global _dgesv
+    from scipy.linalg.lapack import dgesv
+
+    _dgesv = dgesv
+    return dgesv(*args, **kwargs)
+
+
+MAX_NEWTON = 30
+
+
+MAX_POLISH = 4
+
+
+#: Levi-Civita tensor as a (3, 9) matrix: (p @ NEG_EPS).reshape(3, 3) is the cross-product matrix of p.
+NEG_EPS = -np.array(
+    [[0, 0, 0, 0, 0, 1, 0, -1, 0], [0, 0, -1, 0, 0, 0, 1, 0, 0], [0, 1, 0, -1, 0, 0, 0, 0, 0]], dtype=float
+)
+
+
+class ClosureSolver:
+    """Newton's method on the closure for the dependent coordinates, for single samples or batches."""
+
+    def __init__(
+        self,
+        chain: ClosedChain,
+        L: Layout,
+        ind: np.ndarray,
+        tol: Tolerances,
+        *,
+        ws: Workspace | None = None,
+        target: float | None = None,
+        projection: bool = False,
+    ) -> None:
+        """Args:
+        ind: v indices of the independent (held) coordinates.
+        tol: ``tol.loop`` is the residual accepted where Newton stagnates (the round-off floor).
+        ws: the workspace the passes run in (default the chain's).
+        target: the residual Newton stops at (default max(1e-13 m, 100 eps times the mechanism's size)).
+        underdetermined: accept fewer loop equations than dependent coordinates (a projection onto the
+            closure: each step is then the minimum-norm one); else that is a ClosureError.
+        """
+        self.chain, self.L, self.ind = chain, L, ind
+        self.ws = default_workspace(chain) if ws is None else ws
+        self.dep = complement(L.nv, ind)
+        self.projection = projection
+        self.blocks = None if projection else self.ws.blocks(self.dep)
+        self.data = self.ws.data
+        # Newton stops at this residual; a residual that stagnates below tol.loop is the round-off floor.
+        self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale) if target is None else target
+        self.loop_tol = tol.loop
+        self.wide = L.nc < self.dep.size
+        if self.wide and not projection:
+            raise ClosureError(
+                f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
+                f"give only {L.nc} equations: the chosen joints do not determine the state (choose at least "
+                f"{self.dep.size - L.nc} more)"
+            )
+        # Single-sample evaluation: live views into data, constant buffers.
+        self._identity_q = not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv))
+        self._Jview = self.data.J
+        self._placements = self.ws.placements(*L.read)
+        self._P = np.empty((L.read[1] - L.read[0], SE3_DOUBLES))
+        self._Pflat = self._P.reshape(-1)
+        # the cut points p (S * 3,) = G @ P.ravel(): p_s = o_j + R_j t_s, R_j column-major in P
+        S = L.side_slot.size
+        G = np.zeros((S, 3, self._P.shape[0], SE3_DOUBLES))
+        for side, slot in enumerate(L.side_slot.tolist()):
+            for a in range(3):
+                G[side, a, slot, 9 + a] = 1.0
+                G[side, a, slot, a:9:3] = L.side_t[side]
+        self._G = G.reshape(3 * S, -1)
+        self._mask3 = L.side_mask[:, None, :]
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, Placements, CutKinematics]:
+        Jw, P = position_pass(self.chain, self.L, to_q(self.L, x), ws=self.ws)
+        return Jw, P, cut_kinematics(self.L, Jw, P)
+
+    def evaluate_one(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """phi (nc,) and J (nc, nv) at one configuration x (nv,), with as few numpy operations as possible."""
+        L = self.L
+        if L.ang_loops.size:  # weld loops: the general path
+            kin = self.evaluate(x[None])[2]
+            return kin.phi[0], kin.J[0]
+        q = x if self._identity_q else to_q(L, x[None])[0]
+        pin.computeJointJacobians(self.chain.model, self.data, q)
+        self._P[...] = self._placements
+        p = (self._G @ self._Pflat).reshape(-1, 3)
+        Jw = self._Jview
+        Js = (Jw[:3] - (p @ NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
+        return (p[0::2] - p[1::2]).reshape(-1), (Js[0::2] - Js[1::2]).reshape(-1, L.nv)
+
+    def step(self, kin: CutKinematics) -> np.ndarray:
+        """Newton steps of the dependent coordinates (M, n_dep) (NaN where J_dep is singular)."""
+        return newton_steps(kin.J[:, :, self.dep], kin.phi, self.blocks)
+
+    def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+        """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
+        Jd = J[:, self.dep]
+        if self.projection:  # minimum-norm least squares, whatever the shape and rank of Jd
+            return np.linalg.lstsq(Jd, rhs, rcond=None)[0]
+        if Jd.shape[0] != Jd.shape[1]:
+            rhs = Jd.T @ rhs
+            Jd = Jd.T @ Jd
+        sol, info = _dgesv(Jd, rhs)[2:]
+        return sol if info == 0 and math.isfinite(sol.sum()) else None
+
+    def dependent_cond(self, J: np.ndarray) -> float:
+        """The column-scaled 1-norm condition number of the dependent columns of J (nc, nv) (of their transpose
+        where they are wide)."""
+        Jd = J[None][:, :, self.dep]
+        return float(pseudo_inverse(np.swapaxes(Jd, 1, 2) if self.wide else Jd).cond[0])
+
+    def singular_error(self, J: np.ndarray, where: str, res: float) -> ClosureError:
+        cond = self.dependent_cond(J)
+        return ClosureError(
+            f"{where}: the chosen joints do not determine the state: the loop Jacobian of the dependent "
+            f"joints is singular (cond = {cond:.3e}) at max |phi| = {res:.3e}"
+        )
+
+    def newton(
+        self, x0: np.ndarray, v_ind: np.ndarray, where: str, accept: float = 0.0, max_iter: int = MAX_NEWTON
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Newton with backtracking from one guess x0 (nv,).
+
+        Returns the solution and the dependent velocities (n_dep,) for the independent ones ``v_ind`` from
+        the last Jacobian evaluated. With ``accept`` > 0 a step smaller than it (rad or m) ends the
+        iteration unevaluated (its error is of the order of its square).
+
+        Raises:
+            ClosureError: no convergence, no reduction of the residual, or a singular J_dep.
+        """
+        x = x0.copy()
+        phi, J = self.evaluate_one(x)
+        res = float(np.abs(phi).max())
+        rhs = np.empty((phi.size, 2))
+        for _ in range(max_iter):
+            np.negative(phi, out=rhs[:, 0])
+            np.matmul(J[:, self.ind], -v_ind, out=rhs[:, 1])
+            sol = self._solve_one(J, rhs)
+            if sol is None:
+                raise self.singular_error(J, where, res)
+            dx, v_dep = sol[:, 0], sol[:, 1]
+            if res <= self.target:
+                return x, v_dep
+            if accept > 0.0 and float(np.abs(dx).max()) <= accept:
+                x[self.dep] += dx
+                return x, v_dep
+            step = 1.0
+            while True:
+                x_try = x.copy()
+                x_try[self.dep] += step * dx
+                phi_t, J_t = self.evaluate_one(x_try)
+                res_t = float(np.abs(phi_t).max())
+                if res_t < res:
+                    break
+                step *= 0.5
+                if step < 1e-4:
+                    if res <= self.loop_tol:  # the round-off floor: accept
+                        return x, v_dep
+                    if not self.projection and self.dependent_cond(J) * np.finfo(float).eps > 1e-2:
+                        raise self.singular_error(J, where, res)
+                    raise ClosureError(
+                        f"{where}: the loop closure cannot be met: Newton stagnates, no step reduces "
+                        f"max |phi| = {res:.3e} "
+                        "(the independent joints' values are unreachable, or the configuration is singular)"
+                    )
+            x, phi, J, res = x_try, phi_t, J_t, res_t
+        if res <= self.loop_tol:
+            return x, self._solve_one(J, (-J[:, self.ind] @ v_ind)[:, None])[:, 0]  # type: ignore[index]
+        raise ClosureError(
+            f"{where}: the loop closure did not converge in {max_iter} Newton steps (max |phi| = {res:.3e})"
+        )
+
+
+def polish(
+    solver: ClosureSolver, motion: JointMotion, guess: np.ndarray, max_jump: float | None = None
+) -> tuple[np.ndarray, CutKinematics]:
+    """Newton on all samples at once from their guesses; returns the solutions (N, nv) and the cut kinematics
+    at them. Samples that do not converge within MAX_POLISH steps, or (with ``max_jump``, rad or m) that
+    converged farther than that from their guess (to another assembly mode), are solved sequentially from
+    their predecessor's solution."""
+    L = solver.L
+    N = guess.shape[0]
+    X = np.empty((N, L.nv))
+    S = 2 * L.K
+    kin = CutKinematics(
+        np.empty((N, S, 3)),
+        np.empty((N, L.nc)),
+        np.empty((N, L.nc, L.nv)),
+        np.empty((N, 6, L.nv)),
+    )
+
+    def store(where: np.ndarray, x: np.ndarray, k: CutKinematics, ok: np.ndarray | slice) -> None:
+        X[where] = x[ok]
+        kin.p[where], kin.phi[where], kin.J[where], kin.Jw[where] = k.p[ok], k.phi[ok], k.J[ok], k.Jw[ok]
+
+    done = np.zeros(N, dtype=bool)
+    x = guess.copy()
+    active = np.arange(N)
+    prev = np.full(N, np.inf)
+    for it in range(MAX_POLISH + 1):
+        k = solver.evaluate(x)[2]
+        res = np.max(np.abs(k.phi), axis=1)
+        ok = (res <= solver.target) | ((res <= solver.loop_tol) & (res >= 0.5 * prev))
+        if active.size == N and ok.all():  # the usual end: every sample converged together
+            if max_jump is None or np.abs(x - guess).max() <= max_jump:
+                return x, k
+        store(active[ok], x, k, ok)
+        done[active[ok]] = True
+        keep = ~ok & (res < prev)  # diverging samples leave the batch
+        if it == MAX_POLISH or not np.any(keep):
+            break
+        if keep.all():
+            dx = solver.step(k)
+        else:
+            dx = solver.step(k.subset(keep))
+        x, active, prev = x[keep], active[keep], res[keep]
+        finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
+        x, active, prev = x[finite], active[finite], prev[finite]
+        x[:, solver.dep] += dx[finite]
+        if not active.size:
+            break
+    if max_jump is not None:
+        done &= np.abs(X - guess).max(axis=1) <= max_jump
+    for n in np.flatnonzero(~done).tolist():
+        x0 = guess[n].copy() if n == 0 or not done[n - 1] else X[n - 1].copy()
+        x0[solver.ind] = motion.q[n]
+        xn, _ = solver.newton(x0, motion.v[n], sample_label(motion, n))
+        store(np.array([n]), xn[None], solver.evaluate(xn[None])[2], slice(None))
+        done[n] = True
+    return X, kin

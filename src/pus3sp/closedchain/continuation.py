@@ -1,0 +1,202 @@
+"""Continuation of the closure along a motion: predictions, trusted steps, bridges through the law.
+
+The sequential part of the state completion: every ``STRIDE``-th sample is solved from a prediction
+(cubic Hermite extrapolation of the last solutions), a step being trusted only when it is short and
+Newton barely corrected it (else it is halved); a single sample interval is bridged through the
+motion's law. The other samples start from the cubic Hermite interpolant of the anchors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pus3sp.closedchain.closure import ClosureSolver, polish
+from pus3sp.closedchain.cuts import CutKinematics
+from pus3sp.closedchain.layout import Layout
+from pus3sp.closedchain.motion import JointMotion, sample_label
+from pus3sp.errors import ClosureError
+
+#: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
+#: together from the interpolated guesses.
+STRIDE = 16
+
+
+#: A Newton step of the continuation this small (rad or m) is accepted without another evaluation: the
+#: error left is of the order of its square (~1e-8), which only seeds the interpolated guesses; every
+#: sample is polished to round-off and checked afterwards.
+ACCEPT_STEP = 1e-4
+
+
+#: A continuation step is trusted when it moves no joint by more than MAX_MOVE (rad or m) and Newton
+#: corrected its prediction by at most TRUST_FRACTION of that move (or MIN_CORRECTION): a long step, or a
+#: correction of the order of the move itself, means that the prediction was poor and that Newton may
+#: have landed on another assembly mode; the step is then halved.
+MAX_MOVE = 0.2
+
+
+TRUST_FRACTION = 0.25
+
+
+MIN_CORRECTION = 1e-3
+
+
+#: A sample polished from its interpolated guess that lands farther than this from it (rad or m) left the
+#: anchors' assembly mode (e.g. across a turning point of a joint, where J_dep is nearly singular); it is
+#: solved again from its predecessor.
+MAX_INTERPOLATION_ERROR = TRUST_FRACTION * MAX_MOVE
+
+
+def trusted_step(correction: np.ndarray, move: np.ndarray) -> bool:
+    """Whether a continuation step, its Newton correction (nv,) and its predicted move (nv,), is trusted."""
+    step = float(np.abs(move + correction).max())
+    return step <= MAX_MOVE and float(np.abs(correction).max()) <= max(MIN_CORRECTION, TRUST_FRACTION * step)
+
+
+def full_rates(L: Layout, ind: np.ndarray, dep: np.ndarray, v_ind: np.ndarray, v_dep: np.ndarray) -> np.ndarray:
+    v = np.empty(L.nv)
+    v[ind], v[dep] = v_ind, v_dep
+    return v
+
+
+def predict(xs: list[np.ndarray], vs: list[np.ndarray], ts: list[float], t: float) -> np.ndarray:
+    """Prediction at t from the last solutions: the cubic Hermite through the last two (x, v), extrapolated;
+    a first-order Taylor step from the only one."""
+    if len(xs) == 1 or ts[-1] <= ts[-2]:
+        return xs[-1] + (t - ts[-1]) * vs[-1]
+    t0, t1 = ts[-2], ts[-1]
+    h = t1 - t0
+    s = (t - t0) / h
+    s2, s3 = s * s, s * s * s
+    w = np.array([2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h])
+    return w @ np.array([xs[-2], vs[-2], xs[-1], vs[-1]])
+
+
+History = tuple[list[np.ndarray], list[np.ndarray], list[float]]  # solutions x, velocities v, times t
+
+
+#: Sub-steps tried (in halvings) to bridge one sample interval through the motion's law.
+MAX_BRIDGE_HALVINGS = 6
+
+
+def bridge(
+    solver: ClosureSolver,
+    motion: JointMotion,
+    n: int,
+    hist: History,
+    landing: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The solution at sample n + 1 walked to from sample n through the motion's law (:func:`walk`); the
+    intermediate solutions join ``hist``. Without a law, or when no walk is trusted, the direct landing is
+    kept (the samples define the motion)."""
+    end = (float(motion.t[n + 1]), motion.q[n + 1], motion.v[n + 1])
+    walked = None if motion.law is None else walk(solver, motion, hist, end, sample_label(motion, n + 1))
+    if walked is None:
+        return landing
+    start = len(hist[0][-2:])  # the intermediate solutions join the history, the landing is the caller's
+    hist[0].extend(walked[0][start:-1])
+    hist[1].extend(walked[1][start:-1])
+    hist[2].extend(walked[2][start:-1])
+    return walked[0][-1], walked[1][-1][solver.dep]
+
+
+def walk(
+    solver: ClosureSolver, motion: JointMotion, hist: History, end: tuple[float, np.ndarray, np.ndarray], where: str
+) -> History | None:
+    """Continue the last solutions of ``hist`` to the time ``end[0]`` (where the independent joints are at
+    ``end[1]`` with rates ``end[2]``) through 2, 4, ... 64 equal steps along the motion's law, every step
+    trusted (:func:`trusted_step`): the last two solutions of hist, then every step's, or None."""
+    L, ind, dep = solver.L, solver.ind, solver.dep
+    t0, t1 = hist[2][-1], end[0]
+    for halvings in range(1, MAX_BRIDGE_HALVINGS + 1):
+        times = t0 + (t1 - t0) * np.arange(1, 2**halvings + 1) / 2**halvings
+        q_ind, v_ind, _ = motion.evaluate(times[:-1])
+        q_ind, v_ind = np.vstack([q_ind, end[1]]), np.vstack([v_ind, end[2]])
+        xs, vs, ts = list(hist[0][-2:]), list(hist[1][-2:]), list(hist[2][-2:])
+        try:
+            for i, t in enumerate(times.tolist()):
+                x0 = predict(xs[-2:], vs[-2:], ts[-2:], t)
+                x0[ind] = q_ind[i]
+                x, v_dep = solver.newton(x0, v_ind[i], where, accept=ACCEPT_STEP)
+                if not trusted_step(x - x0, x0 - xs[-1]):
+                    break
+                xs.append(x)
+                vs.append(full_rates(L, ind, dep, v_ind[i], v_dep))
+                ts.append(t)
+            else:
+                return xs, vs, ts
+        except ClosureError:
+            continue
+    return None
+
+
+def closure_near(
+    solver: ClosureSolver,
+    motion: JointMotion,
+    t: np.ndarray,
+    x_from: np.ndarray,
+    v_from: np.ndarray,
+    t_from: np.ndarray,
+) -> tuple[np.ndarray, CutKinematics]:
+    """The closure at the times t (M,) (solutions (M, nv) and their cut kinematics), each continued from a
+    state (x_from, v_from (M, nv) at t_from (M,)) of the same assembly mode: from it directly, all together,
+    and where that step is not trusted (:func:`trusted_step`: a long sample interval), walked to through the
+    motion's law."""
+    at = motion.at(np.asarray(t, dtype=float))
+    x0 = np.array(x_from, dtype=float)
+    x0[:, solver.ind] = at.q
+    X, kin = polish(solver, at, x0)
+    redo = []
+    for i in range(t.size):
+        if trusted_step(X[i] - x0[i], x0[i] - x_from[i]):
+            continue
+        start = ([x_from[i]], [v_from[i]], [float(t_from[i])])
+        walked = walk(solver, motion, start, (float(t[i]), at.q[i], at.v[i]), sample_label(at, i))
+        if walked is not None:
+            x0[i] = walked[0][-1]
+            redo.append(i)
+    if redo:
+        idx = np.array(redo)
+        X[idx], again = polish(solver, at.take(idx), x0[idx])
+        for name in ("p", "phi", "J", "Jw"):
+            getattr(kin, name)[idx] = getattr(again, name)
+    return X, kin
+
+
+def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
+    """The first sample from the start configuration: directly, else by moving the independent joints
+    there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
+    ind, where = solver.ind, sample_label(motion, 0)
+    x_ind, v_ind = motion.q[0], motion.v[0]
+    x0 = start.copy()
+    x0[ind] = x_ind
+    try:
+        return solver.newton(x0, v_ind, where)
+    except ClosureError as first_error:
+        error = first_error
+    for steps in (4, 16, 64):
+        x = start.copy()
+        try:
+            for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+                x[ind] = start[ind] + s * (x_ind - start[ind])
+                x, v_dep = solver.newton(x, v_ind, where)
+            return x, v_dep
+        except ClosureError:
+            continue
+    raise ClosureError(f"the closure is not met at the first sample: {error}") from None
+
+
+def hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """Guesses at every sample: the cubic Hermite interpolant of the anchors' solutions and velocities."""
+    t = motion.t
+    if anchors.size == 1:
+        return np.repeat(xs, t.size, axis=0)
+    ta = t[anchors]
+    seg = np.clip(np.searchsorted(anchors, np.arange(t.size), side="right") - 1, 0, anchors.size - 2)
+    h = (ta[seg + 1] - ta[seg])[:, None]
+    s = np.where(h > 0.0, (t[:, None] - ta[seg][:, None]) / np.where(h > 0.0, h, 1.0), 0.0)
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * xs[seg]
+        + (s**3 - 2 * s**2 + s) * h * vs[seg]
+        + (-2 * s**3 + 3 * s**2) * xs[seg + 1]
+        + (s**3 - s**2) * h * vs[seg + 1]
+    )

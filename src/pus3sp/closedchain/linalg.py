@@ -1,0 +1,191 @@
+"""Batched linear algebra of the closed-chain engine: samples on the first axis, small matrices.
+
+Pseudo-inverses through a column-scaled form (so conditions are invariant to joint units), block-diagonal
+solves where the loops split a Jacobian, Gauss-Newton steps, rank-revealing least squares, and the
+rotation helpers (cross-product matrices, rotation vectors). numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def skew(p: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of p (..., 3), shape (..., 3, 3)."""
+    S = np.zeros((*p.shape, 3))
+    S[..., 0, 1], S[..., 0, 2] = -p[..., 2], p[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = p[..., 2], -p[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -p[..., 1], p[..., 0]
+    return S
+
+
+def log3(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices R (..., 3, 3), shape (..., 3)."""
+    w = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    c = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    s = np.linalg.norm(w, axis=-1)
+    theta = np.arctan2(s, c)
+    factor = np.where(s > 1e-12, theta / np.where(s > 1e-12, s, 1.0), 1.0 + s**2 / 6.0)
+    return w * factor[..., None]
+
+
+def complement(n: int, idx: np.ndarray) -> np.ndarray:
+    """The indices 0 <= i < n not in idx, sorted (numpy's setdiff1d costs a hundred times more here)."""
+    keep = np.ones(n, dtype=bool)
+    keep[idx] = False
+    return np.flatnonzero(keep)
+
+
+def solve_each(A: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x (M, n) with A x = rhs for square A (M, n, n); NaN where A is exactly singular."""
+    try:
+        return np.linalg.solve(A, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan)
+        for n in range(A.shape[0]):
+            try:
+                out[n] = np.linalg.solve(A[n], rhs[n])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+@dataclass(frozen=True)
+class Blocks:
+    """A square matrix (N, n, n) that is block diagonal up to permutations of its rows and columns: each
+    block is B[:, rows, cols] and every entry outside the blocks is structurally zero. ``groups`` holds,
+    per block size s, the rows (nb, s) and columns (nb, s) of its nb blocks."""
+
+    groups: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+
+def newton_steps(Jd: np.ndarray, phi: np.ndarray, blocks: Blocks | None = None) -> np.ndarray:
+    """Gauss-Newton steps dx (M, n) with Jd dx = -phi (least squares for tall Jd (M, m, n); block by block
+    for a block-diagonal one); NaN where Jd is singular."""
+    if blocks is not None:
+        dx = np.empty((Jd.shape[0], Jd.shape[2]))
+        for rows, cols in blocks.groups:
+            nb, size = rows.shape
+            sub = Jd[:, rows[:, :, None], cols[:, None, :]].reshape(-1, size, size)
+            dx[:, cols] = solve_each(sub, -phi[:, rows].reshape(-1, size)).reshape(-1, nb, size)
+        return dx
+    if Jd.shape[1] != Jd.shape[2]:
+        rhs = -np.einsum("mki,mk->mi", Jd, phi)
+        Jd = np.einsum("mki,mkj->mij", Jd, Jd)
+    else:
+        rhs = -phi
+    return solve_each(Jd, rhs)
+
+
+def inverse_each(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of square matrices (B, n, n); exactly singular ones give NaN. Returns (inv, ok (B,))."""
+    try:
+        return np.linalg.inv(M), np.ones(M.shape[0], dtype=bool)
+    except np.linalg.LinAlgError:
+        out = np.full_like(M, np.nan)
+        ok = np.zeros(M.shape[0], dtype=bool)
+        for n in range(M.shape[0]):
+            try:
+                out[n] = np.linalg.inv(M[n])
+                ok[n] = True
+            except np.linalg.LinAlgError:
+                pass
+        return out, ok
+
+
+@dataclass(frozen=True)
+class Pseudo:
+    """Pseudo-inverses of tall or square matrices B (N, m, n), m >= n, of full column rank, through their
+    column-scaled form Bs = B diag(1 / norms): Bs+ (N, n, m) (the inverse, or R^-1 Q^T of a QR
+    factorisation) and cond = |Bs|_1 |Bs+|_1 (the 1-norm condition number of the scaled matrix,
+    invariant to the units of B's columns; inf where singular)."""
+
+    norms: np.ndarray  # (N, n) column norms of B
+    pinv: np.ndarray  # (N, n, m) pseudo-inverse of Bs
+    cond: np.ndarray  # (N,)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Least-squares x (N, n) of B x = rhs (N, m)."""
+        return np.einsum("nij,nj->ni", self.pinv, rhs) / self.norms
+
+    def solve_transposed(self, rhs: np.ndarray) -> np.ndarray:
+        """Minimum-norm y (N, m) of B^T y = rhs (N, n)."""
+        return np.einsum("nji,nj->ni", self.pinv, rhs / self.norms)
+
+    def null_projector_diagonal(self, B: np.ndarray) -> np.ndarray:
+        """Diagonal of I - Bs Bs+ (N, m): ~1 on the row directions B^T y does not see (y's components
+        there are not determined), 0 on those it fixes."""
+        Bs = B / self.norms[:, None, :]
+        return 1.0 - np.einsum("nik,nki->ni", Bs, self.pinv)
+
+    def subset(self, keep: np.ndarray) -> Pseudo:
+        return Pseudo(self.norms[keep], self.pinv[keep], self.cond[keep])
+
+
+def column_norms(B: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the columns of B (N, m, n), (N, n) (einsum: numpy's reductions over a middle axis
+    are several times slower on small matrices)."""
+    return np.sqrt(np.einsum("nij,nij->nj", B, B))
+
+
+def norm1(B: np.ndarray) -> np.ndarray:
+    """1-norms (largest absolute column sum) of B (N, m, n), (N,)."""
+    return np.max(np.einsum("nij->nj", np.abs(B)), axis=1)
+
+
+def block_inverse(Bs: np.ndarray, blocks: Blocks) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of a block-diagonal Bs (N, n, n) from its blocks' inverses; (inv, ok (N,))."""
+    N, n = Bs.shape[:2]
+    inv = np.zeros((N, n, n))
+    ok = np.ones(N, dtype=bool)
+    for rows, cols in blocks.groups:
+        nb, size = rows.shape
+        sub, sub_ok = inverse_each(Bs[:, rows[:, :, None], cols[:, None, :]].reshape(-1, size, size))
+        inv[:, cols[:, :, None], rows[:, None, :]] = sub.reshape(N, nb, size, size)
+        ok &= sub_ok.reshape(N, nb).all(axis=1)
+    return inv, ok
+
+
+def pseudo_inverse(B: np.ndarray, blocks: Blocks | None = None) -> Pseudo:
+    """The pseudo-inverse of B (N, m, n) (block by block when B is square and ``blocks`` are given)."""
+    m, n = B.shape[1:]
+    norms = column_norms(B)
+    norms = np.where(norms > 0.0, norms, 1.0)
+    Bs = B / norms[:, None, :]
+    if blocks is not None:
+        inv, ok = block_inverse(Bs, blocks)
+    elif m == n:
+        inv, ok = inverse_each(Bs)
+    else:  # through a QR factorisation (the normal equations would square the conditioning)
+        Q, R = np.linalg.qr(Bs)
+        Rinv, ok = inverse_each(R)
+        inv = Rinv @ np.swapaxes(Q, 1, 2)
+    with np.errstate(invalid="ignore"):
+        cond = norm1(Bs) * norm1(inv)
+    cond = np.where(ok & np.isfinite(cond), cond, np.inf)
+    return Pseudo(norms, inv, cond)
+
+
+DEFAULT_RCOND = 1e-10
+
+
+def solve_rank_revealing(
+    A: np.ndarray, b: np.ndarray, rcond: float = DEFAULT_RCOND
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-norm least-squares x of A x = b by SVD, batched over leading axes.
+
+    Args:
+        A: shape (..., m, n); b: shape (..., m).
+
+    Returns:
+        (x (..., n), singular values (..., min(m, n)) descending, rank (...,) int), the rank counting
+        singular values above ``rcond`` times the largest.
+    """
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = s > rcond * s[..., :1]
+    rank = np.sum(keep, axis=-1)
+    coef = np.where(keep, np.einsum("...ji,...j->...i", U, b) / np.where(keep, s, 1.0), 0.0)
+    x = np.einsum("...ji,...j->...i", Vt, coef)
+    return x, s, rank

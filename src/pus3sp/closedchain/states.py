@@ -1,0 +1,368 @@
+"""Consistent states (q, v, a) of a closed chain at N samples: the state completion.
+
+:func:`complete_states` gives the consistent state of the whole tree at every sample of a motion of
+the independent joints. The closure phi(q) = 0 is solved by Newton's method for the dependent
+joints: sequentially on every ``stride``-th sample, each warm-started from the previous ones by
+polynomial extrapolation (:mod:`~pus3sp.closedchain.continuation`), then on all samples at once,
+warm-started by cubic Hermite interpolation between those solutions (a sample that does not converge
+so is solved sequentially from its predecessor). Velocities and accelerations follow from the linear
+closures J v = 0, J a + gamma = 0, solved block by block where the loops split the Jacobian of the
+dependent joints.
+
+Conventions: see :mod:`~pus3sp.closedchain.cuts` (all arrays in {world} axes, SI units). Only joints
+with one degree of freedom (revolute, continuous, prismatic; fixed joints vanish) are supported in
+the tree; model a free body by a chain of such joints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from pus3sp.closedchain.closure import ClosureSolver, polish
+from pus3sp.closedchain.continuation import (
+    ACCEPT_STEP,
+    MAX_INTERPOLATION_ERROR,
+    MAX_MOVE,
+    STRIDE,
+    History,
+    bridge,
+    first_sample,
+    full_rates,
+    hermite_guess,
+    predict,
+    trusted_step,
+)
+from pus3sp.closedchain.cuts import (
+    cut_drift,
+    cut_kinematics,
+    frame_points,
+    point_drifts,
+    point_jacobians,
+    point_positions,
+)
+from pus3sp.closedchain.layout import coordinate_indices, from_q, rotations, to_q
+from pus3sp.closedchain.linalg import Pseudo, complement, pseudo_inverse
+from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
+from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
+from pus3sp.errors import ClosureError, InputError
+from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+
+@dataclass(frozen=True)
+class ChainStates:
+    """Consistent states of a closed chain at N samples (see the module docstring for conventions).
+
+    Attributes:
+        chain: the chain.
+        t: sample times [s], (N,).
+        independent: names of the independent joints the states were completed from.
+        q: configurations (N, nq); v, a: velocities and accelerations (N, nv).
+        x: joint coordinates (N, nv) [rad or m] (continuous joints as unwrapped angles).
+        J: loop Jacobians (N, nc, nv); gamma: drifts (N, nc).
+        cut_points: world position of both cut points of every loop, (N, n_loops, 2, 3) [m]
+            (index 0: on link1, 1: on link2).
+        closure_residual: (N, 3): max |phi| [m or rad], max |J v|, max |J a + gamma|.
+        motion: the independent joints' motion (with its law, if any).
+        placements: joint id -> world placement (rotations (N, 3, 3), origins (N, 3)) of the joints
+            asked for.
+        dependent_pinv: the pseudo-inverse of the dependent columns of J that the rates were solved with
+            (reused by the force solve where the passive joints are the dependent ones), or None.
+        frame_jacobians: frame id -> LOCAL_WORLD_ALIGNED Jacobian (N, 6, nv) [linear; angular] of the frames
+            asked for (:func:`states_at`).
+        frame_drifts: frame id -> classical acceleration (N, 6) [linear; angular] of the frame at zero joint
+            acceleration, {world} axes.
+        phi: the closure residuals (N, nc) [m, and rad for a weld's rotation rows], or None.
+    """
+
+    chain: ClosedChain
+    t: np.ndarray
+    independent: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    gamma: np.ndarray
+    cut_points: np.ndarray
+    closure_residual: np.ndarray
+    motion: JointMotion | None = field(default=None, repr=False, compare=False)
+    placements: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False, compare=False)
+    dependent_pinv: Pseudo | None = field(default=None, repr=False, compare=False)
+    frame_jacobians: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
+    frame_drifts: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
+    phi: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def take(self, idx: np.ndarray, motion: JointMotion | None) -> ChainStates:
+        """The samples ``idx`` (an index array) of these states, carrying ``motion`` (the same samples' motion)."""
+        pd = self.dependent_pinv
+        return ChainStates(
+            chain=self.chain,
+            t=self.t[idx],
+            independent=self.independent,
+            q=self.q[idx],
+            v=self.v[idx],
+            a=self.a[idx],
+            x=self.x[idx],
+            J=self.J[idx],
+            gamma=self.gamma[idx],
+            cut_points=self.cut_points[idx],
+            closure_residual=self.closure_residual[idx],
+            motion=motion,
+            placements={j: (R[idx], o[idx]) for j, (R, o) in self.placements.items()},
+            dependent_pinv=None if pd is None else pd.subset(idx),
+            frame_jacobians={f: J[idx] for f, J in self.frame_jacobians.items()},
+            frame_drifts={f: d[idx] for f, d in self.frame_drifts.items()},
+            phi=None if self.phi is None else self.phi[idx],
+        )
+
+    def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
+        """True when every closure residual is within ``tol.loop``."""
+        return bool(np.all(self.closure_residual <= tol.loop))
+
+
+def complete_states(
+    chain: ClosedChain,
+    motion: JointMotion,
+    *,
+    q0: np.ndarray | None = None,
+    q_guess: np.ndarray | None = None,
+    placements: Sequence[int] = (),
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    stride: int = STRIDE,
+) -> ChainStates:
+    """Consistent (q, v, a) of the whole tree from the motion of the independent joints.
+
+    Args:
+        chain: the closed chain.
+        motion: the independent joints' motion (their names in ``motion.joints``).
+        q0: configuration (nq,) to start the first sample's Newton iteration from (its independent
+            joints are replaced by the motion's); default the URDF's zero configuration, which the
+            loader checked to be assembled. When Newton does not converge from it directly, the
+            independent joints are moved there in 4, 16, then 64 steps.
+        q_guess: per-sample initial guesses (N, nq) instead of the continuation (e.g. an analytic
+            solution): every sample is then solved from its own guess, all together.
+        placements: joint ids whose world placements the states should carry (for joint wrenches).
+        tol: ``tol.loop`` is the largest accepted closure residual (Newton itself iterates to
+            round-off: 1e-13 m for a mechanism of about a metre).
+        stride: every ``stride``-th sample is solved sequentially (see the module docstring).
+
+    Raises:
+        ModelError: an independent joint is not a one-dof joint of the model, or the tree has a
+            multi-dof joint.
+        ClosureError: the closure cannot be met at a sample, or the chosen joints do not determine
+            the state there (both naming the sample and its time).
+    """
+    L = chain_layout(chain)
+    ind = coordinate_indices(chain, motion.joints)
+    solver = ClosureSolver(chain, L, ind, tol)
+    dep = solver.dep
+    N = len(motion)
+    if q_guess is not None:
+        guess = from_q(L, np.asarray(q_guess, dtype=float).reshape(N, L.nq))
+        guess[:, ind] = motion.q
+    elif (ordering := time_order(motion.t)) is not None:  # the continuation runs in time order
+        order, back = ordering
+        st = complete_states(chain, motion.take(order), q0=q0, placements=placements, tol=tol, stride=stride)
+        return st.take(back, motion)
+    else:
+        start = from_q(L, pin.neutral(chain.model) if q0 is None else np.asarray(q0, dtype=float))[0]
+        x, v_dep = first_sample(solver, start, motion)
+        xs, vs, ts, anchors = [x], [full_rates(L, ind, dep, motion.v[0], v_dep)], [float(motion.t[0])], [0]
+        hist: History = (list(xs), list(vs), list(ts))  # what predictions start from (anchors and sub-steps)
+        n, step = 0, max(1, stride)
+        while n < N - 1:
+            m = min(n + step, N - 1)
+            while True:
+                x0 = predict(hist[0][-2:], hist[1][-2:], hist[2][-2:], float(motion.t[m]))
+                x0[ind] = motion.q[m]
+                try:
+                    x, v_dep = solver.newton(x0, motion.v[m], sample_label(motion, m), accept=ACCEPT_STEP)
+                    if trusted_step(x - x0, x0 - hist[0][-1]):
+                        break
+                    if m == n + 1:  # one sample interval: bridge it through the law, if there is one
+                        x, v_dep = bridge(solver, motion, n, hist, (x, v_dep))
+                        break
+                except ClosureError:
+                    if m == n + 1:
+                        raise
+                m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
+            v = full_rates(L, ind, dep, motion.v[m], v_dep)
+            # the next step: as long as this one, or twice as long (up to stride) if this one moved little
+            moved = float(np.abs(x - hist[0][-1]).max())
+            step = min(max(1, stride), (m - n) * (2 if moved < 0.5 * MAX_MOVE else 1))
+            for h in ((xs, vs, ts), hist):
+                h[0].append(x)
+                h[1].append(v)
+                h[2].append(float(motion.t[m]))
+            anchors.append(m)
+            n = m
+        guess = hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
+        guess[:, ind] = motion.q
+    X, kin = polish(solver, motion, guess, max_jump=None if q_guess is not None else MAX_INTERPOLATION_ERROR)
+    pd = pseudo_inverse(kin.J[:, :, dep], solver.blocks)
+    bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
+    if bad.size:
+        n = int(bad[0])
+        raise ClosureError(
+            f"{sample_label(motion, n)}: the chosen joints {list(motion.joints)} do not determine the state: the loop "
+            f"Jacobian of the dependent joints is singular there (cond = {pd.cond[n]:.3e})"
+        )
+    J = kin.J
+    V = np.zeros((N, L.nv))
+    V[:, ind] = motion.v
+    V[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.v))
+    q = to_q(L, X)
+    wanted = tuple(dict.fromkeys(int(j) for j in placements))
+    dJw, Pw, lo = velocity_pass(chain, q, V, wanted)
+    gamma = cut_drift(L, kin, dJw, V)
+    A = np.zeros((N, L.nv))
+    A[:, ind] = motion.a
+    A[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.a) - gamma)
+    res = np.stack(
+        [
+            np.max(np.abs(kin.phi), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, V)), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, A) + gamma), axis=1),
+        ],
+        axis=1,
+    )
+    return ChainStates(
+        chain=chain,
+        t=motion.t.copy(),
+        independent=motion.joints,
+        q=q,
+        v=V,
+        a=A,
+        x=X,
+        J=J,
+        gamma=gamma,
+        cut_points=kin.p.reshape(N, L.K, 2, 3),
+        closure_residual=res,
+        motion=motion,
+        placements={j: (rotations(Pw[:, j - lo]), Pw[:, j - lo, 9:]) for j in wanted},
+        dependent_pinv=pd,
+        phi=kin.phi,
+    )
+
+
+def states_at(
+    chain: ClosedChain,
+    q: np.ndarray,
+    v: np.ndarray | None = None,
+    a: np.ndarray | None = None,
+    *,
+    t: np.ndarray | None = None,
+    frames: Sequence[int] = (),
+    placements: Sequence[int] = (),
+    independent: Sequence[str] = (),
+    ws: Workspace | None = None,
+) -> ChainStates:
+    """The chain's kinematics at given states: the engine's passes on N given (q, v, a), no completion.
+
+    One state is N = 1 of the same code :func:`complete_states` runs (the position pass and cut
+    kinematics, the velocity pass and drift); nothing is solved, so the residuals say whether the states
+    close the loops.
+
+    Args:
+        q: configurations (N, nq) (or (nq,) for one state); v, a: velocities and accelerations (N, nv)
+            (default zero).
+        t: sample times (N,) [s] (default 0, 1, ...).
+        frames: Pinocchio frame ids whose Jacobians and drifts the states should carry.
+        placements: joint ids whose world placements the states should carry (for joint wrenches).
+        independent: names of the joints regarded as independent (recorded only).
+        ws: the workspace the passes run in (default the chain's).
+    """
+    ws = default_workspace(chain) if ws is None else ws
+    L = ws.layout
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    N = q.shape[0]
+    v = np.zeros((N, L.nv)) if v is None else np.atleast_2d(np.asarray(v, dtype=float))
+    a = np.zeros((N, L.nv)) if a is None else np.atleast_2d(np.asarray(a, dtype=float))
+    if q.shape != (N, L.nq) or v.shape != (N, L.nv) or a.shape != (N, L.nv):
+        raise InputError(
+            f"states_at: q {q.shape}, v {v.shape}, a {a.shape}; expected ({N}, {L.nq}), ({N}, {L.nv}), ({N}, {L.nv})"
+        )
+    points = frame_points(chain.model, tuple(dict.fromkeys(int(f) for f in frames)))
+    joints = [pt.joint for pt in points.values()]
+    lo, hi = min([L.read[0], *joints]), max([L.read[1] - 1, *joints]) + 1
+    Jw, P = position_pass(chain, L, q, read=(lo, hi), ws=ws)
+    kin = cut_kinematics(L, Jw, P[:, L.read[0] - lo : L.read[1] - lo])
+    wanted = tuple(dict.fromkeys([*(int(j) for j in placements), *joints]))
+    dJw, Pw, plo = velocity_pass(chain, q, v, wanted, ws=ws)
+    gamma = cut_drift(L, kin, dJw, v)
+    fp = {f: point_positions(pt, P, lo) for f, pt in points.items()}
+    J = kin.J
+    res = np.stack(
+        [
+            np.max(np.abs(kin.phi), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, v)), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, a) + gamma), axis=1),
+        ],
+        axis=1,
+    )
+    return ChainStates(
+        chain=chain,
+        t=np.arange(N, dtype=float) if t is None else np.asarray(t, dtype=float).reshape(N),
+        independent=tuple(independent),
+        q=q.copy(),
+        v=v.copy(),
+        a=a.copy(),
+        x=from_q(L, q),
+        J=J,
+        gamma=gamma,
+        cut_points=kin.p.reshape(N, L.K, 2, 3),
+        closure_residual=res,
+        placements={
+            j: (rotations(Pw[:, j - plo]), Pw[:, j - plo, 9:]) for j in dict.fromkeys(int(j) for j in placements)
+        },
+        frame_jacobians={f: point_jacobians(pt, Jw, fp[f]) for f, pt in points.items()},
+        frame_drifts={f: point_drifts(pt, Jw, dJw, v, fp[f]) for f, pt in points.items()},
+        phi=kin.phi,
+    )
+
+
+def dependent_rates(
+    J: np.ndarray, given_idx: np.ndarray, given: np.ndarray, drift: np.ndarray | None = None
+) -> np.ndarray:
+    """The full rates x (N, nv) with J x + drift = 0 from x[:, given_idx] = given (N, k): velocities (drift None
+    or 0: J v = 0) or accelerations (drift gamma: J a + gamma = 0), J (N, nc, nv).
+
+    The dependent columns are solved through their column-scaled pseudo-inverse (least squares where the
+    loops are redundant), as :func:`complete_states` solves them.
+
+    Raises:
+        ClosureError: the given coordinates do not determine the rest (fewer loop rows than dependent
+            coordinates, or a singular Jacobian of the dependent joints), naming the sample.
+    """
+    J = np.asarray(J, dtype=float)
+    N, nc, nv = J.shape
+    given_idx = np.asarray(given_idx, dtype=int)
+    given = np.asarray(given, dtype=float).reshape(N, given_idx.size)
+    dep = complement(nv, given_idx)
+    if nc < dep.size:
+        raise ClosureError(
+            f"the {given_idx.size} given coordinate(s) leave {dep.size} dependent ones but the loops give only "
+            f"{nc} equations: they do not determine the rest"
+        )
+    pd = pseudo_inverse(J[:, :, dep])
+    bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
+    if bad.size:
+        raise ClosureError(
+            f"sample {int(bad[0])}: the given coordinates do not determine the rest: the loop Jacobian of the "
+            f"dependent joints is singular there (cond = {pd.cond[bad[0]]:.3e})"
+        )
+    rhs = -np.einsum("nij,nj->ni", J[:, :, given_idx], given)
+    if drift is not None:
+        rhs -= np.asarray(drift, dtype=float).reshape(N, nc)
+    out = np.empty((N, nv))
+    out[:, given_idx] = given
+    out[:, dep] = pd.solve(rhs)
+    return out

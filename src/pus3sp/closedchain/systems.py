@@ -1,0 +1,156 @@
+"""The force balance of a closed chain at every sample, and what the joint wrenches need.
+
+For every sample of a :class:`~pus3sp.closedchain.states.ChainStates`, one RNEA pass gives the
+generalized forces the tree needs, ``tau_tree = RNEA(q, v, a)``, and the force balance of the closed
+chain reads (all generalized forces in v's space)::
+
+    S_U^T u + J^T lambda = b,    b = tau_tree - tau_known
+
+with u the generalized forces of the *unknown* joints U (the actuators by default) [N or N m, along
+the joint axis, on the child], lambda the cut wrenches: the wrench that link2's body exerts on
+link1's body at the cut (force [N] and, for a weld, moment [N m] about the cut point, {world} axes);
+link2's body receives -lambda.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pus3sp.closedchain.linalg import complement, skew
+from pus3sp.closedchain.loads import ExternalWrench, frame_loads, joint_external_forces, pinocchio_forces
+from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.states import ChainStates
+from pus3sp.closedchain.workspace import Workspace, chain_layout, placement_pass, rnea_pass
+from pus3sp.errors import ModelError
+
+KnownForces = Callable[[ChainStates], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ForceSystems:
+    """The force balance of every sample, and what the joint wrenches need.
+
+    Attributes:
+        states: the states it was built from.
+        unknown: v indices of the unknown joints U, (na,); passive: the others, (n_P,).
+        tau_tree: RNEA(q, v, a), (N, nv); b: tau_tree - tau_known, (N, nv).
+        wrench_base: joint id -> the wrench (N, 6) the joint transmits from its parent to its subtree
+            without the cut wrenches (``data.f`` of RNEA: joint-local frame, [force; moment about the
+            joint origin]).
+        wrench_cut: joint id -> C (N, 6, nc): the wrench of the cut wrenches lambda on the joint's
+            subtree, in the same frame, is C lambda (the joint then transmits base - C lambda).
+    """
+
+    states: ChainStates
+    unknown: np.ndarray
+    passive: np.ndarray
+    tau_tree: np.ndarray
+    b: np.ndarray
+    wrench_base: dict[int, np.ndarray] = field(default_factory=dict)
+    wrench_cut: dict[int, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_unknowns(self) -> int:
+        return int(self.unknown.size + self.states.J.shape[1])
+
+    def A(self, n: int | np.ndarray | slice = slice(None)) -> np.ndarray:
+        """[S_U^T J^T] of the samples n: (nv, na + nc) for one sample, (M, nv, na + nc) for several."""
+        J = self.states.J[n]
+        nv = J.shape[-1]
+        S = np.zeros((nv, self.unknown.size))
+        S[self.unknown, np.arange(self.unknown.size)] = 1.0
+        if J.ndim == 2:
+            return np.hstack([S, J.T])
+        return np.concatenate([np.broadcast_to(S, (J.shape[0], *S.shape)), np.swapaxes(J, 1, 2)], axis=2)
+
+    def passive_jacobian(self) -> np.ndarray:
+        """J_P (N, nc, n_P)."""
+        return self.states.J[:, :, self.passive]
+
+
+def force_systems(
+    states: ChainStates,
+    unknown: np.ndarray,
+    *,
+    tau_known: np.ndarray | None = None,
+    wrench_joints: Sequence[int] = (),
+    wrenches: Mapping[str, ExternalWrench] | None = None,
+    ws: Workspace | None = None,
+) -> ForceSystems:
+    """One RNEA pass per sample and the force balance (see the module docstring).
+
+    Args:
+        states: consistent states (:func:`~pus3sp.closedchain.states.complete_states`); for the
+            joint wrenches they must carry the placements of ``wrench_joints``.
+        unknown: v indices of the joints whose generalized force is unknown, (na,).
+        tau_known: known generalized forces (springs, ...), (N, nv).
+        wrench_joints: joint ids whose transmitted wrench is wanted.
+        wrenches: known external wrenches on named frames (:class:`~pus3sp.closedchain.loads.ExternalWrench`,
+            {world} axes, constant along the motion); RNEA includes them, so ``tau_tree`` and the joint
+            wrenches do too.
+        ws: the workspace the passes run in (default the chain's).
+    """
+    chain = states.chain
+    model = chain.model
+    N = len(states)
+    unknown = np.asarray(unknown, dtype=int)
+    passive = complement(model.nv, unknown)
+    wrench_joints = tuple(int(j) for j in wrench_joints)
+    loads = frame_loads(chain, wrenches)
+    fext = None
+    if loads:
+        joints = {load.joint for load in loads}
+        known = {j: states.placements[j][0] for j in joints if j in states.placements}
+        missing = sorted(joints - set(known))
+        known.update({j: R for j, (R, _) in placement_pass(chain, states.q, missing, ws=ws).items()})
+        fext = pinocchio_forces(joint_external_forces(model.njoints, loads, known))
+    tau, F, lo = rnea_pass(chain, states.q, states.v, states.a, wrench_joints, fext=fext, ws=ws)
+    b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
+    base = {j: F[:, j - lo] for j in wrench_joints}
+    cut = {j: cut_force_map(states, j) for j in wrench_joints}
+    return ForceSystems(states, unknown, passive, tau, b, base, cut)
+
+
+def cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
+    """C (N, 6, nc): the wrench of the cut wrenches on the subtree of ``joint``, in its local frame, is C lambda.
+
+    Link1's body of loop k receives +lambda_k at its cut point, link2's body -lambda_k.
+    """
+    chain = states.chain
+    L = chain_layout(chain)
+    if joint not in states.placements:
+        raise ModelError(
+            f"the states carry no placement of joint {chain.model.names[joint]!r}: pass it to complete_states"
+        )
+    R, o = states.placements[joint]
+    Rt = np.swapaxes(R, 1, 2)
+    N = len(states)
+    C = np.zeros((N, 6, L.nc))
+    col = int(chain.model.idx_vs[joint])
+    p = states.cut_points.reshape(N, 2 * L.K, 3)
+    for k in range(L.K):
+        rows = L.lin_rows[k]
+        for side, sign in ((2 * k, 1.0), (2 * k + 1, -1.0)):
+            if L.side_mask[side, col] == 0.0:
+                continue
+            C[:, :3, rows] += sign * Rt
+            C[:, 3:, rows] += sign * Rt @ skew(p[:, side] - o)
+            if L.six[k]:
+                ang = L.ang_rows[list(L.ang_loops).index(k)]
+                C[:, 3:, ang] += sign * Rt
+    return C
+
+
+def cut_component_names(chain: ClosedChain) -> list[str]:
+    L = chain_layout(chain)
+    names = [""] * L.nc
+    for k, lj in enumerate(chain.loops):
+        for i, c in enumerate("xyz"):
+            names[L.lin_rows[k][i]] = f"{lj.name}.f{c}"
+        if L.six[k]:
+            for i, c in enumerate("xyz"):
+                names[L.ang_rows[list(L.ang_loops).index(k)][i]] = f"{lj.name}.m{c}"
+    return names
