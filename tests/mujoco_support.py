@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.dynamics import solve_at
-from pus3sp.closedchain.mjcf import regularise_inertias
+from pus3sp.closedchain.formats.mjcf_write import regularise_inertias
 from pus3sp.closedchain.state import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf
 from pus3sp.dynamics.kinematics import platform_kinematics, platform_tree_state, tree_configurations

@@ -20,6 +20,9 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "pus3sp"
 PROTOCOL = {
     ("__init__.py", "AttributeError"): "a module __getattr__ for an unknown name",
     ("viewer/__init__.py", "AttributeError"): "a module __getattr__ for an unknown name",
+    ("closedchain/model.py", "AttributeError"): "a deprecation shim's module __getattr__ for an unknown name",
+    ("closedchain/loops.py", "AttributeError"): "a deprecation shim's module __getattr__ for an unknown name",
+    ("closedchain/mjcf.py", "AttributeError"): "a deprecation shim's module __getattr__ for an unknown name",
     ("cli.py", "KeyboardInterrupt"): "SIGTERM handled as Ctrl-C; cli.main maps it to exit 130",
     ("interrupts.py", "KeyboardInterrupt"): "a recorded Ctrl-C/SIGTERM re-raised at an output folder's swap",
     ("dynamics/_kernel.py", "ImportError"): "PUS3SP_NUMBA=0 takes the numba-missing branch; caught there",

@@ -19,8 +19,8 @@ import pinocchio as pin
 import pytest
 
 from pus3sp.closedchain.dynamics import inverse_dynamics, selection_matrix
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.closedchain.kinematics import complete_acceleration, complete_velocity, loop_residual
-from pus3sp.closedchain.model import load_closed_chain
 from pus3sp.closedchain.state import Workspace
 
 UR5_RELATIVE = Path("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.model import load_closed_chain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.errors import URDFError
 from pus3sp.model.mechanism import build_mechanism
 from pus3sp.model.urdf import mechanism_urdf

@@ -18,19 +18,17 @@ import pinocchio as pin
 import pytest
 
 from pus3sp import cli
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.dynamics import inverse_dynamics as chain_inverse_dynamics
-from pus3sp.closedchain.kinematics import complete_acceleration, complete_velocity
-from pus3sp.closedchain.mjcf import (
-    MIN_BODY_INERTIA,
-    MIN_BODY_MASS,
-    chain_to_mjcf,
+from pus3sp.closedchain.formats import load_closed_chain
+from pus3sp.closedchain.formats.mjcf_read import (
     is_mjcf_text,
     load_closed_chain_mjcf,
     mjcf_joint_locks,
     parser_constraint_mismatches,
-    regularise_inertias,
 )
-from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.closedchain.formats.mjcf_write import MIN_BODY_INERTIA, MIN_BODY_MASS, chain_to_mjcf, regularise_inertias
+from pus3sp.closedchain.kinematics import complete_acceleration, complete_velocity
 from pus3sp.closedchain.state import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf
 from pus3sp.dynamics.reference import inverse_dynamics

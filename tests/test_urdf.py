@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from pus3sp.closedchain.loops import read_actuated_joints, read_loop_joints
+from pus3sp.closedchain.formats.urdf import read_actuated_joints, read_loop_joints
 from pus3sp.model.urdf import mechanism_urdf
 from pus3sp.params import MechanismParams
 

@@ -61,11 +61,11 @@ _EXPORTS = {
     "run_sweep": "output.sweep_dataset",
     "read_sweep": "output.sweep_dataset",
     "optimize_design": "studies.design",
-    "load_closed_chain": "closedchain.model",
-    "ClosedChain": "closedchain.model",
-    "chain_to_mjcf": "closedchain.mjcf",
-    "load_closed_chain_mjcf": "closedchain.mjcf",
-    "constraint_models": "closedchain.model",
+    "load_closed_chain": "closedchain.formats",
+    "ClosedChain": "closedchain.chain",
+    "chain_to_mjcf": "closedchain.formats.mjcf_write",
+    "load_closed_chain_mjcf": "closedchain.formats.mjcf_read",
+    "constraint_models": "closedchain.chain",
     "JointMotion": "closedchain.trajectory",
     "ChainStates": "closedchain.trajectory",
     "complete_states": "closedchain.trajectory",
@@ -97,9 +97,11 @@ _EXPORTS = {
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
+    from pus3sp.closedchain.chain import ClosedChain, constraint_models
     from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
-    from pus3sp.closedchain.mjcf import chain_to_mjcf, load_closed_chain_mjcf
-    from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+    from pus3sp.closedchain.formats import load_closed_chain
+    from pus3sp.closedchain.formats.mjcf_read import load_closed_chain_mjcf
+    from pus3sp.closedchain.formats.mjcf_write import chain_to_mjcf
     from pus3sp.closedchain.singular import ChainSingularity, SingularKind
     from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states
     from pus3sp.dynamics.engines import ENGINES, inverse_dynamics

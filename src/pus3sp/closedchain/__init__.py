@@ -13,6 +13,7 @@ Modules: :mod:`~pus3sp.closedchain.loops` (the URDF elements), :mod:`~pus3sp.clo
 :mod:`~pus3sp.closedchain.kinematics`, :mod:`~pus3sp.closedchain.dynamics`.
 """
 
+from pus3sp.closedchain.chain import ClosedChain, constraint_models
 from pus3sp.closedchain.forces import (
     ChainForces,
     ForceSystems,
@@ -20,7 +21,7 @@ from pus3sp.closedchain.forces import (
     solve_systems,
     trajectory_inverse_dynamics,
 )
-from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.closedchain.singular import ChainSingularity, SingularKind
 from pus3sp.closedchain.trajectory import ChainStates, JointMotion, complete_states, read_joint_motion
 

@@ -145,7 +145,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     import pinocchio as pin
 
     from pus3sp.closedchain.forces import trajectory_inverse_dynamics
-    from pus3sp.closedchain.model import load_closed_chain
+    from pus3sp.closedchain.formats import load_closed_chain
     from pus3sp.output.atomic import OutputFolder
     from pus3sp.output.tables import csv_text
 

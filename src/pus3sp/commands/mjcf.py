@@ -11,8 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from pus3sp.closedchain.mjcf import MIN_BODY_INERTIA, MIN_BODY_MASS, JointSpring, chain_to_mjcf
-from pus3sp.closedchain.model import load_closed_chain
+from pus3sp.closedchain.formats import load_closed_chain
+from pus3sp.closedchain.formats.mjcf_write import MIN_BODY_INERTIA, MIN_BODY_MASS, JointSpring, chain_to_mjcf
 from pus3sp.commands.common import run_config
 from pus3sp.errors import InputError
 from pus3sp.model.mechanism import SLIDE_JOINT, Mechanism, build_mechanism
@@ -42,7 +42,7 @@ def mechanism_mjcf(
       expressible in MJCF; ``pus3sp simulate`` has them.
 
     Actuators: motors on P1..P3 (the control is the driving force Fd_i [N] along +z_O). Other
-    arguments: see :func:`pus3sp.closedchain.mjcf.chain_to_mjcf`.
+    arguments: see :func:`pus3sp.closedchain.formats.mjcf_write.chain_to_mjcf`.
 
     Raises:
         InputError: a configuration other than 1 or 2.

@@ -83,7 +83,7 @@ def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions, server:
 def _run_chain_view(args: argparse.Namespace) -> int:
     """``pus3sp view --urdf FILE --motion FILE``: any closed chain along a joint motion
     (:mod:`pus3sp.viewer.generic`)."""
-    from pus3sp.closedchain.model import load_closed_chain
+    from pus3sp.closedchain.formats import load_closed_chain
     from pus3sp.errors import InputError
     from pus3sp.viewer.generic import build_chain_scene, chain_view_states
 

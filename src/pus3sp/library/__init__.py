@@ -2,7 +2,7 @@
 
 Each generator writes a URDF tree with ``<loop_joint>`` cuts and ``<transmission>`` actuators (the
 format of docs/closedchain.md) from a frozen dataclass of parameters; ``build_*`` loads it as a
-:class:`~pus3sp.closedchain.model.ClosedChain` with the parameters' gravity.
+:class:`~pus3sp.closedchain.chain.ClosedChain` with the parameters' gravity.
 """
 
 from pus3sp.library.delta import DeltaParams, build_delta, delta_urdf

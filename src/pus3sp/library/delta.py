@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.errors import ParameterError
 from pus3sp.library.urdf import UrdfWriter, Visual
 
@@ -213,7 +214,7 @@ def delta_urdf(p: DeltaParams, name: str = "delta") -> str:
 
 
 def build_delta(p: DeltaParams | None = None) -> ClosedChain:
-    """The Delta robot as a :class:`~pus3sp.closedchain.model.ClosedChain` (gravity ``p.g`` along -z)."""
+    """The Delta robot as a :class:`~pus3sp.closedchain.chain.ClosedChain` (gravity ``p.g`` along -z)."""
     p = p or DeltaParams()
     chain = load_closed_chain(delta_urdf(p))
     chain.model.gravity = pin.Motion(np.array([0.0, 0.0, -p.g]), np.zeros(3))

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.errors import ParameterError
 from pus3sp.library.urdf import UrdfWriter, Visual, bar_inertia, rot_y
 
@@ -263,12 +264,12 @@ def _with_gravity(chain: ClosedChain, g: float) -> ClosedChain:
 
 
 def build_fourbar(p: FourBarParams | None = None) -> ClosedChain:
-    """The four-bar as a :class:`~pus3sp.closedchain.model.ClosedChain` (gravity ``p.g`` along -z)."""
+    """The four-bar as a :class:`~pus3sp.closedchain.chain.ClosedChain` (gravity ``p.g`` along -z)."""
     p = p or FourBarParams()
     return _with_gravity(load_closed_chain(fourbar_urdf(p)), p.g)
 
 
 def build_fivebar(p: FiveBarParams | None = None) -> ClosedChain:
-    """The five-bar as a :class:`~pus3sp.closedchain.model.ClosedChain` (gravity ``p.g`` along -z)."""
+    """The five-bar as a :class:`~pus3sp.closedchain.chain.ClosedChain` (gravity ``p.g`` along -z)."""
     p = p or FiveBarParams()
     return _with_gravity(load_closed_chain(fivebar_urdf(p)), p.g)

@@ -1,4 +1,4 @@
-"""The 3PUS-S(P) as a :class:`~pus3sp.closedchain.model.ClosedChain`, with its joint indices."""
+"""The 3PUS-S(P) as a :class:`~pus3sp.closedchain.chain.ClosedChain`, with its joint indices."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.model import ClosedChain, load_closed_chain
+from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.errors import URDFError
 from pus3sp.model.geometry import LEGS
 from pus3sp.model.slide_law import SlideLaw

@@ -17,7 +17,7 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.trajectory import ChainStates
 from pus3sp.errors import InputError
 

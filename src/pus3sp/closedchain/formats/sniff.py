@@ -1,0 +1,25 @@
+"""Tell a model file's format from its text: the name of its XML root element.
+
+:func:`pus3sp.closedchain.formats.load_closed_chain` dispatches on it (``<robot>``: URDF,
+``<mujoco>``: MJCF, and the root of any reader registered next, e.g. ``<sdf>``).
+"""
+
+from __future__ import annotations
+
+import re
+
+#: How much of the text is looked at: the root element follows at most a declaration, comments and a DOCTYPE.
+HEAD_CHARS = 4096
+_PROLOGUE = re.compile(r"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>", flags=re.S)
+_ROOT = re.compile(r"<\s*([^\s>/!?]+)[\s>/]")
+
+
+def xml_root_tag(text: str) -> str | None:
+    """The name of the root element of an XML document (``"robot"``, ``"mujoco"``, ...), or None.
+
+    Only the first :data:`HEAD_CHARS` characters are read, with the XML declaration, processing
+    instructions, comments and a DOCTYPE skipped; None when they do not start with an element.
+    """
+    head = _PROLOGUE.sub("", text[:HEAD_CHARS]).lstrip()
+    match = _ROOT.match(head)
+    return match.group(1) if match is not None else None
