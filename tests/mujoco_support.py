@@ -37,7 +37,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.mjcf import regularise_inertias
+from pus3sp.closedchain.formats.mjcf_write import regularise_inertias
 from pus3sp.closedchain.one_state import solve_at
 from pus3sp.closedchain.workspace import Workspace
 from pus3sp.commands.mjcf import mechanism_mjcf

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pus3sp.closedchain.model import load_closed_chain
+from pus3sp.closedchain.formats import load_closed_chain
 from pus3sp.closedchain.one_state import (
     complete_acceleration,
     complete_velocity,

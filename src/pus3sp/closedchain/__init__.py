@@ -1,24 +1,30 @@
-"""Generic closed-chain machinery: any URDF tree with ``<loop_joint>`` cuts and ``<transmission>`` actuators.
+"""The generic closed-chain core: any Pinocchio tree with loop-closing cuts, one engine batched over samples.
 
 The trajectory API (docs/closedchain.md)::
 
-    chain = load_closed_chain("mechanism.urdf")
+    chain = load_closed_chain("mechanism.urdf")                # URDF with <loop_joint>, or MJCF
     motion = JointMotion.from_function(["crank"], t, law)      # the independent joints' motion
     forces = trajectory_inverse_dynamics(chain, motion)        # actuator forces, cut wrenches, singularities
 
-Modules: :mod:`~pus3sp.closedchain.loops` (the URDF elements), :mod:`~pus3sp.closedchain.model`
-(:class:`ClosedChain`), :mod:`~pus3sp.closedchain.trajectory` (state completion along a trajectory),
-:mod:`~pus3sp.closedchain.forces` (inverse dynamics along a trajectory), :mod:`~pus3sp.closedchain.singular`
-(classification), and the single-sample tools :mod:`~pus3sp.closedchain.state`,
-:mod:`~pus3sp.closedchain.kinematics`, :mod:`~pus3sp.closedchain.dynamics`.
+The modules follow the data: :mod:`~pus3sp.closedchain.chain` (:class:`ClosedChain`),
+:mod:`~pus3sp.closedchain.formats` (readers and writer), :mod:`~pus3sp.closedchain.motion`
+(:class:`JointMotion`), :mod:`~pus3sp.closedchain.workspace` (the Pinocchio passes),
+:mod:`~pus3sp.closedchain.cuts`, :mod:`~pus3sp.closedchain.closure`,
+:mod:`~pus3sp.closedchain.continuation`, :mod:`~pus3sp.closedchain.states` (consistent states),
+:mod:`~pus3sp.closedchain.loads`, :mod:`~pus3sp.closedchain.systems`, :mod:`~pus3sp.closedchain.solve`,
+:mod:`~pus3sp.closedchain.classify`, :mod:`~pus3sp.closedchain.forces` (the entry point) and
+:mod:`~pus3sp.closedchain.one_state` (the same engine at one state). Nothing here imports the
+3PUS-S(P) application.
 """
 
+from pus3sp.closedchain.chain import ClosedChain, constraint_models
 from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
-from pus3sp.closedchain.model import ClosedChain, constraint_models, load_closed_chain
+from pus3sp.closedchain.formats import load_closed_chain
+from pus3sp.closedchain.loads import ExternalWrench
 from pus3sp.closedchain.motion import JointMotion, read_joint_motion
 from pus3sp.closedchain.singular import ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import solve_systems
-from pus3sp.closedchain.states import ChainStates, complete_states
+from pus3sp.closedchain.states import ChainStates, complete_states, states_at
 from pus3sp.closedchain.systems import ForceSystems, force_systems
 
 __all__ = [
@@ -26,6 +32,7 @@ __all__ = [
     "ChainSingularity",
     "ChainStates",
     "ClosedChain",
+    "ExternalWrench",
     "ForceSystems",
     "JointMotion",
     "SingularKind",
@@ -35,5 +42,6 @@ __all__ = [
     "load_closed_chain",
     "read_joint_motion",
     "solve_systems",
+    "states_at",
     "trajectory_inverse_dynamics",
 ]

@@ -15,12 +15,12 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.closure import ClosureSolver
 from pus3sp.closedchain.continuation import closure_near
 from pus3sp.closedchain.layout import coordinate_indices, to_q
 from pus3sp.closedchain.linalg import Pseudo, complement
 from pus3sp.closedchain.loads import ExternalWrench
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.motion import JointMotion
 from pus3sp.closedchain.singular import (
     ChainSingularity,

@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
 from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
 from pus3sp.closedchain.linalg import complement, newton_steps, pseudo_inverse
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.closedchain.workspace import Workspace, default_workspace, position_pass
 from pus3sp.errors import ClosureError

@@ -18,16 +18,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
 from pus3sp.closedchain.layout import coordinate_indices
 from pus3sp.closedchain.loads import ExternalWrench
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity
 from pus3sp.closedchain.solve import dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
 from pus3sp.closedchain.systems import KnownForces, cut_component_names
 from pus3sp.closedchain.workspace import chain_layout
+from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
@@ -241,3 +242,14 @@ def trajectory_inverse_dynamics(
 
 def _missing(chain: ClosedChain, name: str) -> int:
     raise ModelError(f"no joint named {name!r}; joints are {[str(n) for n in chain.model.names[1:]]}")
+
+
+#: Names this module held before the engine was split (issue 19): forwarded for one release.
+__getattr__ = moved(
+    __name__,
+    {
+        "ForceSystems": "pus3sp.closedchain.systems",
+        "force_systems": "pus3sp.closedchain.systems",
+        "solve_systems": "pus3sp.closedchain.solve",
+    },
+)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.linalg import Blocks
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.errors import ModelError
 
 #: Placements read per sample: (M, n, 12), slot i the joint ``read[0] + i``: its world rotation in

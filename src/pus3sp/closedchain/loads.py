@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.model import ClosedChain
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.errors import ModelError
 
 

@@ -21,14 +21,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.closure import ClosureSolver
 from pus3sp.closedchain.layout import from_q, to_q
 from pus3sp.closedchain.linalg import DEFAULT_RCOND
 from pus3sp.closedchain.loads import ExternalWrench, frame_loads, joint_external_forces, pinocchio_forces
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.solve import solve_force_systems
-from pus3sp.closedchain.states import ChainStates, dependent_rates, states_at
-from pus3sp.closedchain.systems import force_systems
+from pus3sp.closedchain.states import ChainStates, closure_residuals, dependent_rates, states_at
+from pus3sp.closedchain.systems import ForceSystems, force_systems
 from pus3sp.closedchain.workspace import Workspace, placement_pass
 from pus3sp.errors import ClosureError, Pus3spError
 from pus3sp.tolerances import DEFAULT_TOLERANCES
@@ -95,6 +95,7 @@ def chain_state(
         frames: ids of frames whose Jacobian (and, with v, drift) the caller needs.
     """
     q = np.asarray(q, dtype=float)
+    frames = tuple(frames)
     st = states_at(chain, q[None], None if v is None else np.asarray(v, dtype=float)[None], frames=frames, ws=ws)
     ws.stamp += 1
     p = st.cut_points[0]
@@ -244,11 +245,34 @@ def _one_states(state: ChainState, a: np.ndarray, wrench_joints: Sequence[int]) 
     """The state with acceleration a, as the engine's N = 1 states, carrying the placements of wrench_joints."""
     st = state.states
     a = np.asarray(a, dtype=float).reshape(1, -1)
-    res = st.closure_residual.copy()
-    res[:, 2] = np.max(np.abs(np.einsum("nij,nj->ni", st.J, a) + st.gamma), axis=1)
+    assert st.phi is not None
+    res = closure_residuals(st.phi, st.J, st.gamma, st.v, a)
     missing = [int(j) for j in wrench_joints if int(j) not in st.placements]
     placements = {**st.placements, **placement_pass(state.chain, st.q, missing, ws=state.workspace)}
     return replace(st, a=a, closure_residual=res, placements=placements)
+
+
+def _one_systems(
+    state: ChainState,
+    a: np.ndarray,
+    unknown_idx: np.ndarray,
+    tau_known: np.ndarray | None,
+    wrenches: Mapping[str, ExternalWrench] | None,
+    wrench_joints: Sequence[int],
+    caller: str,
+) -> ForceSystems:
+    """The engine's force systems (N = 1) of the state with acceleration a."""
+    if state.v is None:
+        raise Pus3spError(f"{caller} needs a state with its velocity (ChainState.with_velocity)")
+    nv = state.chain.model.nv
+    return force_systems(
+        _one_states(state, a, wrench_joints),
+        np.asarray(unknown_idx, dtype=int),
+        tau_known=None if tau_known is None else np.asarray(tau_known, dtype=float).reshape(1, nv),
+        wrench_joints=wrench_joints,
+        wrenches=wrenches,
+        ws=state.workspace,
+    )
 
 
 def force_system(
@@ -270,17 +294,7 @@ def force_system(
         tau_known: known generalized forces (springs), shape (nv,).
         wrench_joints: tree joints whose transmitted wrench is wanted.
     """
-    if state.v is None:
-        raise Pus3spError("force_system needs a state with its velocity (ChainState.with_velocity)")
-    nv = state.chain.model.nv
-    systems = force_systems(
-        _one_states(state, a, wrench_joints),
-        np.asarray(unknown_idx, dtype=int),
-        tau_known=None if tau_known is None else np.asarray(tau_known, dtype=float).reshape(1, nv),
-        wrench_joints=wrench_joints,
-        wrenches=wrenches,
-        ws=state.workspace,
-    )
+    systems = _one_systems(state, a, unknown_idx, tau_known, wrenches, wrench_joints, "force_system")
     return ForceSystem(
         systems.A(0),
         systems.b[0],
@@ -359,21 +373,11 @@ def solve_at(
     """The inverse dynamics at a computed state (with its velocity) and an acceleration a (nv,): the engine's
     force solve (:func:`~pus3sp.closedchain.solve.solve_force_systems`) of one sample, with the singular
     values and rank of A = [S^T J^T] at ``rcond``."""
-    if state.v is None:
-        raise Pus3spError("solve_at needs a state with its velocity (ChainState.with_velocity)")
-    nv = state.chain.model.nv
-    unknown_idx = np.asarray(unknown_idx, dtype=int)
-    systems = force_systems(
-        _one_states(state, a, ()),
-        unknown_idx,
-        tau_known=None if tau_known is None else np.asarray(tau_known, dtype=float).reshape(1, nv),
-        wrenches=wrenches,
-        ws=state.workspace,
-    )
+    systems = _one_systems(state, a, unknown_idx, tau_known, wrenches, (), "solve_at")
     x = solve_force_systems(systems, replace(DEFAULT_TOLERANCES, rcond=rcond)).x[0]
     A, rhs = systems.A(0), systems.b[0]
     s = np.linalg.svd(A, compute_uv=False)
-    na = unknown_idx.size
+    na = systems.unknown.size
     res = systems.states.closure_residual[0]
     return InverseDynamicsSolution(
         u=x[:na],

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.closure import ClosureSolver, polish
 from pus3sp.closedchain.continuation import (
     ACCEPT_STEP,
@@ -46,7 +47,6 @@ from pus3sp.closedchain.cuts import (
 )
 from pus3sp.closedchain.layout import coordinate_indices, from_q, rotations, to_q
 from pus3sp.closedchain.linalg import Pseudo, complement, pseudo_inverse
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
 from pus3sp.errors import ClosureError, InputError
@@ -226,14 +226,7 @@ def complete_states(
     A = np.zeros((N, L.nv))
     A[:, ind] = motion.a
     A[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.a) - gamma)
-    res = np.stack(
-        [
-            np.max(np.abs(kin.phi), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, V)), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, A) + gamma), axis=1),
-        ],
-        axis=1,
-    )
+    res = closure_residuals(kin.phi, J, gamma, V, A)
     return ChainStates(
         chain=chain,
         t=motion.t.copy(),
@@ -300,14 +293,7 @@ def states_at(
     gamma = cut_drift(L, kin, dJw, v)
     fp = {f: point_positions(pt, P, lo) for f, pt in points.items()}
     J = kin.J
-    res = np.stack(
-        [
-            np.max(np.abs(kin.phi), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, v)), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, a) + gamma), axis=1),
-        ],
-        axis=1,
-    )
+    res = closure_residuals(kin.phi, J, gamma, v, a)
     return ChainStates(
         chain=chain,
         t=np.arange(N, dtype=float) if t is None else np.asarray(t, dtype=float).reshape(N),
@@ -366,3 +352,16 @@ def dependent_rates(
     out[:, given_idx] = given
     out[:, dep] = pd.solve(rhs)
     return out
+
+
+def closure_residuals(phi: np.ndarray, J: np.ndarray, gamma: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """(N, 3): max |phi| [m or rad], max |J v| [m/s or rad/s], max |J a + gamma| [m/s^2 or rad/s^2] of each
+    sample, from phi (N, nc), J (N, nc, nv), gamma (N, nc), v and a (N, nv)."""
+    return np.stack(
+        [
+            np.max(np.abs(phi), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, v)), axis=1),
+            np.max(np.abs(np.einsum("nij,nj->ni", J, a) + gamma), axis=1),
+        ],
+        axis=1,
+    )

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.linalg import complement, skew
 from pus3sp.closedchain.loads import ExternalWrench, frame_loads, joint_external_forces, pinocchio_forces
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.closedchain.states import ChainStates
 from pus3sp.closedchain.workspace import Workspace, chain_layout, placement_pass, rnea_pass
 from pus3sp.errors import ModelError

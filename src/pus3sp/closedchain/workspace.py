@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, build_layout, dependent_blocks, rotations
 from pus3sp.closedchain.linalg import Blocks
-from pus3sp.closedchain.model import ClosedChain
 from pus3sp.errors import ModelError
 
 
