@@ -182,10 +182,12 @@ def _add_mjcf(sub: argparse._SubParsersAction) -> None:
         help="TOML file whose [mechanism] table sets the 3PUS-S(P)'s parameters (default: the paper's prototype)",
     )
     source.add_argument(
+        "--model",
         "--urdf",
+        dest="urdf",
         metavar="FILE",
         help="export this closed chain instead: a URDF with <loop_joint> cuts and <transmission> actuators, "
-        "or an MJCF file",
+        "an MJCF or an SDF file (--urdf is the same option)",
     )
     mj.add_argument(
         "--configuration",
@@ -268,8 +270,16 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         help="allow a --host other than the loopback names (the viewer has no authentication: anyone who can "
         "reach the address can watch)",
     )
-    p.add_argument("--urdf", type=Path, metavar="FILE", help="animate this closed chain instead (needs --motion)")
-    p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --urdf (as closed-chain)")
+    p.add_argument(
+        "--model",
+        "--urdf",
+        dest="urdf",
+        type=Path,
+        metavar="FILE",
+        help="animate this closed chain instead (URDF with <loop_joint>, MJCF or SDF; --urdf is the same option; "
+        "needs --motion)",
+    )
+    p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --model (as closed-chain)")
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 
 
@@ -520,11 +530,13 @@ def _add_optimize(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_handler("pus3sp.commands.optimize:run_optimize_command"))
 
 
-CLOSED_CHAIN_DESCRIPTION = """Inverse dynamics of any closed chain described by a URDF (docs/closedchain.md).
+CLOSED_CHAIN_DESCRIPTION = """Inverse dynamics of any closed chain (docs/closedchain.md).
 
-The URDF is a tree whose loops are cut by <loop_joint> elements (type spherical, or fixed for a
-weld) and whose actuated joints are named by <transmission> elements; its zero configuration must
-be assembled. The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
+The model (--model) is a URDF tree whose loops are cut by <loop_joint> elements (type spherical, or
+fixed for a weld) and whose actuated joints are named by <transmission> elements, an MJCF with
+<equality> connect/weld, or an SDF; its zero configuration must be assembled. The number of
+independent joints and of actuators must equal the chain's mobility (checked; exit 2 otherwise).
+The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
 singular, loop_residual_m, <loop>_fx_N, _fy_N, _fz_N: the force on link2's body from link1's in
@@ -540,7 +552,15 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         description=CLOSED_CHAIN_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--urdf", required=True, metavar="FILE", help="URDF with <loop_joint> and <transmission>")
+    p.add_argument(
+        "--model",
+        "--urdf",
+        dest="urdf",
+        required=True,
+        metavar="FILE",
+        help="the chain: a URDF with <loop_joint> (and <transmission>), an MJCF with <equality> connect/weld, or "
+        "an SDF (loops closed by the joints whose child is already in the tree); --urdf is the same option",
+    )
     p.add_argument("--motion", required=True, metavar="FILE", help="joint-space motion CSV")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
@@ -548,6 +568,13 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         metavar="J1,J2,...",
         default=None,
         help="the joints the motion gives (default: the actuated joints)",
+    )
+    p.add_argument(
+        "--actuated",
+        metavar="J1,J2,...",
+        default=None,
+        help="the joints whose generalized force is solved for (default: those the file declares actuated: "
+        "<transmission>, MJCF motors); needed where the file declares none (SDF)",
     )
     p.add_argument(
         "--gravity",

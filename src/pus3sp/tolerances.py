@@ -30,6 +30,11 @@ class Tolerances:
         force: largest accepted dynamics residual |A x - b| of a regular sample [N, N m].
         fd_step_s: time step of the finite differences d(A, b)/dt at a removable singularity [s].
         instant_s: precision to which singular instants are located in time [s].
+        redundancy: relative size (to the largest) below which a singular value of the loop Jacobian, or
+            an actuator's coupling to a cut force that no motion determines (relative to the whole loop
+            Jacobian), is taken as zero: the model's data are rounded (a loop planar to 5.6e-8 rad in a
+            file is planar), so such rows are redundant; the closure is met on the other rows and what
+            those rows leave is reported as the data's closure defect.
     """
 
     singular_cond: float = 1e9
@@ -41,6 +46,7 @@ class Tolerances:
     force: float = 1e-8
     fd_step_s: float = 1e-5
     instant_s: float = 1e-12
+    redundancy: float = 1e-6
 
 
 DEFAULT_TOLERANCES = Tolerances()

@@ -16,7 +16,14 @@ import pinocchio as pin
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
 from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
-from pus3sp.closedchain.linalg import complement, newton_steps, pseudo_inverse
+from pus3sp.closedchain.linalg import (
+    complement,
+    newton_steps,
+    project_out,
+    pseudo_inverse,
+    redundant_directions,
+    row_rank,
+)
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.closedchain.workspace import Workspace, default_workspace, position_pass
 from pus3sp.errors import ClosureError
@@ -76,6 +83,11 @@ class ClosureSolver:
         self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale) if target is None else target
         self.loop_tol = tol.loop
         self.wide = L.nc < self.dep.size
+        # Loop rows redundant to within the data's round-off (a planar loop cut by a ball joint, or a loop
+        # a file makes planar to 5.6e-8 rad): their number, found at the first configuration evaluated
+        # (tall systems only: a square one has none). Newton meets the closure on the other rows.
+        self.redundancy = tol.redundancy
+        self.n_redundant: int | None = None if L.nc > self.dep.size and not projection else 0
         if self.wide and not projection:
             raise ClosureError(
                 f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
@@ -116,9 +128,23 @@ class ClosureSolver:
         Js = (Jw[:3] - (p @ NEG_EPS).reshape(-1, 3, 3) @ Jw[3:]) * self._mask3
         return (p[0::2] - p[1::2]).reshape(-1), (Js[0::2] - Js[1::2]).reshape(-1, L.nv)
 
-    def step(self, kin: CutKinematics) -> np.ndarray:
-        """Newton steps of the dependent coordinates (M, n_dep) (NaN where J_dep is singular)."""
-        return newton_steps(kin.J[:, :, self.dep], kin.phi, self.blocks)
+    def step(self, kin: CutKinematics, phi: np.ndarray | None = None) -> np.ndarray:
+        """Newton steps of the dependent coordinates (M, n_dep) for the residuals phi (default kin.phi) (NaN
+        where J_dep is singular)."""
+        return newton_steps(kin.J[:, :, self.dep], kin.phi if phi is None else phi, self.blocks)
+
+    def redundant_count(self, J: np.ndarray) -> int:
+        """How many loop rows are redundant (to within ``tol.redundancy``), judged once, at J (nc, nv) of the
+        first configuration the solver meets."""
+        if self.n_redundant is None:
+            self.n_redundant = self.L.nc - row_rank(J, self.redundancy)
+        return self.n_redundant
+
+    def meetable(self, phi: np.ndarray, J: np.ndarray) -> np.ndarray:
+        """The residuals phi (..., nc) without their components along the redundant row directions of J
+        (..., nc, nv): what Newton can and must drive to zero."""
+        r = self.redundant_count(J.reshape(-1, *J.shape[-2:])[0])
+        return project_out(redundant_directions(J, r), phi) if r else phi
 
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
@@ -158,6 +184,7 @@ class ClosureSolver:
         """
         x = x0.copy()
         phi, J = self.evaluate_one(x)
+        phi = self.meetable(phi, J)
         res = float(np.abs(phi).max())
         rhs = np.empty((phi.size, 2))
         for _ in range(max_iter):
@@ -177,6 +204,7 @@ class ClosureSolver:
                 x_try = x.copy()
                 x_try[self.dep] += step * dx
                 phi_t, J_t = self.evaluate_one(x_try)
+                phi_t = self.meetable(phi_t, J_t)
                 res_t = float(np.abs(phi_t).max())
                 if res_t < res:
                     break
@@ -227,7 +255,8 @@ def polish(
     prev = np.full(N, np.inf)
     for it in range(MAX_POLISH + 1):
         k = solver.evaluate(x)[2]
-        res = np.max(np.abs(k.phi), axis=1)
+        phi = solver.meetable(k.phi, k.J)
+        res = np.max(np.abs(phi), axis=1)
         ok = (res <= solver.target) | ((res <= solver.loop_tol) & (res >= 0.5 * prev))
         if active.size == N and ok.all():  # the usual end: every sample converged together
             if max_jump is None or np.abs(x - guess).max() <= max_jump:
@@ -238,9 +267,9 @@ def polish(
         if it == MAX_POLISH or not np.any(keep):
             break
         if keep.all():
-            dx = solver.step(k)
+            dx = solver.step(k, phi)
         else:
-            dx = solver.step(k.subset(keep))
+            dx = solver.step(k.subset(keep), phi[keep])
         x, active, prev = x[keep], active[keep], res[keep]
         finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
         x, active, prev = x[finite], active[finite], prev[finite]

@@ -22,8 +22,9 @@ from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
 from pus3sp.closedchain.layout import coordinate_indices
 from pus3sp.closedchain.loads import ExternalWrench
+from pus3sp.closedchain.mobility import check_actuation, mobility_of
 from pus3sp.closedchain.motion import JointMotion, time_order
-from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity
+from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
 from pus3sp.closedchain.systems import KnownForces, cut_component_names
@@ -58,6 +59,8 @@ class ChainForces:
         singularities: the singular instants, located and classified, sorted.
         undetermined: names ``"<loop>.<component>"`` of the cut-wrench components no sample
             determines (a redundant closure), e.g. ``"C.fy"``.
+        inconsistency: (N,) for a sample flagged ``unbalanced``, max |S_U^T u + J^T lambda - b| / max |b| of the
+            least-squares forces it does not carry (the actuators cannot balance the motion there); else 0.
     """
 
     states: ChainStates
@@ -74,6 +77,7 @@ class ChainForces:
     singular: np.ndarray
     singularities: tuple[ChainSingularity, ...]
     undetermined: tuple[str, ...]
+    inconsistency: np.ndarray | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -113,6 +117,7 @@ class ChainForces:
             dynamics_residual=self.dynamics_residual[idx],
             determined=self.determined[idx],
             singular=self.singular[idx],
+            inconsistency=None if self.inconsistency is None else self.inconsistency[idx],
         )
 
     def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
@@ -126,9 +131,11 @@ class ChainForces:
         if not np.all(np.isfinite(x)):
             return False
         scale = np.maximum(1.0, np.max(np.abs(x), axis=1)) if x.size else np.ones(0)
+        defect = self.states.closure_defect
         return bool(
             np.all(self.dynamics_residual[has] <= tol.force * scale)
             and np.all(self.states.closure_residual[has] <= tol.loop)
+            and (defect is None or np.all(defect[has, 0] <= tol.redundancy * chain_layout(self.states.chain).scale))
         )
 
 
@@ -201,6 +208,9 @@ def trajectory_inverse_dynamics(
     else:
         states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol)
         law_motion = motion
+    # the structural rank from a few samples spread over the motion (a singular one loses rank, not all)
+    spread = np.unique(np.linspace(0, len(states) - 1, min(len(states), 8)).astype(int))
+    check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol))
     problem = ForceProblem(chain, law_motion, U, tau_known, tol, wrenches)
     systems = problem.systems(states, wj)
     solution = solve_force_systems(systems, tol)
@@ -210,8 +220,18 @@ def trajectory_inverse_dynamics(
     na = U.size
     rank = np.full(N, r0, dtype=int)
     singular, found = classify(problem, systems, x, cond, pp, r0, rank, determined)
-    x = np.where(determined, x, np.nan)
+    # the residual of the solution found (the minimum-norm one where cut forces are not determined: the
+    # components set to zero would not satisfy the balance where an undetermined direction is skew)
     resid = dynamics_residual(systems, x)
+    x = np.where(determined, x, np.nan)
+    resid[~np.all(np.isfinite(x[:, :na]), axis=1)] = np.inf
+    # a regular sample whose forces do not satisfy the balance has none: the actuators cannot balance it
+    b_scale = np.maximum(1.0, np.max(np.abs(systems.b), axis=1))
+    unbalanced = (singular == "") & np.isfinite(resid) & (resid > tol.force * np.maximum(b_scale, _largest(x)))
+    inconsistency = np.where(unbalanced, resid / b_scale, 0.0)
+    if unbalanced.any():
+        singular[unbalanced] = SingularKind.UNBALANCED.value
+        x[unbalanced] = np.nan
     lam = x[:, na:]
     lam_for_wrench = np.where(np.isfinite(lam), lam, 0.0)
     joint_wrench = {}
@@ -237,7 +257,13 @@ def trajectory_inverse_dynamics(
         singular=singular.astype(str),
         singularities=tuple(found),
         undetermined=undetermined,
+        inconsistency=inconsistency,
     )
+
+
+def _largest(x: np.ndarray) -> np.ndarray:
+    """(N,) the largest finite |component| of each row of x (0 where none is finite)."""
+    return np.max(np.where(np.isfinite(x), np.abs(x), 0.0), axis=1)
 
 
 def _missing(chain: ClosedChain, name: str) -> int:

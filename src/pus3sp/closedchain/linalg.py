@@ -189,3 +189,25 @@ def solve_rank_revealing(
     coef = np.where(keep, np.einsum("...ji,...j->...i", U, b) / np.where(keep, s, 1.0), 0.0)
     x = np.einsum("...ji,...j->...i", Vt, coef)
     return x, s, rank
+
+
+def row_rank(J: np.ndarray, rtol: float) -> int:
+    """Numerical rank of J (m, n): singular values above ``rtol`` times the largest."""
+    s = np.linalg.svd(J, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0.0 else 0
+
+
+def redundant_directions(J: np.ndarray, r: int) -> np.ndarray:
+    """The r row directions along which J (..., m, n) is (nearly) rank-deficient: the left singular vectors of
+    its r smallest singular values, (..., m, r) (orthonormal columns; none when r = 0)."""
+    if r == 0:
+        return np.zeros((*J.shape[:-1], 0))
+    U = np.linalg.svd(J, full_matrices=True)[0]
+    return U[..., J.shape[-2] - r :]
+
+
+def project_out(R: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """y (..., m) without its components along the orthonormal columns of R (..., m, r)."""
+    if R.shape[-1] == 0:
+        return y
+    return y - np.einsum("...ir,...r->...i", R, np.einsum("...ir,...i->...r", R, y))

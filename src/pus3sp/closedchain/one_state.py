@@ -246,10 +246,10 @@ def _one_states(state: ChainState, a: np.ndarray, wrench_joints: Sequence[int]) 
     st = state.states
     a = np.asarray(a, dtype=float).reshape(1, -1)
     assert st.phi is not None
-    res = closure_residuals(st.phi, st.J, st.gamma, st.v, a)
+    res, defect = closure_residuals(st.phi, st.J, st.gamma, st.v, a, st.redundant_rows)
     missing = [int(j) for j in wrench_joints if int(j) not in st.placements]
     placements = {**st.placements, **placement_pass(state.chain, st.q, missing, ws=state.workspace)}
-    return replace(st, a=a, closure_residual=res, placements=placements)
+    return replace(st, a=a, closure_residual=res, closure_defect=defect, placements=placements)
 
 
 def _one_systems(

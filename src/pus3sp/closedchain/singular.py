@@ -33,12 +33,16 @@ class SingularKind(str, Enum):
       classified (a motion given as samples only, without a law).
     * ``INDETERMINATE``: the system stays singular over an interval (or is not crossed at first
       order): the forces are not determined by the motion; no force is given.
+    * ``UNBALANCED``: the force system is regular but has no solution: the actuators cannot balance the
+      prescribed motion there (a passive joint the motion drives, more prescribed coordinates than
+      actuators); no force is given, and the sample's inconsistency is reported.
     """
 
     REGULAR = ""
     REMOVABLE = "removable"
     PARALLEL = "parallel"
     UNRESOLVED = "unresolved"
+    UNBALANCED = "unbalanced"
     INDETERMINATE = "indeterminate"
 
     def __str__(self) -> str:
@@ -46,7 +50,7 @@ class SingularKind(str, Enum):
 
 
 #: Kinds whose samples carry no force value (NaN in the arrays, empty cells in the files).
-NO_FORCE_KINDS = (SingularKind.PARALLEL, SingularKind.UNRESOLVED, SingularKind.INDETERMINATE)
+NO_FORCE_KINDS = (SingularKind.PARALLEL, SingularKind.UNRESOLVED, SingularKind.INDETERMINATE, SingularKind.UNBALANCED)
 
 
 def inconsistency(

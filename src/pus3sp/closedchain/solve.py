@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pus3sp.closedchain.layout import coordinate_indices
-from pus3sp.closedchain.linalg import Pseudo, complement, pseudo_inverse, solve_rank_revealing
+from pus3sp.closedchain.linalg import Pseudo, column_norms, complement, pseudo_inverse, solve_rank_revealing
 from pus3sp.closedchain.systems import ForceSystems
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
@@ -51,10 +51,13 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
         if nc > P.size:  # redundant closure: what J_P^T does not see is not determined
             determined[:, na:] = pp.null_projector_diagonal(JP) <= tol.consistency
             Bs = JP / pp.norms[:, None, :]
+            # u_i = b_U,i - J_U,i^T lambda is determined when J_U,i has no component in the null space of
+            # J_P^T (the cut forces no motion fixes). Judged relative to the whole loop Jacobian, never to
+            # the column's own size: an actuator above both sides of every loop has a round-off column.
             JU = J[:, :, U]
             leak = JU - Bs @ (pp.pinv @ JU)
-            scale = np.maximum(np.linalg.norm(JU, axis=1), np.finfo(float).tiny)
-            determined[:, :na] = np.linalg.norm(leak, axis=1) <= tol.consistency * scale
+            scale = np.maximum(np.max(column_norms(J), axis=1), np.finfo(float).tiny)
+            determined[:, :na] = column_norms(leak) <= tol.redundancy * scale[:, None]
         redo = np.flatnonzero(~(cond <= tol.band_cond))
         r0 = na + P.size
     else:  # the general path: a rank-revealing solve of every sample

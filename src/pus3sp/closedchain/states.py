@@ -46,7 +46,7 @@ from pus3sp.closedchain.cuts import (
     point_positions,
 )
 from pus3sp.closedchain.layout import coordinate_indices, from_q, rotations, to_q
-from pus3sp.closedchain.linalg import Pseudo, complement, pseudo_inverse
+from pus3sp.closedchain.linalg import Pseudo, complement, project_out, pseudo_inverse, redundant_directions
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
 from pus3sp.errors import ClosureError, InputError
@@ -77,6 +77,12 @@ class ChainStates:
         frame_drifts: frame id -> classical acceleration (N, 6) [linear; angular] of the frame at zero joint
             acceleration, {world} axes.
         phi: the closure residuals (N, nc) [m, and rad for a weld's rotation rows], or None.
+        redundant_rows: (N, nc, r) the loop-row directions that are redundant to within the data's round-off
+            (``Tolerances.redundancy``): along them the loop Jacobian has no rank, the closure is not
+            imposed and the cut force is not determined by any motion (a planar loop cut by a ball joint:
+            its normal); or None.
+        closure_defect: (N, 3) what those rows leave of phi, J v and J a + gamma (the model data's precision;
+            zero for an exactly redundant loop), or None. ``closure_residual`` is that of the other rows.
     """
 
     chain: ClosedChain
@@ -96,6 +102,8 @@ class ChainStates:
     frame_jacobians: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
     frame_drifts: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
     phi: np.ndarray | None = field(default=None, repr=False, compare=False)
+    redundant_rows: np.ndarray | None = field(default=None, repr=False, compare=False)
+    closure_defect: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -121,11 +129,17 @@ class ChainStates:
             frame_jacobians={f: J[idx] for f, J in self.frame_jacobians.items()},
             frame_drifts={f: d[idx] for f, d in self.frame_drifts.items()},
             phi=None if self.phi is None else self.phi[idx],
+            redundant_rows=None if self.redundant_rows is None else self.redundant_rows[idx],
+            closure_defect=None if self.closure_defect is None else self.closure_defect[idx],
         )
 
     def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
-        """True when every closure residual is within ``tol.loop``."""
-        return bool(np.all(self.closure_residual <= tol.loop))
+        """True when every closure residual is within ``tol.loop`` and the data's closure defect within
+        ``tol.redundancy`` of the mechanism's size."""
+        defect_ok = self.closure_defect is None or bool(
+            np.all(self.closure_defect[:, 0] <= tol.redundancy * chain_layout(self.chain).scale)
+        )
+        return bool(np.all(self.closure_residual <= tol.loop)) and defect_ok
 
 
 def complete_states(
@@ -216,17 +230,18 @@ def complete_states(
             f"Jacobian of the dependent joints is singular there (cond = {pd.cond[n]:.3e})"
         )
     J = kin.J
+    R = redundant_directions(J, solver.n_redundant or 0)  # rows redundant to within the data's round-off
     V = np.zeros((N, L.nv))
     V[:, ind] = motion.v
-    V[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.v))
+    V[:, dep] = pd.solve(project_out(R, -np.einsum("nij,nj->ni", J[:, :, ind], motion.v)))
     q = to_q(L, X)
     wanted = tuple(dict.fromkeys(int(j) for j in placements))
     dJw, Pw, lo = velocity_pass(chain, q, V, wanted)
     gamma = cut_drift(L, kin, dJw, V)
     A = np.zeros((N, L.nv))
     A[:, ind] = motion.a
-    A[:, dep] = pd.solve(-np.einsum("nij,nj->ni", J[:, :, ind], motion.a) - gamma)
-    res = closure_residuals(kin.phi, J, gamma, V, A)
+    A[:, dep] = pd.solve(project_out(R, -np.einsum("nij,nj->ni", J[:, :, ind], motion.a) - gamma))
+    res, defect = closure_residuals(kin.phi, J, gamma, V, A, R)
     return ChainStates(
         chain=chain,
         t=motion.t.copy(),
@@ -243,6 +258,8 @@ def complete_states(
         placements={j: (rotations(Pw[:, j - lo]), Pw[:, j - lo, 9:]) for j in wanted},
         dependent_pinv=pd,
         phi=kin.phi,
+        redundant_rows=R,
+        closure_defect=defect,
     )
 
 
@@ -293,7 +310,8 @@ def states_at(
     gamma = cut_drift(L, kin, dJw, v)
     fp = {f: point_positions(pt, P, lo) for f, pt in points.items()}
     J = kin.J
-    res = closure_residuals(kin.phi, J, gamma, v, a)
+    R = redundant_directions(J, L.nc - max_row_rank(J, DEFAULT_TOLERANCES.redundancy))
+    res, defect = closure_residuals(kin.phi, J, gamma, v, a, R)
     return ChainStates(
         chain=chain,
         t=np.arange(N, dtype=float) if t is None else np.asarray(t, dtype=float).reshape(N),
@@ -312,6 +330,8 @@ def states_at(
         frame_jacobians={f: point_jacobians(pt, Jw, fp[f]) for f, pt in points.items()},
         frame_drifts={f: point_drifts(pt, Jw, dJw, v, fp[f]) for f, pt in points.items()},
         phi=kin.phi,
+        redundant_rows=R,
+        closure_defect=defect,
     )
 
 
@@ -354,14 +374,29 @@ def dependent_rates(
     return out
 
 
-def closure_residuals(phi: np.ndarray, J: np.ndarray, gamma: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """(N, 3): max |phi| [m or rad], max |J v| [m/s or rad/s], max |J a + gamma| [m/s^2 or rad/s^2] of each
-    sample, from phi (N, nc), J (N, nc, nv), gamma (N, nc), v and a (N, nv)."""
-    return np.stack(
-        [
-            np.max(np.abs(phi), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, v)), axis=1),
-            np.max(np.abs(np.einsum("nij,nj->ni", J, a) + gamma), axis=1),
-        ],
-        axis=1,
+def closure_residuals(
+    phi: np.ndarray, J: np.ndarray, gamma: np.ndarray, v: np.ndarray, a: np.ndarray, R: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The closure residuals of each sample and the data's closure defect, both (N, 3): max |phi| [m or rad],
+    max |J v| [m/s or rad/s], max |J a + gamma| [m/s^2 or rad/s^2], from phi (N, nc), J (N, nc, nv),
+    gamma (N, nc), v and a (N, nv). With the redundant row directions R (N, nc, r) the residuals are those
+    of the other rows and the defect what is left along R (a loop the file makes planar only to its rounding
+    closes only to that precision); without, the defect is zero."""
+    terms = (phi, np.einsum("nij,nj->ni", J, v), np.einsum("nij,nj->ni", J, a) + gamma)
+    if R is None or R.shape[-1] == 0:
+        return np.stack([np.max(np.abs(x), axis=1) for x in terms], axis=1), np.zeros((phi.shape[0], 3))
+    meet = [project_out(R, x) for x in terms]
+    left = [np.einsum("nir,ni->nr", R, x) for x in terms]
+    return (
+        np.stack([np.max(np.abs(x), axis=1) for x in meet], axis=1),
+        np.stack([np.max(np.abs(x), axis=1) for x in left], axis=1),
     )
+
+
+def max_row_rank(J: np.ndarray, rtol: float) -> int:
+    """The largest numerical rank of the loop Jacobians J (N, nc, nv) over the samples (the structural rank:
+    a singular sample loses rank, a redundant row never has it)."""
+    s = np.linalg.svd(J, compute_uv=False)
+    if s.size == 0:
+        return 0
+    return int(np.max(np.sum(s > rtol * np.maximum(s[:, :1], np.finfo(float).tiny), axis=1)))

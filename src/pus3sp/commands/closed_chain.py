@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from pus3sp.closedchain.motion import read_joint_motion
+from pus3sp.closedchain.singular import SingularKind
 from pus3sp.errors import ModelError, MotionError
 
 CSV, SUMMARY = "inverse_dynamics.csv", "summary.json"
@@ -112,6 +113,7 @@ def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, moti
         }
     return {
         "urdf": urdf,
+        "model": urdf,
         "motion": motion_path,
         "samples": len(states),
         "t_span_s": [r(states.t[0]), r(states.t[-1])],
@@ -123,6 +125,11 @@ def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, moti
         "gravity_m_s2": [float(x) for x in gravity],
         "singularities": singularities,
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
+        "unbalanced_samples": int(np.count_nonzero(forces.singular == SingularKind.UNBALANCED.value)),
+        "closure_defect": {
+            "position": r(np.max(states.closure_defect[:, 0])) if states.closure_defect is not None else 0.0,
+            "meaning": "what loop rows redundant to within the model data's rounding leave of the closure [m]",
+        },
         "valid": forces.is_valid(),
         "max_residuals": {
             "dynamics": r(np.max(forces.dynamics_residual[regular])) if regular.any() else None,
@@ -140,6 +147,22 @@ def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, moti
     }
 
 
+def _joint_list(chain, text: str, option: str, source: Path) -> tuple[str, ...]:
+    """The joint names of a comma-separated option, each a one-dof joint of the chain, none twice."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ModelError(f"{option} {text!r}: name at least one joint")
+    if len(set(names)) != len(names):
+        raise ModelError(f"{option} {text!r} names a joint twice")
+    joints = [str(n) for n in chain.model.names[1:]]
+    for name in names:
+        if not chain.model.existJointName(name):
+            raise ModelError(f"{option}: no joint named {name!r} in {str(source)!r}; its joints are {joints}")
+        if chain.model.nvs[chain.model.getJointId(name)] != 1:
+            raise ModelError(f"{option}: joint {name!r} is not a one-dof joint")
+    return names
+
+
 def run_closed_chain(args: argparse.Namespace) -> int:
     """Run ``pus3sp closed-chain`` (errors are raised; the CLI maps them to exit codes)."""
     import pinocchio as pin
@@ -151,22 +174,29 @@ def run_closed_chain(args: argparse.Namespace) -> int:
 
     urdf = Path(args.urdf)
     if not urdf.is_file():
-        raise ModelError(f"--urdf {str(urdf)!r}: no such file")
+        raise ModelError(f"--model {str(urdf)!r}: no such file")
     chain = load_closed_chain(urdf)
     gravity = _parse_gravity(args.gravity)
     chain.model.gravity = pin.Motion(gravity, np.zeros(3))
-    if not chain.actuated:
-        raise ModelError(f"{str(urdf)!r}: no <transmission> names an actuated joint: nothing to solve for")
-    independent = tuple(args.independent.split(",")) if args.independent else chain.actuated
-    for name in independent:
-        if not chain.model.existJointName(name):
-            raise ModelError(f"--independent: no joint named {name!r} in {str(urdf)!r}")
-        if chain.model.nvs[chain.model.getJointId(name)] != 1:
-            raise ModelError(f"--independent: joint {name!r} is not a one-dof joint")
+    actuated = _joint_list(chain, args.actuated, "--actuated", urdf) if args.actuated else chain.actuated
+    if not actuated:
+        raise ModelError(
+            f"{str(urdf)!r} declares no actuated joint (no <transmission>, no motor): name the joints whose force "
+            "is solved for with --actuated J1,J2,..."
+        )
+    independent = _joint_list(chain, args.independent, "--independent", urdf) if args.independent else actuated
     motion = read_joint_motion(args.motion, independent)
     folder = OutputFolder(args.out, (CSV, SUMMARY))
     with folder as stage:
-        forces = trajectory_inverse_dynamics(chain, motion, wrench_joints=())
+        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints=())
+        unbalanced = forces.singular == SingularKind.UNBALANCED.value
+        if unbalanced.all():
+            k = int(np.argmax(forces.inconsistency)) if forces.inconsistency is not None else 0
+            raise ModelError(
+                f"the actuators {list(actuated)} cannot balance the motion at any sample (largest inconsistency "
+                f"{float(forces.inconsistency[k]) if forces.inconsistency is not None else float('nan'):.3e} at "
+                f"t = {float(forces.t[k])!r} s): actuate the joints the motion drives (--actuated)"
+            )
         cols = table_columns(forces)
         _check_cells(cols, forces)
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion)

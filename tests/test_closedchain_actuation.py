@@ -1,0 +1,163 @@
+"""Mobility, actuation and redundant loop rows: the engine answers only what the physics determines.
+
+* A motion must prescribe as many joints as the chain's mobility (nv - rank J), and as many generalized
+  forces must be unknown: a mismatch is refused with the numbers, never answered by least squares.
+* A sample whose regular force system has no solution (a passive joint the motion drives) is flagged
+  ``unbalanced`` and carries no force.
+* Whether an actuator force is determined is judged relative to the whole loop Jacobian: an actuator
+  carrying the whole mechanism (its loop-Jacobian column is round-off) has a unique force.
+* A loop that the model makes planar only to its data's rounding (an axis tilted by 5e-8 rad, as
+  Cassie's SDF has) closes on its other rows; what the redundant row leaves is reported as the data's
+  closure defect, and the forces are those of the planar chain.
+
+Every chain here is written in the test from the library's four-bar and five-bar (pus3sp.library).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from closedchain_reference import motion, periodic_law
+from pus3sp.closedchain import JointMotion, complete_states, load_closed_chain, trajectory_inverse_dynamics
+from pus3sp.errors import ModelError
+from pus3sp.library import build_fivebar, build_fourbar
+from pus3sp.library.planar import AXIS, FourBarParams, _planar_rotation
+from pus3sp.library.urdf import UrdfWriter, bar_inertia
+
+P = FourBarParams()
+T = np.linspace(0.0, 1.0, 101)
+EPS = np.finfo(float).eps
+
+
+def fourbar(*, turntable: bool = False, tilt: float = 0.0, pendulum: bool = False, actuated=("crank",)) -> str:
+    """The library's four-bar (crank at A, pin C cut by a ball), optionally on a turntable turning about the
+    world z axis, with the rocker's axis tilted by ``tilt`` rad out of the plane's normal, and with a
+    pendulum hanging from the middle of the coupler."""
+    t2, t3, t4 = P.assembly()
+    w = UrdfWriter("fourbar_variant")
+    w.link("ground")
+    base = "ground"
+    if turntable:
+        w.link("turntable", mass=2.0, com=(0.2, 0.0, 0.0), inertia=np.diag([0.02, 0.02, 0.03]))
+        w.joint("yaw", "revolute", "ground", "turntable", (0, 0, 0), None, (0.0, 0.0, 1.0))
+        base = "turntable"
+    for name, link in (("crank_link", P.crank), ("coupler_link", P.coupler), ("rocker_link", P.rocker)):
+        w.link(name, mass=link.mass, com=(link.r, 0, 0), inertia=bar_inertia(link.mass, link.length, P.width, link.I))
+    w.joint("crank", "revolute", base, "crank_link", (0, 0, 0), _planar_rotation(t2), AXIS)
+    w.joint(
+        "coupler", "revolute", "crank_link", "coupler_link", (P.crank.length, 0, 0), _planar_rotation(t3 - t2), AXIS
+    )
+    tilted = (math.sin(tilt), math.cos(tilt), 0.0)
+    w.joint("rocker", "revolute", base, "rocker_link", (P.ground, 0, 0), _planar_rotation(t4), tilted)
+    w.loop_joint("C", "spherical", "coupler_link", (P.coupler.length, 0, 0), "rocker_link", (P.rocker.length, 0, 0))
+    if pendulum:
+        w.link("bob", mass=0.3, com=(0.0, 0.0, -0.1), inertia=np.diag([1e-4, 1e-4, 1e-4]))
+        w.joint("swing", "revolute", "coupler_link", "bob", (P.coupler.length / 2, 0, 0), None, AXIS)
+    for name in actuated:
+        w.transmission(name)
+    return w.text()
+
+
+def crank_law(extra: dict[str, float] | None = None):
+    """The crank turning about its assembly angle (and any other joint held at a constant value)."""
+    names = ["crank", *(extra or {})]
+    offset = [0.0, *(extra or {}).values()]
+    amplitude = [0.5] + [0.0] * len(extra or {})
+    return names, periodic_law(names, amplitude, omega=2 * math.pi, offset=offset)
+
+
+def test_one_actuator_for_a_fivebar_of_mobility_two_is_refused_with_the_numbers():
+    chain = build_fivebar()
+    law = periodic_law(("crank1", "crank2"), [0.3, -0.2])
+    with pytest.raises(ModelError, match=r"rank 2 \(1 redundant\): mobility 2, but only 1 generalized force"):
+        trajectory_inverse_dynamics(chain, motion(("crank1", "crank2"), T, law), unknown=["crank1"])
+
+
+def test_prescribing_two_joints_of_a_fourbar_of_mobility_one_is_refused():
+    chain = build_fourbar()
+    names, law = crank_law()
+    closed = complete_states(chain, motion(names, T, law))
+    cols = [chain.v_index("crank"), chain.v_index("rocker")]
+    both = JointMotion.from_samples(("crank", "rocker"), T, closed.x[:, cols], closed.v[:, cols], closed.a[:, cols])
+    with pytest.raises(ModelError, match=r"mobility 1, but the motion prescribes 2 joint\(s\)"):
+        trajectory_inverse_dynamics(chain, both, unknown=["crank"])
+
+
+def test_two_actuators_for_one_degree_of_freedom_are_refused_as_redundant_actuation():
+    chain = build_fourbar()
+    names, law = crank_law()
+    with pytest.raises(ModelError, match=r"the actuation is redundant"):
+        trajectory_inverse_dynamics(chain, motion(names, T, law), unknown=["crank", "rocker"])
+
+
+def test_a_passive_joint_the_motion_drives_is_refused_naming_it():
+    """Actuating the crank and the coupler (both in the loop) leaves the pendulum driven with nothing to hold
+    it: no force balances its generalized force at any configuration, so no force is given."""
+    chain = load_closed_chain(fourbar(pendulum=True, actuated=("crank", "coupler")))
+    names, law = crank_law({"swing": 0.4})
+    with pytest.raises(ModelError, match=r"cannot balance the generalized force of \['swing'\]"):
+        trajectory_inverse_dynamics(chain, motion(names, T, law))
+
+
+def test_with_the_pendulum_actuated_its_static_torque_is_the_moment_of_its_weight():
+    """At rest, u_swing = -axis . (r x m g): r from the swing joint to the bob's centre of mass and the
+    joint's axis from Pinocchio's forward kinematics (not the engine)."""
+    import pinocchio as pin
+
+    chain = load_closed_chain(fourbar(pendulum=True, actuated=("crank", "swing")))
+    still = JointMotion.from_samples(("crank", "swing"), np.array([0.0]), [[0.2, 0.4]], [[0.0, 0.0]], [[0.0, 0.0]])
+    forces = trajectory_inverse_dynamics(chain, still)
+    assert forces.singular[0] == "" and forces.is_valid()
+    model = chain.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, forces.states.q[0])
+    j = model.getJointId("swing")
+    M = data.oMi[j]
+    r = M.rotation @ model.inertias[j].lever
+    axis = M.rotation @ np.array(AXIS, dtype=float)
+    weight = model.inertias[j].mass * np.array([0.0, 0.0, -9.81])
+    expected = -axis @ np.cross(r, weight)
+    assert abs(expected) > 0.05  # the premise: a moment to hold
+    assert forces.u[0, 1] == pytest.approx(expected, abs=1e-12)
+
+
+def test_an_actuator_carrying_the_whole_mechanism_has_its_force_though_its_loop_column_is_round_off():
+    """The turntable's rotation moves both sides of the cut together, so its loop-Jacobian column is
+    round-off; the cut forces are internal to its subtree, so its torque is the RNEA torque itself
+    (independent of the cut forces): u_yaw = tau_tree[yaw] to round-off of the torques."""
+    chain = load_closed_chain(fourbar(turntable=True, actuated=("yaw", "crank")))
+    law = periodic_law(("yaw", "crank"), [0.7, 0.5], omega=2 * math.pi, offset=[0.0, 0.0])
+    forces = trajectory_inverse_dynamics(chain, motion(("yaw", "crank"), T, law))
+    yaw = chain.v_index("yaw")
+    assert np.max(np.abs(forces.states.J[:, :, yaw])) < 1e-12  # the premise: a round-off column
+    assert np.all(np.isfinite(forces.u)) and forces.is_valid()
+    scale = np.max(np.abs(forces.tau_tree))
+    np.testing.assert_allclose(forces.u[:, 0], forces.tau_tree[:, yaw], atol=1e3 * EPS * scale)
+
+
+def test_a_planar_loop_cut_by_a_ball_has_one_redundant_row_along_the_planes_normal():
+    forces = trajectory_inverse_dynamics(build_fourbar(), motion(*crank_law()[:1], T, crank_law()[1]))
+    R = forces.states.redundant_rows
+    assert R is not None and R.shape == (T.size, 3, 1)
+    np.testing.assert_allclose(np.abs(R[:, :, 0]), np.tile([0.0, 1.0, 0.0], (T.size, 1)), atol=1e-12)
+    assert np.max(forces.states.closure_defect) <= 1e-14  # exactly planar: nothing left
+
+
+def test_a_loop_planar_only_to_its_datas_rounding_closes_on_its_other_rows_with_the_planar_forces():
+    """The rocker's axis tilted by 5e-8 rad (Cassie's right plantar loop is planar to 5.6e-8 rad): no
+    configuration meets all three rows near the motion, so the closure is met on the two in-plane rows
+    to Newton's precision, the out-of-plane gap (of order tilt x size = 5e-8 x 0.4 m) is reported as the
+    data's defect, and the crank torque is the planar four-bar's to the tilt's order (5e-8 relative)."""
+    planar = trajectory_inverse_dynamics(build_fourbar(), motion(*crank_law()[:1], T, crank_law()[1]))
+    chain = load_closed_chain(fourbar(tilt=5e-8))
+    names, law = crank_law()
+    tilted = trajectory_inverse_dynamics(chain, motion(names, T, law))
+    st = tilted.states
+    assert np.max(st.closure_residual[:, 0]) <= 1e-12
+    assert 1e-11 < np.max(st.closure_defect[:, 0]) <= 1e-7
+    assert tilted.is_valid()
+    scale = np.max(np.abs(planar.u))
+    np.testing.assert_allclose(tilted.u, planar.u, atol=1e-6 * scale)
