@@ -22,7 +22,7 @@ import pytest
 
 from closedchain_reference import motion, periodic_law
 from pus3sp.closedchain import JointMotion, complete_states, load_closed_chain, trajectory_inverse_dynamics
-from pus3sp.errors import ModelError
+from pus3sp.errors import ClosureError, ModelError
 from pus3sp.library import build_fivebar, build_fourbar
 from pus3sp.library.planar import AXIS, FourBarParams, _planar_rotation
 from pus3sp.library.urdf import UrdfWriter, bar_inertia
@@ -161,3 +161,68 @@ def test_a_loop_planar_only_to_its_datas_rounding_closes_on_its_other_rows_with_
     assert tilted.is_valid()
     scale = np.max(np.abs(planar.u))
     np.testing.assert_allclose(tilted.u, planar.u, atol=1e-6 * scale)
+
+
+def straight_fourbar(coupler: float | None = None) -> str:
+    """The library's four-bar written with every link along the ground line at zero (every joint angle 0):
+    the loop is open there (C on the coupler at x = a + b, on the rocker at x = d + c)."""
+    w = UrdfWriter("straight_fourbar")
+    w.link("ground")
+    b = P.coupler.length if coupler is None else coupler
+    for name, link, length in (
+        ("crank_link", P.crank, P.crank.length),
+        ("coupler_link", P.coupler, b),
+        ("rocker_link", P.rocker, P.rocker.length),
+    ):
+        w.link(name, mass=link.mass, com=(link.r, 0, 0), inertia=bar_inertia(link.mass, length, P.width, link.I))
+    w.joint("crank", "revolute", "ground", "crank_link", (0, 0, 0), None, AXIS)
+    w.joint("coupler", "revolute", "crank_link", "coupler_link", (P.crank.length, 0, 0), None, AXIS)
+    w.joint("rocker", "revolute", "ground", "rocker_link", (P.ground, 0, 0), None, AXIS)
+    w.loop_joint("C", "spherical", "coupler_link", (b, 0, 0), "rocker_link", (P.rocker.length, 0, 0))
+    w.transmission("crank")
+    return w.text()
+
+
+def test_a_fourbar_whose_file_pose_is_open_is_refused_unless_assembled():
+    with pytest.raises(ModelError, match=r"apart at the reference configuration"):
+        load_closed_chain(straight_fourbar())
+    load_closed_chain(straight_fourbar(), assemble=True)
+
+
+def test_a_fourbar_assembled_from_its_open_file_pose_gives_the_textbook_crank_torque():
+    """Self-assembly at the first sample (Levenberg-Marquardt, then Newton) lands on one of the two
+    assembly modes; on it the crank torque is Norton's energy-method torque (fourbar_reference, numpy
+    only) to round-off (1e-8 N m, as the library's four-bar)."""
+    import fourbar_reference as ref
+
+    chain = load_closed_chain(straight_fourbar(), assemble=True)
+    t = np.linspace(0.0, 1.0, 201)
+    law = periodic_law(["crank"], [0.6], omega=2 * math.pi, offset=[math.pi / 3])
+    forces = trajectory_inverse_dynamics(chain, motion(["crank"], t, law))
+    assert forces.is_valid() and not forces.singularities
+    st = forces.states
+    fb = ref.FourBar(
+        P.crank.length,
+        P.coupler.length,
+        P.rocker.length,
+        P.ground,
+        (P.crank.mass, P.coupler.mass, P.rocker.mass),
+        (P.crank.r, P.coupler.r, P.rocker.r),
+        (P.crank.I, P.coupler.I, P.rocker.I),
+    )
+    # every frame is the ground's at zero and the axes are the library's: a joint angle is its link's planar angle
+    theta2, theta4 = st.x[:, chain.v_index("crank")], st.x[:, chain.v_index("rocker")]
+    sigma = next(
+        s
+        for s in (1, -1)
+        if abs(math.remainder(float(ref.positions(fb, theta2[:1], s)[1][0] - theta4[0]), 2 * math.pi)) < 1e-9
+    )
+    T2 = ref.crank_torque(fb, theta2, st.v[:, 0], st.a[:, 0], sigma, (0.0, -P.g))
+    assert np.max(np.abs(T2)) > 0.1  # a real load (0.37-0.6 N m)
+    np.testing.assert_allclose(forces.u[:, 0], T2, atol=1e-8)
+
+
+def test_a_loop_that_cannot_close_names_the_loop_and_its_gap():
+    chain = load_closed_chain(straight_fourbar(coupler=0.05), assemble=True)  # a coupler too short to reach
+    with pytest.raises(ClosureError, match=r"loop 'C' is \d\.\d+e-\d+ m open"):
+        trajectory_inverse_dynamics(chain, motion(*crank_law()[:1], T, crank_law()[1]))

@@ -15,11 +15,10 @@ import pinocchio as pin
 
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
-from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
+from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, from_q, to_q
 from pus3sp.closedchain.linalg import (
     complement,
     newton_steps,
-    project_out,
     pseudo_inverse,
     redundant_directions,
     row_rank,
@@ -43,6 +42,8 @@ MAX_NEWTON = 30
 
 
 MAX_POLISH = 4
+#: Levenberg-Marquardt steps allowed to bring a far configuration near the closure (self-assembly).
+MAX_DAMPED = 500
 
 
 #: Levi-Civita tensor as a (3, 9) matrix: (p @ NEG_EPS).reshape(3, 3) is the cross-product matrix of p.
@@ -134,17 +135,29 @@ class ClosureSolver:
         return newton_steps(kin.J[:, :, self.dep], kin.phi if phi is None else phi, self.blocks)
 
     def redundant_count(self, J: np.ndarray) -> int:
-        """How many loop rows are redundant (to within ``tol.redundancy``), judged once, at J (nc, nv) of the
-        first configuration the solver meets."""
+        """How many loop rows are redundant (to within ``tol.redundancy``), judged once: nc minus the largest
+        rank of J over the first configuration the solver meets (J (nc, nv)) and three configurations drawn
+        around the chain's neutral one (a start pose may be singular: all links in line)."""
         if self.n_redundant is None:
-            self.n_redundant = self.L.nc - row_rank(J, self.redundancy)
+            rng = np.random.default_rng(0)
+            L = self.L
+            x0 = from_q(L, pin.neutral(self.chain.model)[None])[0]
+            trials = x0 + rng.uniform(-0.5, 0.5, (3, L.nv))
+            Js = [J, *self.evaluate(trials)[2].J]
+            self.n_redundant = L.nc - max(row_rank(Jk, self.redundancy) for Jk in Js)
         return self.n_redundant
 
     def meetable(self, phi: np.ndarray, J: np.ndarray) -> np.ndarray:
-        """The residuals phi (..., nc) without their components along the redundant row directions of J
-        (..., nc, nv): what Newton can and must drive to zero."""
+        """The residuals phi (..., nc) without what lies along the redundant row directions of J (..., nc, nv)
+        and is within the data's round-off (``tol.redundancy`` of the mechanism's size): what Newton can and
+        must drive to zero. A larger residual along those directions is a real gap and stays."""
         r = self.redundant_count(J.reshape(-1, *J.shape[-2:])[0])
-        return project_out(redundant_directions(J, r), phi) if r else phi
+        if not r:
+            return phi
+        R = redundant_directions(J, r)
+        along = np.einsum("...ir,...i->...r", R, phi)
+        along = np.where(np.abs(along) <= self.redundancy * self.L.scale, along, 0.0)
+        return phi - np.einsum("...ir,...r->...i", R, along)
 
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
@@ -169,6 +182,50 @@ class ClosureSolver:
             f"{where}: the chosen joints do not determine the state: the loop Jacobian of the dependent "
             f"joints is singular (cond = {cond:.3e}) at max |phi| = {res:.3e}"
         )
+
+    def damped(self, x0: np.ndarray, where: str, max_iter: int = MAX_DAMPED) -> np.ndarray:
+        """Levenberg-Marquardt on the dependent coordinates from x0 (nv,) (the independent ones held): far from
+        the closure, where Newton's steps overshoot (a file whose pose does not close its loops). Each step
+        solves (J_d^T J_d + mu I) dx = -J_d^T phi; mu shrinks after a step that reduces |phi| and grows after
+        one that does not. Returns the configuration reached once max |phi| is within 1e-6 of the mechanism's
+        size (Newton finishes from there), or raises.
+
+        Raises:
+            ClosureError: no such configuration within ``max_iter`` steps, naming the loop with the largest gap.
+        """
+        x = x0.copy()
+        phi, J = self.evaluate_one(x)
+        phi = self.meetable(phi, J)
+        cost = float(phi @ phi)
+        Jd = J[:, self.dep]
+        mu = 1e-3 * max(float(np.max(np.einsum("ij,ij->j", Jd, Jd))), 1e-12)
+        coarse = 1e-6 * self.L.scale
+        for _ in range(max_iter):
+            if float(np.abs(phi).max()) <= coarse:
+                return x
+            Jd = J[:, self.dep]
+            H = Jd.T @ Jd
+            H[np.diag_indices_from(H)] += mu
+            dx = np.linalg.solve(H, -Jd.T @ phi)
+            x_try = x.copy()
+            x_try[self.dep] += dx
+            phi_t, J_t = self.evaluate_one(x_try)
+            phi_t = self.meetable(phi_t, J_t)
+            cost_t = float(phi_t @ phi_t)
+            if cost_t < cost:
+                x, phi, J, cost, mu = x_try, phi_t, J_t, cost_t, max(mu / 3.0, 1e-15)
+            else:
+                mu *= 4.0
+                if mu > 1e15:
+                    break
+        raise ClosureError(f"{where}: the loops cannot be closed from here: {self.worst_gap(phi)}")
+
+    def worst_gap(self, phi: np.ndarray) -> str:
+        """Which loop has the largest residual in phi (nc,), and how large it is."""
+        L = self.L
+        k = int(np.argmax([np.abs(phi[L.lin_rows[i]]).max() for i in range(L.K)]))
+        name = self.chain.loops[k].name
+        return f"loop {name!r} is {float(np.linalg.norm(phi[L.lin_rows[k]])):.3e} m open"
 
     def newton(
         self, x0: np.ndarray, v_ind: np.ndarray, where: str, accept: float = 0.0, max_iter: int = MAX_NEWTON

@@ -163,8 +163,9 @@ def closure_near(
 
 
 def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
-    """The first sample from the start configuration: directly, else by moving the independent joints
-    there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
+    """The first sample from the start configuration: by Newton directly; else from where Levenberg-Marquardt
+    brings it near the closure (a start whose loops are open: self-assembly); else by moving the independent
+    joints there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
     ind, where = solver.ind, sample_label(motion, 0)
     x_ind, v_ind = motion.q[0], motion.v[0]
     x0 = start.copy()
@@ -173,6 +174,10 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
         return solver.newton(x0, v_ind, where)
     except ClosureError as first_error:
         error = first_error
+    try:
+        return solver.newton(solver.damped(x0, where), v_ind, where)
+    except ClosureError as damped_error:
+        error = damped_error
     for steps in (4, 16, 64):
         x = start.copy()
         try:

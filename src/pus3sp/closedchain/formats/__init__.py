@@ -14,6 +14,7 @@ writer's public names are re-exported here.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -122,7 +123,11 @@ def format_of_text(text: str) -> str:
 
 
 def load_closed_chain(
-    urdf: str | Path, *, reference_q: np.ndarray | None = None, tolerance: float = CLOSURE_TOLERANCE_M
+    urdf: str | Path,
+    *,
+    reference_q: np.ndarray | None = None,
+    tolerance: float = CLOSURE_TOLERANCE_M,
+    assemble: bool = False,
 ) -> ClosedChain:
     """Load a URDF (a path, or the URDF text itself) with its loop closures.
 
@@ -135,6 +140,10 @@ def load_closed_chain(
         reference_q: configuration at which the cut frames must coincide, shape (nq,);
             default ``pin.neutral(model)`` (the URDF's zero: an assembled pose by convention).
         tolerance: largest accepted gap between the two sides of a cut at ``reference_q`` [m].
+        assemble: accept a file whose pose does not close its loops: the engine assembles the chain at the
+            first sample of a motion (Newton, then Levenberg-Marquardt on the dependent joints, from the
+            file's pose or a given ``q0``; :func:`~pus3sp.closedchain.assembly.closure_gaps` measures the
+            file's gaps).
 
     Raises:
         URDFError: malformed URDF, a closure naming a missing link, an unsupported loop type,
@@ -143,7 +152,7 @@ def load_closed_chain(
     text = read_text(urdf)
     source = None if not isinstance(urdf, Path) and "<" in str(urdf) else str(urdf)
     try:
-        return _READERS[format_of_text(text)].load(urdf, text, reference_q, tolerance)
+        return _READERS[format_of_text(text)].load(urdf, text, reference_q, math.inf if assemble else tolerance)
     except URDFError as exc:
         if source is None or source in str(exc):
             raise
