@@ -161,37 +161,43 @@ def test_urdf_and_mjcf_texts_dispatch_to_their_readers_and_give_the_same_chain(u
         assert other.actuated == from_urdf.actuated
 
 
-def test_the_registry_holds_urdf_and_mjcf_and_takes_a_new_format():
-    assert {n: r.root for n, r in readers().items()} == {"urdf": "robot", "mjcf": "mujoco"}
+def test_the_registry_holds_urdf_mjcf_and_sdf_and_takes_a_new_format():
+    assert {n: r.root for n, r in readers().items()} == {"urdf": "robot", "mjcf": "mujoco", "sdf": "sdf"}
     four_bar = load_closed_chain(fourbar_urdf(FourBarParams()))
     seen = []
 
-    def read_sdf(src, text, reference_q, tolerance):
+    def read_scene(src, text, reference_q, tolerance):
         seen.append((src, text, reference_q, tolerance))
         return four_bar
 
-    sdf = '<?xml version="1.0"?>\n<!-- a comment -->\n<sdf version="1.9"><model name="m"/></sdf>'
-    assert xml_root_tag(sdf) == "sdf" and format_of_text(sdf) == "urdf"  # unclaimed: the default reader
-    register_reader(Reader("sdf", root="sdf", load=read_sdf))
+    scene = '<?xml version="1.0"?>\n<!-- a comment -->\n<scene version="1.0"><model name="m"/></scene>'
+    assert xml_root_tag(scene) == "scene" and format_of_text(scene) == "urdf"  # unclaimed: the default reader
+    register_reader(Reader("scene", root="scene", load=read_scene))
     try:
         with pytest.raises(InputError, match="registered already"):
-            register_reader(Reader("sdf", root="other", load=read_sdf))
-        assert load_closed_chain(sdf, tolerance=1e-6) is four_bar
-        assert seen == [(sdf, sdf, None, 1e-6)]
+            register_reader(Reader("scene", root="other", load=read_scene))
+        with pytest.raises(InputError, match="registered already"):
+            register_reader(Reader("other", root="sdf", load=read_scene))
+        assert load_closed_chain(scene, tolerance=1e-6) is four_bar
+        assert seen == [(scene, scene, None, 1e-6)]
     finally:
-        unregister_reader("sdf")
-    assert sorted(readers()) == ["mjcf", "urdf"]
-    with pytest.raises(ModelError, match=r"root element is <sdf>, expected <robot>"):
-        load_closed_chain(sdf)
+        unregister_reader("scene")
+    assert sorted(readers()) == ["mjcf", "sdf", "urdf"]
+    with pytest.raises(ModelError, match=r"root element is <scene>, expected <robot>"):
+        load_closed_chain(scene)
 
 
 def test_a_path_in_an_unreadable_or_unknown_format_names_itself(tmp_path):
-    path = tmp_path / "model.sdf"
-    path.write_text('<sdf version="1.9"/>', encoding="utf-8")
-    with pytest.raises(ModelError, match=rf"^{path!s}: root element is <sdf>, expected <robot>"):
+    path = tmp_path / "model.scene"
+    path.write_text('<scene version="1.0"/>', encoding="utf-8")
+    with pytest.raises(ModelError, match=rf"^{re.escape(str(path))}: root element is <scene>, expected <robot>"):
         load_closed_chain(path)
     with pytest.raises(ModelError, match="cannot read URDF file"):
         load_closed_chain(tmp_path / "missing.urdf")
+    sdf = tmp_path / "model.sdf"
+    sdf.write_text('<sdf version="1.9"/>', encoding="utf-8")
+    with pytest.raises(ModelError, match=rf"^{re.escape(str(sdf))}, line 1: <sdf>: holds 0 <model> elements"):
+        load_closed_chain(sdf)
 
 
 # --- (c) layering: no private names across modules, the chain knows no format, sizes ---------------------

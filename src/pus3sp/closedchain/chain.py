@@ -51,6 +51,30 @@ class LoopJoint:
 
 
 @dataclass(frozen=True)
+class JointDynamics:
+    """The passive elements a model file declares on one joint (SDF ``<axis><dynamics>``).
+
+    Recorded, not applied: the inverse dynamics does not add these forces (pass them as ``tau_known``
+    if they are wanted). The damping and friction of a tree joint are also on the Pinocchio model
+    (``model.damping``, ``model.friction``): the engine reads neither; the MJCF writer carries them
+    to MuJoCo's joints.
+
+    Attributes:
+        joint: the joint's name (a tree joint, or a cut: a loop's name).
+        damping: viscous damping [N m s/rad or N s/m].
+        friction: static (Coulomb) friction [N m or N].
+        spring_stiffness: spring stiffness [N m/rad or N/m].
+        spring_reference: the joint value at which the spring exerts no force [rad or m].
+    """
+
+    joint: str
+    damping: float = 0.0
+    friction: float = 0.0
+    spring_stiffness: float = 0.0
+    spring_reference: float = 0.0
+
+
+@dataclass(frozen=True)
 class ClosedChain:
     """A Pinocchio model with its loop closures. Treat the Pinocchio objects as read-only.
 
@@ -61,6 +85,10 @@ class ClosedChain:
         constraints: one CONTACT_3D RigidConstraintModel per loop, same order.
         actuated: names of the actuated joints (from ``<transmission>``), in URDF order.
         urdf_text: the URDF this was built from.
+        passive: the joints' passive elements the file declares (:class:`JointDynamics`; recorded, not
+            applied), in file order; empty for a format that has none (URDF).
+        missing_meshes: the meshes the file names that were not found (their visuals are left out), as
+            written in the file.
     """
 
     model: pin.Model
@@ -69,6 +97,8 @@ class ClosedChain:
     constraints: tuple[pin.RigidConstraintModel, ...]
     actuated: tuple[str, ...]
     urdf_text: str
+    passive: tuple[JointDynamics, ...] = ()
+    missing_meshes: tuple[str, ...] = ()
 
     @property
     def nc(self) -> int:

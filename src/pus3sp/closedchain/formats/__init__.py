@@ -3,8 +3,9 @@
 :func:`load_closed_chain` reads a path or a text in any registered format, told from the text's XML
 root element (:func:`~pus3sp.closedchain.formats.sniff.xml_root_tag`): ``<robot>`` is URDF
 (:mod:`~pus3sp.closedchain.formats.urdf`), ``<mujoco>`` MJCF
-(:mod:`~pus3sp.closedchain.formats.mjcf_read`); anything else goes to the default reader, URDF,
-which names what it expected. A new format is one :func:`register_reader` call::
+(:mod:`~pus3sp.closedchain.formats.mjcf_read`), ``<sdf>`` SDF (:mod:`~pus3sp.closedchain.formats.sdf`);
+anything else goes to the default reader, URDF, which names what it expected. A new format is one
+:func:`register_reader` call::
 
     register_reader(Reader("sdf", root="sdf", load=read_sdf))   # read_sdf(src, text, reference_q, tolerance)
 
@@ -43,6 +44,15 @@ from pus3sp.closedchain.formats.mjcf_write import (
     Regularised,
     chain_to_mjcf,
     regularise_inertias,
+)
+from pus3sp.closedchain.formats.sdf import (
+    MODEL_PATH_VARIABLE,
+    SdfAsUrdf,
+    chain_from_sdf_text,
+    load_closed_chain_sdf,
+    model_search_path,
+    resolve_model_uri,
+    sdf_to_urdf,
 )
 from pus3sp.closedchain.formats.sniff import xml_root_tag
 from pus3sp.closedchain.formats.urdf import chain_from_urdf_text, read_actuated_joints, read_loop_joints, read_text
@@ -128,7 +138,9 @@ def load_closed_chain(
 
     An MJCF document (root element ``<mujoco>``, a path or the text) is read by
     :func:`~pus3sp.closedchain.formats.mjcf_read.load_closed_chain_mjcf` instead (connect/weld
-    equalities as loops); any other registered format by its reader (:func:`register_reader`).
+    equalities as loops), an SDF (``<sdf>``) by :func:`~pus3sp.closedchain.formats.sdf.chain_from_sdf_text`
+    (ball/fixed joints closing loops as cuts); any other registered format by its reader
+    (:func:`register_reader`).
 
     Args:
         urdf: path to a ``.urdf`` (or MJCF) file, or the XML text.
@@ -158,8 +170,16 @@ def _load_mjcf(src: str | Path, text: str, reference_q: np.ndarray | None, toler
     return load_closed_chain_mjcf(src, reference_q=reference_q, tolerance=tolerance)
 
 
+def _load_sdf(src: str | Path, text: str, reference_q: np.ndarray | None, tolerance: float) -> ClosedChain:
+    if not isinstance(src, Path) and "<" in str(src):  # the text itself: meshes from the current folder
+        return chain_from_sdf_text(text, reference_q=reference_q, tolerance=tolerance)
+    path = Path(src)
+    return chain_from_sdf_text(text, source=str(src), folder=path.parent, reference_q=reference_q, tolerance=tolerance)
+
+
 register_reader(Reader("urdf", root="robot", load=_load_urdf))
 register_reader(Reader("mjcf", root="mujoco", load=_load_mjcf))
+register_reader(Reader("sdf", root="sdf", load=_load_sdf))
 
 __all__ = [
     "CONTACT_OF_EQUALITY",
@@ -170,6 +190,7 @@ __all__ = [
     "MIN_BODY_INERTIA",
     "MIN_BODY_MASS",
     "MJ_MINVAL",
+    "MODEL_PATH_VARIABLE",
     "NUMERIC_ATTRIBUTES",
     "RESERVED_BODY_NAMES",
     "ChainLoader",
@@ -177,14 +198,18 @@ __all__ = [
     "MjcfEquality",
     "Reader",
     "Regularised",
+    "SdfAsUrdf",
     "Side",
+    "chain_from_sdf_text",
     "chain_from_urdf_text",
     "chain_to_mjcf",
     "format_of_text",
     "is_mjcf_text",
     "load_closed_chain",
     "load_closed_chain_mjcf",
+    "load_closed_chain_sdf",
     "mjcf_joint_locks",
+    "model_search_path",
     "parser_constraint_mismatches",
     "read_actuated_joints",
     "read_loop_joints",
@@ -194,6 +219,8 @@ __all__ = [
     "readers",
     "register_reader",
     "regularise_inertias",
+    "resolve_model_uri",
+    "sdf_to_urdf",
     "unregister_reader",
     "xml_root_tag",
 ]
