@@ -10,10 +10,8 @@ its springs and dampers, its meshes. The errors name the file, the element and t
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
-import site
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -38,6 +36,7 @@ from pus3sp.errors import ModelError
 from pus3sp.library import FourBarParams, build_fourbar
 from pus3sp.library.planar import AXIS
 from pus3sp.library.urdf import bar_inertia
+from robot_files import cassie_path
 
 P = FourBarParams()
 JOINTS = ("crank", "coupler", "rocker")
@@ -55,8 +54,6 @@ JOINT_TURNS = {
     "rocker": (0.9, -0.2, 0.3),
     "C": (0.1, 0.7, -1.2),
 }
-
-CASSIE = Path("cmeel.prefix/share/example-robot-data/robots/cassie_description/robots/cassie_v2.sdf")
 
 
 def _se3(rpy, xyz) -> pin.SE3:
@@ -261,20 +258,9 @@ def test_an_sdf_file_loads_by_its_path_and_names_itself_in_errors(tmp_path):
 # -- Cassie (example-robot-data) ------------------------------------------------------------------
 
 
-def _cassie_path() -> Path | None:
-    roots = set(site.getsitepackages())
-    spec = importlib.util.find_spec("cmeel")
-    if spec is not None and spec.submodule_search_locations:
-        roots |= {str(Path(p).parent) for p in spec.submodule_search_locations}
-    for root in sorted(roots):
-        if (Path(root) / CASSIE).is_file():
-            return Path(root) / CASSIE
-    return None
-
-
 @pytest.fixture(scope="module")
 def cassie_file():
-    path = _cassie_path()
+    path = cassie_path()
     if path is None:
         pytest.skip("example-robot-data's cassie_v2.sdf is not installed")
     return path

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
-from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, from_q, to_q
+from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
 from pus3sp.closedchain.linalg import (
     complement,
     newton_steps,
@@ -135,16 +135,12 @@ class ClosureSolver:
         return newton_steps(kin.J[:, :, self.dep], kin.phi if phi is None else phi, self.blocks)
 
     def redundant_count(self, J: np.ndarray) -> int:
-        """How many loop rows are redundant (to within ``tol.redundancy``), judged once: nc minus the largest
-        rank of J over the first configuration the solver meets (J (nc, nv)) and three configurations drawn
-        around the chain's neutral one (a start pose may be singular: all links in line)."""
+        """How many loop rows are redundant (to within ``tol.redundancy``), judged once, at J (nc, nv) of the
+        first configuration the solver meets. A loop left open there can only show more rank (an actuator
+        above both sides of a cut has a column only while the cut is open), and a singular start pose less,
+        which costs nothing: only a residual within the data's round-off is forgiven along these rows."""
         if self.n_redundant is None:
-            rng = np.random.default_rng(0)
-            L = self.L
-            x0 = from_q(L, pin.neutral(self.chain.model)[None])[0]
-            trials = x0 + rng.uniform(-0.5, 0.5, (3, L.nv))
-            Js = [J, *self.evaluate(trials)[2].J]
-            self.n_redundant = L.nc - max(row_rank(Jk, self.redundancy) for Jk in Js)
+            self.n_redundant = self.L.nc - row_rank(J, self.redundancy)
         return self.n_redundant
 
     def meetable(self, phi: np.ndarray, J: np.ndarray) -> np.ndarray:

@@ -1,0 +1,185 @@
+"""Agility's Cassie straight from example-robot-data's SDF: a real robot through the whole engine.
+
+The 22 tree joints are closed by four ball joints; the two plantar loops are planar four-bars (one
+redundant row each; the right one planar only to the file's rounding, 5.6e-8 rad). With the pelvis held,
+the chain has 12 degrees of freedom: the 10 motors and the two knee-shin springs, which a rigid robot must
+hold with a force of their own (the file's springs act in a later step), so all 12 are solved for.
+
+The checks use Pinocchio alone, not the code under test: the balance S^T u + J^T lambda = RNEA(q, v, a)
+solved by numpy's least squares with the constraint Jacobian Pinocchio builds from the chain's
+RigidConstraintModels (calc, then getConstraintsJacobian); the closure measured on Pinocchio's joint
+placements; and the power balance sum u q' = d(T + V)/dt with Pinocchio's energies.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from closedchain_reference import power_balance_errors
+from pus3sp.cli import main
+from pus3sp.closedchain import JointMotion, load_closed_chain, trajectory_inverse_dynamics
+from pus3sp.errors import ModelError
+from robot_files import cassie_path
+
+MOTORS = tuple(
+    f"{side}-{j}" for side in ("left", "right") for j in ("roll-op", "yaw-op", "pitch-op", "knee-op", "foot-op")
+)
+SPRINGS = ("left-knee-shin-joint", "right-knee-shin-joint")
+INDEPENDENT = MOTORS + SPRINGS
+#: A squat over 2 s: the hips pitch 0.4 rad, the knees bend 0.7 rad, the feet turn 0.03 rad (the plantar
+#: four-bar has a branch point at foot-op = -0.02 rad from the file's pose: the motion stays on one side).
+SQUAT = {"pitch-op": 0.4, "knee-op": -0.7, "foot-op": 0.03}
+H = 0.01
+T = np.arange(0.0, 2.0 + H / 2, H)
+
+
+def squat(t: np.ndarray):
+    t = np.asarray(t, dtype=float)[:, None]
+    w = math.pi
+    amp = np.array([SQUAT.get(name.split("-", 1)[1], 0.0) for name in INDEPENDENT])
+    return amp * 0.5 * (1 - np.cos(w * t)), amp * 0.5 * w * np.sin(w * t), amp * 0.5 * w * w * np.cos(w * t)
+
+
+@pytest.fixture(scope="module")
+def cassie_file():
+    path = cassie_path()
+    if path is None:
+        pytest.skip("example-robot-data's cassie_v2.sdf is not installed")
+    return path
+
+
+@pytest.fixture(scope="module")
+def cassie(cassie_file):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return load_closed_chain(cassie_file)
+
+
+@pytest.fixture(scope="module")
+def forces(cassie):
+    return trajectory_inverse_dynamics(cassie, JointMotion.from_function(INDEPENDENT, T, squat), unknown=INDEPENDENT)
+
+
+def test_every_cassie_actuator_force_is_a_number_and_the_run_is_valid(forces):
+    assert np.all(np.isfinite(forces.u)) and forces.is_valid()
+    assert not forces.singularities and np.all(forces.singular == "")
+
+
+def test_cassie_forces_equal_pinocchios_balance_solved_by_least_squares(cassie, forces):
+    """u from numpy's lstsq of [S^T J^T] x = RNEA(q, v, a), J from Pinocchio's constraint datas: the cut
+    forces along the plantar normals are not determined (min-norm), the actuator forces are, so both
+    solves give the same u to the conditioning's round-off; 1e-6 of the peak is the promise."""
+    model = cassie.model
+    data = model.createData()
+    cms, cds = cassie.constraint_list(), cassie.create_constraint_datas()
+    st = forces.states
+    idx = cassie.v_indices(forces.unknown)
+    S = np.zeros((idx.size, model.nv))
+    S[np.arange(idx.size), idx] = 1.0
+    peak = float(np.max(np.abs(forces.u)))
+    worst = 0.0
+    for n in range(0, len(st), 10):
+        pin.computeJointJacobians(model, data, st.q[n])
+        for cm, cd in zip(cms, cds):
+            cm.calc(model, data, cd)
+        J = pin.getConstraintsJacobian(model, data, cms, cds)
+        tau = pin.rnea(model, data, st.q[n], st.v[n], st.a[n])
+        x = np.linalg.lstsq(np.hstack([S.T, J.T]), tau, rcond=None)[0]
+        worst = max(worst, float(np.max(np.abs(x[: idx.size] - forces.u[n]))))
+    assert peak > 1.0  # the premise: the squat loads the motors (up to 6 N m)
+    assert worst <= 1e-6 * peak
+
+
+def test_cassie_states_close_every_loop_on_pinocchios_placements(cassie, forces):
+    """The cut points from Pinocchio's forward kinematics coincide to the file's precision (the right
+    plantar loop is planar only to its rounding: its out-of-plane gap is the data's, ~1e-11 m here)."""
+    model = cassie.model
+    data = model.createData()
+    worst = 0.0
+    for q in forces.states.q[::10]:
+        pin.forwardKinematics(model, data, q)
+        for c in cassie.constraints:
+            gap = (data.oMi[c.joint1_id] * c.joint1_placement).translation - (
+                data.oMi[c.joint2_id] * c.joint2_placement
+            ).translation
+            worst = max(worst, float(np.linalg.norm(gap)))
+    assert worst <= 1e-9
+
+
+def test_cassie_motor_power_is_the_rate_of_its_mechanical_energy(forces):
+    """sum u q' = d(T + V)/dt by a fourth-order difference of Pinocchio's energies at 10 ms and 20 ms steps:
+    the mismatch is truncation (it shrinks with the step) against powers of about 5 W."""
+    fine, coarse = power_balance_errors(forces, H)
+    assert fine <= 1e-4 and fine <= coarse / 4
+
+
+def test_ten_motors_for_the_twelve_degrees_of_freedom_are_refused_never_answered(cassie):
+    motion = JointMotion.from_function(INDEPENDENT, T[:5], squat)
+    with pytest.raises(ModelError, match=r"mobility 12, but only 10 generalized force"):
+        trajectory_inverse_dynamics(cassie, motion, unknown=MOTORS)
+
+
+def _write_motion(path, t):
+    q, v, a = squat(t)
+    names = ["t_s", *(f"{k}_{j}" for k in ("q", "v", "a") for j in INDEPENDENT)]
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for n in range(t.size):
+            w.writerow([repr(float(t[n])), *(repr(float(x)) for x in np.concatenate([q[n], v[n], a[n]]))])
+    return path
+
+
+def test_closed_chain_runs_cassie_from_its_sdf_with_every_torque_written(cassie_file, tmp_path):
+    motion = _write_motion(tmp_path / "squat.csv", T[::5])
+    out = tmp_path / "out"
+    code = main(
+        [
+            "closed-chain",
+            "--model",
+            str(cassie_file),
+            "--motion",
+            str(motion),
+            "--actuated",
+            ",".join(INDEPENDENT),
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    with open(out / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    for name in INDEPENDENT:
+        assert all(math.isfinite(float(r[f"tau_{name}"])) for r in rows), name
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["valid"] is True and summary["singularities"] == []
+    assert summary["model"] == str(cassie_file)
+
+
+def test_closed_chain_refuses_cassie_with_its_ten_motors_alone(cassie_file, tmp_path, capsys):
+    motion = _write_motion(tmp_path / "squat.csv", T[::20])
+    code = main(
+        [
+            "closed-chain",
+            "--model",
+            str(cassie_file),
+            "--motion",
+            str(motion),
+            "--actuated",
+            ",".join(MOTORS),
+            "--independent",
+            ",".join(INDEPENDENT),
+            "--out",
+            str(tmp_path / "out"),
+        ]
+    )
+    assert code == 2
+    assert "mobility 12" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
