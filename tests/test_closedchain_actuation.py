@@ -226,3 +226,55 @@ def test_a_loop_that_cannot_close_names_the_loop_and_its_gap():
     chain = load_closed_chain(straight_fourbar(coupler=0.05), assemble=True)  # a coupler too short to reach
     with pytest.raises(ClosureError, match=r"loop 'C' is \d\.\d+e-\d+ m open"):
         trajectory_inverse_dynamics(chain, motion(*crank_law()[:1], T, crank_law()[1]))
+
+
+def _closed_chain_cli(urdf_text: str, tmp_path, *extra: str) -> dict:
+    from pus3sp.cli import main
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    urdf = tmp_path / "m.urdf"
+    urdf.write_text(urdf_text, encoding="utf-8")
+    t = np.linspace(0.0, 0.5, 26)
+    q, v, a = periodic_law(["crank"], [0.3], omega=2 * math.pi, offset=[math.pi / 3])(t)
+    rows = ["t_s,q_crank,v_crank,a_crank"] + [
+        ",".join(repr(float(c)) for c in (t[k], q[k, 0], v[k, 0], a[k, 0])) for k in range(t.size)
+    ]
+    (tmp_path / "m.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    args = ["closed-chain", "--model", str(urdf), "--motion", str(tmp_path / "m.csv"), "--out", str(out), *extra]
+    assert main(args) == 0
+    import json
+
+    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+
+
+def test_the_command_assembles_an_open_file_and_reports_the_mode_it_took(tmp_path):
+    summary = _closed_chain_cli(straight_fourbar(), tmp_path)
+    assembly = summary["assembly"]
+    # at the file's pose C on the coupler is at a + b = 0.54 m, on the rocker at d + c = 0.70 m: 0.16 m apart
+    assert assembly["file_pose_gap_m"] == pytest.approx(0.16, abs=1e-12)
+    assert assembly["start"] == "the file's pose" and set(assembly["first_sample_joints"]) == {
+        "crank",
+        "coupler",
+        "rocker",
+    }
+    assert summary["valid"] is True
+
+
+def test_initial_joint_values_choose_the_other_assembly_mode(tmp_path):
+    """The two modes of the four-bar at the first crank angle (Norton's two roots): started near the one the
+    file's pose does not reach, the run takes it."""
+    import fourbar_reference as ref
+
+    first = _closed_chain_cli(straight_fourbar(), tmp_path / "a")["assembly"]["first_sample_joints"]
+    fb = ref.FourBar(P.crank.length, P.coupler.length, P.rocker.length, P.ground, (1, 1, 1), (0, 0, 0), (0, 0, 0))
+    theta2 = np.array([math.pi / 3])
+    modes = {s: ref.positions(fb, theta2, s) for s in (1, -1)}
+    taken = min(modes, key=lambda s: abs(math.remainder(float(modes[s][1][0]) - first["rocker"], 2 * math.pi)))
+    t3, t4 = (float(x[0]) for x in modes[-taken])
+    initial = tmp_path / "initial.csv"
+    # the coupler's joint angle is its planar angle relative to the crank's
+    initial.write_text(f"q_coupler,q_rocker\n{t3 - math.pi / 3 + 0.05!r},{t4 + 0.05!r}\n", encoding="utf-8")
+    second = _closed_chain_cli(straight_fourbar(), tmp_path / "b", "--initial", str(initial))["assembly"]
+    assert abs(math.remainder(second["first_sample_joints"]["rocker"] - t4, 2 * math.pi)) < 1e-9
+    assert second["start"] == str(initial)

@@ -577,6 +577,14 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         "<transmission>, MJCF motors); needed where the file declares none (SDF)",
     )
     p.add_argument(
+        "--initial",
+        metavar="FILE",
+        default=None,
+        help="a CSV with a header of q_<joint> columns (any joints) and one row of their values [rad or m]: "
+        "the configuration the first sample is assembled from (default: the file's pose), to choose the "
+        "assembly mode",
+    )
+    p.add_argument(
         "--gravity",
         type=_finite_float,
         nargs=3,

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
-from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, to_q
+from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, coordinate_rates, retract, to_q
 from pus3sp.closedchain.linalg import (
     complement,
     newton_steps,
@@ -134,6 +134,18 @@ class ClosureSolver:
         where J_dep is singular)."""
         return newton_steps(kin.J[:, :, self.dep], kin.phi if phi is None else phi, self.blocks)
 
+    def moved(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """The configuration (nv,) reached from x by the step dx (n_dep,) of the dependent coordinates."""
+        if self.L.lie:
+            return retract(self.L, x[None], self.dep, dx[None])[0]
+        out = x.copy()
+        out[self.dep] += dx
+        return out
+
+    def rates(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """x' (nv,) for the velocities v (nv,) at x (:func:`~pus3sp.closedchain.layout.coordinate_rates`)."""
+        return coordinate_rates(self.L, x[None], v[None])[0] if self.L.lie else v
+
     def redundant_count(self, J: np.ndarray) -> int:
         """How many loop rows are redundant (to within ``tol.redundancy``), judged once, at J (nc, nv) of the
         first configuration the solver meets. A loop left open there can only show more rank (an actuator
@@ -203,8 +215,7 @@ class ClosureSolver:
             H = Jd.T @ Jd
             H[np.diag_indices_from(H)] += mu
             dx = np.linalg.solve(H, -Jd.T @ phi)
-            x_try = x.copy()
-            x_try[self.dep] += dx
+            x_try = self.moved(x, dx)
             phi_t, J_t = self.evaluate_one(x_try)
             phi_t = self.meetable(phi_t, J_t)
             cost_t = float(phi_t @ phi_t)
@@ -250,12 +261,11 @@ class ClosureSolver:
             if res <= self.target:
                 return x, v_dep
             if accept > 0.0 and float(np.abs(dx).max()) <= accept:
-                x[self.dep] += dx
+                x = self.moved(x, dx)
                 return x, v_dep
             step = 1.0
             while True:
-                x_try = x.copy()
-                x_try[self.dep] += step * dx
+                x_try = self.moved(x, step * dx)
                 phi_t, J_t = self.evaluate_one(x_try)
                 phi_t = self.meetable(phi_t, J_t)
                 res_t = float(np.abs(phi_t).max())
@@ -326,7 +336,10 @@ def polish(
         x, active, prev = x[keep], active[keep], res[keep]
         finite = np.all(np.isfinite(dx), axis=1)  # a singular J_dep: left to the sequential solve below
         x, active, prev = x[finite], active[finite], prev[finite]
-        x[:, solver.dep] += dx[finite]
+        if solver.L.lie:
+            x = retract(solver.L, x, solver.dep, dx[finite])
+        else:
+            x[:, solver.dep] += dx[finite]
         if not active.size:
             break
     if max_jump is not None:

@@ -114,7 +114,7 @@ def walk(
         xs, vs, ts = list(hist[0][-2:]), list(hist[1][-2:]), list(hist[2][-2:])
         try:
             for i, t in enumerate(times.tolist()):
-                x0 = predict(xs[-2:], vs[-2:], ts[-2:], t)
+                x0 = predict(xs[-2:], [solver.rates(a, b) for a, b in zip(xs[-2:], vs[-2:])], ts[-2:], t)
                 x0[ind] = q_ind[i]
                 x, v_dep = solver.newton(x0, v_ind[i], where, accept=ACCEPT_STEP)
                 if not trusted_step(x - x0, x0 - xs[-1]):

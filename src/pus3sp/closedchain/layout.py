@@ -8,12 +8,19 @@ Sides of the cuts are numbered 2 k (link1 of loop k) and 2 k + 1 (link2).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.lie import (
+    quaternion_of,
+    retract_rotation,
+    rotation_matrix_of,
+    rotation_rate,
+    rotation_vector_of,
+)
 from pus3sp.closedchain.linalg import Blocks
 from pus3sp.errors import ModelError
 
@@ -60,24 +67,49 @@ class Layout:
     pair_ang_rows: np.ndarray
     n_link1: int
     seg: np.ndarray
-    q_of_v: np.ndarray  # (nv,) index in q of each coordinate
+    q_of_v: np.ndarray  # (nv,) index in q of each coordinate of a one-dof joint (-1 for a ball's or free body's)
     rub: np.ndarray  # (nv,) bool: continuous joint stored as (cos, sin) in q
     scale: float  # a length of the mechanism [m] (for round-off floors)
+    # balls and free bodies (pus3sp.closedchain.lie): the x columns (nr, 3) of each rotation vector and the q
+    # indices (nr, 4) of its quaternion; each free body's position columns in x (nf, 3) and in q (nf, 3),
+    # and the rows of rot_x holding its rotation
+    rot_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    rot_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=int))
+    pos_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    pos_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    pos_rot: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def lie(self) -> bool:
+        """Whether the tree has a ball or a free body (their coordinates are not Pinocchio's q)."""
+        return bool(self.rot_x.size)
 
 
 def build_layout(chain: ClosedChain) -> Layout:
     model = chain.model
-    q_of_v = np.zeros(model.nv, dtype=int)
+    q_of_v = np.full(model.nv, -1, dtype=int)
     rub = np.zeros(model.nv, dtype=bool)
+    rot_x, rot_q, pos_x, pos_q, pos_rot = [], [], [], [], []
     for j in range(1, model.njoints):
+        iq, iv, kind = int(model.idx_qs[j]), int(model.idx_vs[j]), model.joints[j].shortname()
+        if kind == "JointModelSpherical":
+            rot_x.append([iv, iv + 1, iv + 2])
+            rot_q.append([iq, iq + 1, iq + 2, iq + 3])
+            continue
+        if kind == "JointModelFreeFlyer":
+            pos_x.append([iv, iv + 1, iv + 2])
+            pos_q.append([iq, iq + 1, iq + 2])
+            pos_rot.append(len(rot_x))
+            rot_x.append([iv + 3, iv + 4, iv + 5])
+            rot_q.append([iq + 3, iq + 4, iq + 5, iq + 6])
+            continue
         if model.nvs[j] != 1:
             raise ModelError(
-                f"joint {model.names[j]!r} ({model.joints[j].shortname()}) has {model.nvs[j]} degrees of "
-                "freedom: the trajectory engine supports one-dof joints (revolute, continuous, prismatic); "
-                "model a free body by a chain of such joints"
+                f"joint {model.names[j]!r} ({kind}) has {model.nvs[j]} degrees of freedom: the engine takes "
+                "one-dof joints (revolute, continuous, prismatic), balls (spherical) and free bodies (free-flyer)"
             )
-        q_of_v[model.idx_vs[j]] = model.idx_qs[j]
-        rub[model.idx_vs[j]] = model.nqs[j] == 2
+        q_of_v[iv] = iq
+        rub[iv] = model.nqs[j] == 2
     K = len(chain.constraints)
     six = np.array([int(c.residualSize()) == 6 for c in chain.constraints], dtype=bool)
     sizes = np.where(six, 6, 3)
@@ -95,7 +127,7 @@ def build_layout(chain: ClosedChain) -> Layout:
     mask = np.zeros((2 * K, model.nv))
     for i, j in enumerate(side_joint.tolist()):
         for s in list(model.supports[j])[1:]:
-            mask[i, model.idx_vs[s]] = 1.0
+            mask[i, model.idx_vs[s] : model.idx_vs[s] + model.nvs[s]] = 1.0
     pairs = [(side, int(c)) for first in (0, 1) for side in range(first, 2 * K, 2) for c in np.flatnonzero(mask[side])]
     pair_side = np.array([p[0] for p in pairs], dtype=int)
     pair_col = np.array([p[1] for p in pairs], dtype=int)
@@ -128,29 +160,80 @@ def build_layout(chain: ClosedChain) -> Layout:
         seg=seg,
         q_of_v=q_of_v,
         rub=rub,
+        rot_x=np.array(rot_x, dtype=int).reshape(-1, 3),
+        rot_q=np.array(rot_q, dtype=int).reshape(-1, 4),
+        pos_x=np.array(pos_x, dtype=int).reshape(-1, 3),
+        pos_q=np.array(pos_q, dtype=int).reshape(-1, 3),
+        pos_rot=np.array(pos_rot, dtype=int),
         scale=scale,
     )
 
 
 def to_q(L: Layout, x: np.ndarray) -> np.ndarray:
-    """Configurations q (M, nq) from joint coordinates x (M, nv) (angles, positions)."""
-    if L.nq == L.nv and not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv)):
+    """Configurations q (M, nq) from joint coordinates x (M, nv) (angles, positions; a ball's or a free body's
+    rotation as a rotation vector, :mod:`~pus3sp.closedchain.lie`)."""
+    if not L.lie and L.nq == L.nv and not np.any(L.rub) and np.array_equal(L.q_of_v, np.arange(L.nv)):
         return x
     q = np.empty((x.shape[0], L.nq))
-    plain = ~L.rub
+    plain = ~L.rub & (L.q_of_v >= 0)
     q[:, L.q_of_v[plain]] = x[:, plain]
     q[:, L.q_of_v[L.rub]] = np.cos(x[:, L.rub])
     q[:, L.q_of_v[L.rub] + 1] = np.sin(x[:, L.rub])
+    for cols, idx in zip(L.rot_x, L.rot_q):
+        q[:, idx] = quaternion_of(x[:, cols])
+    for cols, idx in zip(L.pos_x, L.pos_q):
+        q[:, idx] = x[:, cols]
     return q
 
 
 def from_q(L: Layout, q: np.ndarray) -> np.ndarray:
     """Joint coordinates x (M, nv) from configurations q (M, nq) (continuous joints unwrapped in time)."""
     q = np.atleast_2d(q)
-    x = np.array(q[:, L.q_of_v], dtype=float)
+    if not L.lie:
+        x = np.array(q[:, L.q_of_v], dtype=float)
+    else:
+        x = np.zeros((q.shape[0], L.nv))
+        one = L.q_of_v >= 0
+        x[:, one] = q[:, L.q_of_v[one]]
+        for cols, idx in zip(L.rot_x, L.rot_q):
+            x[:, cols] = rotation_vector_of(q[:, idx])
+        for cols, idx in zip(L.pos_x, L.pos_q):
+            x[:, cols] = q[:, idx]
     if np.any(L.rub):
         x[:, L.rub] = np.unwrap(np.arctan2(q[:, L.q_of_v[L.rub] + 1], q[:, L.q_of_v[L.rub]]), axis=0)
     return x
+
+
+def retract(L: Layout, x: np.ndarray, cols: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """The coordinates (M, nv) reached from x (M, nv) by the velocity-space step dx (M, len(cols)) on the
+    columns cols: added for one-dof joints; for a ball or a free body's rotation exp(theta_new) =
+    exp(theta) exp(d omega), for a free body's position p + R(theta) dv (Pinocchio's local velocities)."""
+    out = x.copy()
+    if not L.lie:
+        out[:, cols] += dx
+        return out
+    dv = np.zeros_like(x)
+    dv[:, cols] = dx
+    one = L.q_of_v >= 0
+    out[:, one] += dv[:, one]
+    for k, pc in enumerate(L.pos_x):
+        out[:, pc] += np.einsum("mij,mj->mi", rotation_matrix_of(x[:, L.rot_x[L.pos_rot[k]]]), dv[:, pc])
+    for rc in L.rot_x:
+        out[:, rc] = retract_rotation(x[:, rc], dv[:, rc])
+    return out
+
+
+def coordinate_rates(L: Layout, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """x' (M, nv) for the velocities v (M, nv) at x: v itself for one-dof joints; Jr^-1(theta) omega for a
+    rotation vector, R(theta) v for a free body's position (what predictions extrapolate x with)."""
+    if not L.lie:
+        return v
+    out = np.array(v, dtype=float)
+    for k, pc in enumerate(L.pos_x):
+        out[:, pc] = np.einsum("mij,mj->mi", rotation_matrix_of(x[:, L.rot_x[L.pos_rot[k]]]), v[:, pc])
+    for rc in L.rot_x:
+        out[:, rc] = rotation_rate(x[:, rc], v[:, rc])
+    return out
 
 
 def coordinate_indices(chain: ClosedChain, joints: Sequence[str], what: str = "independent") -> np.ndarray:

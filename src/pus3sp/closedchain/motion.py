@@ -379,3 +379,35 @@ def read_joint_motion(path: str | Path, independent: tuple[str, ...]) -> JointMo
     motion = JointMotion.from_samples(independent, t, q, v, a)
     errors = DerivativeErrors(err_v, err_a) if np.any(np.isfinite(err_v) | np.isfinite(err_a)) else None
     return JointMotion(motion.joints, motion.t, motion.q, motion.v, motion.a, motion.law, errors)
+
+
+def read_joint_values(path: str | Path) -> dict[str, float]:
+    """The joint values of a one-row CSV table (``q_<joint>`` columns, any subset of the tree's joints, and
+    optionally ``t_s``, which is ignored): joint (or coordinate, ``<joint>_rx`` ...) name -> value [rad or m].
+
+    Raises:
+        InputError: the file cannot be read; MotionError: a column that is not ``q_...``, not exactly one
+            data row, or a cell that is not a finite number (naming the file, its line and column).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {str(path)!r}: {exc}") from None
+    rows = [(k + 1, row) for k, row in enumerate(csv.reader(io.StringIO(text))) if any(c.strip() for c in row)]
+    if len(rows) != 2:
+        raise MotionError(f"{str(path)!r}: expected a header and one row of joint values, found {len(rows)} rows")
+    (_, header), (line, cells) = rows
+    header = [h.strip() for h in header]
+    if len(cells) != len(header):
+        raise MotionError(f"{str(path)!r} line {line}: {len(cells)} cells for {len(header)} columns")
+    out: dict[str, float] = {}
+    for column, cell in zip(header, cells):
+        if column == TIME_COLUMN:
+            continue
+        if not column.startswith("q_") or len(column) < 3:
+            raise MotionError(f"{str(path)!r}: column {column!r} is not q_<joint> (the joints' values [rad or m])")
+        if column[2:] in out:
+            raise MotionError(f"{str(path)!r}: column {column!r} appears twice")
+        out[column[2:]] = _finite(str(path), line, column, cell)
+    return out

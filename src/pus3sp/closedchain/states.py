@@ -16,7 +16,7 @@ the tree; model a free body by a chain of such joints.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,11 +45,11 @@ from pus3sp.closedchain.cuts import (
     point_jacobians,
     point_positions,
 )
-from pus3sp.closedchain.layout import coordinate_indices, from_q, rotations, to_q
+from pus3sp.closedchain.layout import coordinate_indices, coordinate_rates, from_q, rotations, to_q
 from pus3sp.closedchain.linalg import Pseudo, complement, project_out, pseudo_inverse, redundant_directions
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
-from pus3sp.errors import ClosureError, InputError
+from pus3sp.errors import ClosureError, InputError, ModelError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
@@ -195,7 +195,8 @@ def complete_states(
         while n < N - 1:
             m = min(n + step, N - 1)
             while True:
-                x0 = predict(hist[0][-2:], hist[1][-2:], hist[2][-2:], float(motion.t[m]))
+                rates = [solver.rates(a, b) for a, b in zip(hist[0][-2:], hist[1][-2:])]
+                x0 = predict(hist[0][-2:], rates, hist[2][-2:], float(motion.t[m]))
                 x0[ind] = motion.q[m]
                 try:
                     x, v_dep = solver.newton(x0, motion.v[m], sample_label(motion, m), accept=ACCEPT_STEP)
@@ -218,7 +219,8 @@ def complete_states(
                 h[2].append(float(motion.t[m]))
             anchors.append(m)
             n = m
-        guess = hermite_guess(motion, np.array(xs), np.array(vs), np.array(anchors))
+        xa = np.array(xs)
+        guess = hermite_guess(motion, xa, coordinate_rates(L, xa, np.array(vs)), np.array(anchors))
         guess[:, ind] = motion.q
     X, kin = polish(solver, motion, guess, max_jump=None if q_guess is not None else MAX_INTERPOLATION_ERROR)
     pd = pseudo_inverse(kin.J[:, :, dep], solver.blocks)
@@ -400,3 +402,29 @@ def max_row_rank(J: np.ndarray, rtol: float) -> int:
     if s.size == 0:
         return 0
     return int(np.max(np.sum(s > rtol * np.maximum(s[:, :1], np.finfo(float).tiny), axis=1)))
+
+
+def configuration_of(chain: ClosedChain, values: Mapping[str, float]) -> np.ndarray:
+    """A configuration q (nq,): the file's pose with the given joints' values (name -> value [rad or m]; a
+    ball's or free body's coordinates as ``<joint>_rx``, ``_ry``, ``_rz`` (rotation vector) and
+    ``<joint>_x``, ``_y``, ``_z`` (origin)), e.g. to choose the assembly mode a motion starts from.
+
+    Raises:
+        ModelError: a name that is no joint (or coordinate) of the chain, listing the valid ones.
+    """
+    model = chain.model
+    L = chain_layout(chain)
+    x = from_q(L, pin.neutral(model)[None])[0]
+    columns: dict[str, int] = {}
+    for j in range(1, model.njoints):
+        iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
+        if nv == 1:
+            columns[name] = iv
+        else:
+            suffixes = ("rx", "ry", "rz") if nv == 3 else ("x", "y", "z", "rx", "ry", "rz")
+            columns.update({f"{name}_{s}": iv + k for k, s in enumerate(suffixes)})
+    for name, value in values.items():
+        if name not in columns:
+            raise ModelError(f"no joint (or coordinate) named {name!r}; the chain has {sorted(columns)}")
+        x[columns[name]] = float(value)
+    return to_q(L, x[None])[0]

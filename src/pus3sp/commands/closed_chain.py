@@ -39,7 +39,14 @@ def table_columns(forces) -> dict[str, np.ndarray]:
     for i, name in enumerate(forces.unknown):
         cols[f"tau_{name}"] = forces.u[:, i]
     for j in range(1, model.njoints):
-        cols[f"q_{model.names[j]}"] = states.x[:, int(model.idx_vs[j])]
+        iv, nv = int(model.idx_vs[j]), int(model.nvs[j])
+        if nv == 1:
+            cols[f"q_{model.names[j]}"] = states.x[:, iv]
+            continue
+        # a ball: its rotation vector [rad]; a free body: its origin [m] in world axes, then its rotation vector
+        suffixes = ("rx", "ry", "rz") if nv == 3 else ("x", "y", "z", "rx", "ry", "rz")
+        for k, suffix in enumerate(suffixes):
+            cols[f"q_{model.names[j]}_{suffix}"] = states.x[:, iv + k]
     cols["cond"] = forces.cond
     cols["singular"] = forces.singular
     cols["loop_residual_m"] = states.closure_residual[:, 0]
@@ -77,7 +84,9 @@ def _check_cells(cols: dict[str, np.ndarray], forces) -> None:
             raise ModelError(f"column {name} has no value at t = {float(cols['t_s'][k])!r} s on a sample not flagged")
 
 
-def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, motion) -> dict[str, Any]:
+def build_summary(
+    forces, urdf: str, motion_path: str, gravity: np.ndarray, motion, initial: str | None = None
+) -> dict[str, Any]:
     """summary.json of a run: the singular instants (``t_s``, ``kind``, as the case study's), what was
     not determined, the residuals and what made the run."""
     import platform
@@ -126,6 +135,7 @@ def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, moti
         "singularities": singularities,
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
         "unbalanced_samples": int(np.count_nonzero(forces.singular == SingularKind.UNBALANCED.value)),
+        "assembly": _assembly(forces, initial),
         "closure_defect": {
             "position": r(np.max(states.closure_defect[:, 0])) if states.closure_defect is not None else 0.0,
             "meaning": "what loop rows redundant to within the model data's rounding leave of the closure [m]",
@@ -144,6 +154,31 @@ def build_summary(forces, urdf: str, motion_path: str, gravity: np.ndarray, moti
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
+    }
+
+
+def _assembly(forces, initial: str | None) -> dict[str, Any]:
+    """How the first sample was assembled: where from, the file pose's largest loop gap [m], and the
+    assembly mode taken (every joint's value at the first sample [rad or m])."""
+    import pinocchio as pin
+
+    from pus3sp.closedchain.states import states_at
+
+    states = forces.states
+    chain = states.chain
+    model = chain.model
+    at_file = states_at(chain, pin.neutral(model)[None])
+    x = states.x[0]
+    mode: dict[str, float] = {}
+    for j in range(1, model.njoints):
+        iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
+        for k in range(nv):
+            mode[name if nv == 1 else f"{name}_{k}"] = float(f"{float(x[iv + k]):.12g}")
+    gap = float(np.max(np.abs(at_file.phi))) if at_file.phi is not None else 0.0
+    return {
+        "start": initial or "the file's pose",
+        "file_pose_gap_m": float(f"{gap:.6g}"),
+        "first_sample_joints": mode,
     }
 
 
@@ -175,7 +210,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     urdf = Path(args.urdf)
     if not urdf.is_file():
         raise ModelError(f"--model {str(urdf)!r}: no such file")
-    chain = load_closed_chain(urdf)
+    chain = load_closed_chain(urdf, assemble=True)
     gravity = _parse_gravity(args.gravity)
     chain.model.gravity = pin.Motion(gravity, np.zeros(3))
     actuated = _joint_list(chain, args.actuated, "--actuated", urdf) if args.actuated else chain.actuated
@@ -186,9 +221,15 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         )
     independent = _joint_list(chain, args.independent, "--independent", urdf) if args.independent else actuated
     motion = read_joint_motion(args.motion, independent)
+    q0 = None
+    if getattr(args, "initial", None):
+        from pus3sp.closedchain.motion import read_joint_values
+        from pus3sp.closedchain.states import configuration_of
+
+        q0 = configuration_of(chain, read_joint_values(args.initial))
     folder = OutputFolder(args.out, (CSV, SUMMARY))
     with folder as stage:
-        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints=())
+        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints=(), q0=q0)
         unbalanced = forces.singular == SingularKind.UNBALANCED.value
         if unbalanced.all():
             k = int(np.argmax(forces.inconsistency)) if forces.inconsistency is not None else 0
@@ -199,7 +240,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             )
         cols = table_columns(forces)
         _check_cells(cols, forces)
-        summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion)
+        summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion, getattr(args, "initial", None))
         (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     kinds: dict[str, int] = {}

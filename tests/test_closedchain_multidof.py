@@ -1,0 +1,116 @@
+"""Balls and free bodies in the tree run through the whole engine.
+
+The library's four-bar is mounted on a ball joint (or a free-flyer) whose body is welded to the world by a
+cut: the mechanism is the fixed four-bar, written with a three- (or six-) dof joint in its tree and a weld
+cut holding it. Its crank torque must be the fixed four-bar's, and the weld's force on the base must be what
+Newton's law asks of the whole mechanism, sum m (a_G - g), from Pinocchio's centre-of-mass acceleration
+(not the engine). Both chains are built in the test, joint by joint, from the library four-bar's own model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from closedchain_reference import motion, periodic_law
+from pus3sp.closedchain import ClosedChain, trajectory_inverse_dynamics
+from pus3sp.closedchain.chain import CutSide, LoopJoint, rigid_constraint
+from pus3sp.closedchain.layout import from_q, retract, to_q
+from pus3sp.closedchain.workspace import chain_layout
+from pus3sp.library import build_fourbar
+
+T = np.linspace(0.0, 1.0, 101)
+LAW = periodic_law(["crank"], [0.6], omega=2 * math.pi)
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def mounted_fourbar(root: pin.JointModel) -> ClosedChain:
+    """The library four-bar with its ground body on ``root`` (at the world origin), welded to the world."""
+    fixed = build_fourbar()
+    src = fixed.model
+    model = pin.Model()
+    model.gravity = src.gravity
+    base = model.addJoint(0, root, pin.SE3.Identity(), "mount")
+    model.appendBodyToJoint(base, pin.Inertia(0.5, np.zeros(3), np.diag([1e-3, 1e-3, 1e-3])), pin.SE3.Identity())
+    model.addBodyFrame("base", base, pin.SE3.Identity(), 0)
+    model.addBodyFrame("world_anchor", 0, pin.SE3.Identity(), 0)
+    ids = {0: base}
+    for j in range(1, src.njoints):
+        ids[j] = model.addJoint(ids[src.parents[j]], src.joints[j], src.jointPlacements[j], str(src.names[j]))
+        model.appendBodyToJoint(ids[j], src.inertias[j], pin.SE3.Identity())
+    for f in src.frames:
+        if f.type == pin.FrameType.BODY:
+            model.addBodyFrame(str(f.name), ids[int(f.parentJoint)], f.placement, 0)
+    origin = (0.0, 0.0, 0.0)
+    loops = (
+        *fixed.loops,
+        LoopJoint("W", "fixed", CutSide("base", origin, origin), CutSide("world_anchor", origin, origin)),
+    )
+    constraints = tuple(rigid_constraint(model, lj, LWA) for lj in loops)
+    return ClosedChain(model, pin.GeometryModel(), loops, constraints, ("crank",), "")
+
+
+@pytest.fixture(scope="module")
+def fixed_forces():
+    return trajectory_inverse_dynamics(build_fourbar(), motion(["crank"], T, LAW))
+
+
+@pytest.mark.parametrize("root", [pin.JointModelSpherical(), pin.JointModelFreeFlyer()], ids=["ball", "free"])
+def test_a_mounted_fourbar_gives_the_fixed_fourbars_crank_torque(root, fixed_forces):
+    chain = mounted_fourbar(root)
+    forces = trajectory_inverse_dynamics(chain, motion(["crank"], T, LAW))
+    assert forces.is_valid() and not forces.singularities
+    # the same mechanism: the torques agree to the round-off of the solves (conditioning ~10, torques ~1 N m)
+    np.testing.assert_allclose(forces.u, fixed_forces.u, atol=1e-10)
+
+
+def test_the_weld_holds_the_free_mechanism_as_newtons_law_says():
+    """A free body transmits nothing: the world's force on the base (the weld's lambda on link1, the base) is
+    sum m_i (a_Gi - g) over every body, from Pinocchio's centre of mass and its acceleration (centerOfMass
+    with q, v, a)."""
+    chain = mounted_fourbar(pin.JointModelFreeFlyer())
+    forces = trajectory_inverse_dynamics(chain, motion(["crank"], T, LAW))
+    model = chain.model
+    data = model.createData()
+    mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    st = forces.states
+    weld = forces.loop_wrench("W", on="link1")[:, :3]
+    for n in range(0, len(st), 10):
+        pin.centerOfMass(model, data, st.q[n], st.v[n], st.a[n])
+        expected = mass * (data.acom[0] - model.gravity.linear)
+        np.testing.assert_allclose(weld[n], expected, atol=1e-9)
+
+
+def test_ball_coordinates_round_trip_and_retract_as_pinocchios_integrate():
+    """x <-> q for a ball and a free body, and a velocity-space step as pin.integrate takes it."""
+    rng = np.random.default_rng(3)
+    for root in (pin.JointModelSpherical(), pin.JointModelFreeFlyer()):
+        chain = mounted_fourbar(root)
+        model, L = chain.model, chain_layout(chain)
+        q = np.array([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) for _ in range(5)])
+        x = from_q(L, q)
+        back = to_q(L, x)
+        for n in range(5):
+            assert np.max(np.abs(pin.difference(model, q[n], back[n]))) <= 1e-12
+        dv = rng.normal(scale=0.1, size=(5, model.nv))
+        moved = to_q(L, retract(L, x, np.arange(model.nv), dv))
+        for n in range(5):
+            # the retraction is first-order exact (a free body's position moves by R v, pin.integrate along
+            # the screw, R V(d omega) v with V = I + [d omega]x / 2 + ...): they differ by |d omega x v| / 2
+            gap = pin.difference(model, pin.integrate(model, q[n], dv[n]), moved[n])
+            assert np.max(np.abs(gap)) <= 0.5 * np.linalg.norm(dv[n]) ** 2 + 1e-12
+            rot = L.rot_x[-1]
+            np.testing.assert_allclose(gap[rot], 0.0, atol=1e-12)  # rotations compose exactly
+
+
+def test_a_ball_mount_shares_the_worlds_force_with_the_weld_so_the_weld_force_is_undetermined():
+    """The ball joint and the weld both hold the base's position: how the world's force splits between them is
+    statically indeterminate, so the weld's force is not determined (its moment, which the ball cannot carry,
+    is); the crank torque is unaffected."""
+    forces = trajectory_inverse_dynamics(mounted_fourbar(pin.JointModelSpherical()), motion(["crank"], T, LAW))
+    assert {"W.fx", "W.fy", "W.fz"} <= set(forces.undetermined)
+    assert not {"W.mx", "W.mz"} & set(forces.undetermined)
+    assert np.all(np.isfinite(forces.u))
