@@ -4,8 +4,10 @@
 root element (:func:`~pus3sp.closedchain.formats.sniff.xml_root_tag`): ``<robot>`` is URDF
 (:mod:`~pus3sp.closedchain.formats.urdf`), ``<mujoco>`` MJCF
 (:mod:`~pus3sp.closedchain.formats.mjcf_read`), ``<sdf>`` SDF (:mod:`~pus3sp.closedchain.formats.sdf`);
-anything else goes to the default reader, URDF, which names what it expected. A new format is one
-:func:`register_reader` call::
+anything else goes to the default reader, URDF, which names what it expected. A URDF with a
+``robot.yaml`` beside it (or a YAML file given as ``loops=``) is a plain tree closed as the YAML says
+(:mod:`~pus3sp.closedchain.formats.robot_yaml`, the LAAS/Gepetto parallel-robot convention). A new format
+is one :func:`register_reader` call::
 
     register_reader(Reader("sdf", root="sdf", load=read_sdf))   # read_sdf(src, text, reference_q, tolerance)
 
@@ -45,6 +47,14 @@ from pus3sp.closedchain.formats.mjcf_write import (
     Regularised,
     chain_to_mjcf,
     regularise_inertias,
+)
+from pus3sp.closedchain.formats.robot_yaml import (
+    ROBOT_YAML,
+    RobotYaml,
+    chain_from_urdf_and_yaml,
+    load_closed_chain_urdf_yaml,
+    read_robot_yaml,
+    sidecar_yaml,
 )
 from pus3sp.closedchain.formats.sdf import (
     MODEL_PATH_VARIABLE,
@@ -138,6 +148,7 @@ def load_closed_chain(
     reference_q: np.ndarray | None = None,
     tolerance: float = CLOSURE_TOLERANCE_M,
     assemble: bool = False,
+    loops: str | Path | None = None,
 ) -> ClosedChain:
     """Load a URDF (a path, or the URDF text itself) with its loop closures.
 
@@ -145,7 +156,9 @@ def load_closed_chain(
     :func:`~pus3sp.closedchain.formats.mjcf_read.load_closed_chain_mjcf` instead (connect/weld
     equalities as loops), an SDF (``<sdf>``) by :func:`~pus3sp.closedchain.formats.sdf.chain_from_sdf_text`
     (ball/fixed joints closing loops as cuts); any other registered format by its reader
-    (:func:`register_reader`).
+    (:func:`register_reader`). A URDF file with a ``robot.yaml`` beside it (:func:`sidecar_yaml`), or
+    any URDF with ``loops``, is read by :func:`load_closed_chain_urdf_yaml`: a plain tree, closed and
+    actuated as the YAML file says.
 
     Args:
         urdf: path to a ``.urdf`` (or MJCF) file, or the XML text.
@@ -156,15 +169,26 @@ def load_closed_chain(
             first sample of a motion (Newton, then Levenberg-Marquardt on the dependent joints, from the
             file's pose or a given ``q0``; :func:`~pus3sp.closedchain.assembly.closure_gaps` measures the
             file's gaps).
+        loops: a robot.yaml giving the closures of a plain URDF (default: the ``robot.yaml`` beside a
+            URDF file, if there is one).
 
     Raises:
         URDFError: malformed URDF, a closure naming a missing link, an unsupported loop type,
-            cut frames that do not coincide at the reference configuration, or no closure.
+            cut frames that do not coincide at the reference configuration, or no closure; a URDF with
+            both ``<loop_joint>`` elements and a robot.yaml; ``loops`` given with a document that is not a URDF.
     """
     text = read_text(urdf)
     source = None if not isinstance(urdf, Path) and "<" in str(urdf) else str(urdf)
+    kind = format_of_text(text)
+    closures = sidecar_yaml(urdf) if loops is None and kind == "urdf" else loops
+    if closures is not None:
+        if kind != "urdf":
+            raise URDFError(f"{source or 'the text given'}: loops={str(loops)!r} closes a URDF, not a {kind} document")
+        return load_closed_chain_urdf_yaml(
+            urdf, closures, reference_q=reference_q, tolerance=tolerance, assemble=assemble
+        )
     try:
-        return _READERS[format_of_text(text)].load(urdf, text, reference_q, math.inf if assemble else tolerance)
+        return _READERS[kind].load(urdf, text, reference_q, math.inf if assemble else tolerance)
     except URDFError as exc:
         if source is None or source in str(exc):
             raise
@@ -202,14 +226,17 @@ __all__ = [
     "MODEL_PATH_VARIABLE",
     "NUMERIC_ATTRIBUTES",
     "RESERVED_BODY_NAMES",
+    "ROBOT_YAML",
     "ChainLoader",
     "JointSpring",
     "MjcfEquality",
     "Reader",
     "Regularised",
+    "RobotYaml",
     "SdfAsUrdf",
     "Side",
     "chain_from_sdf_text",
+    "chain_from_urdf_and_yaml",
     "chain_from_urdf_text",
     "chain_to_mjcf",
     "format_of_text",
@@ -217,6 +244,7 @@ __all__ = [
     "load_closed_chain",
     "load_closed_chain_mjcf",
     "load_closed_chain_sdf",
+    "load_closed_chain_urdf_yaml",
     "mjcf_joint_locks",
     "model_search_path",
     "parser_constraint_mismatches",
@@ -224,12 +252,14 @@ __all__ = [
     "read_loop_joints",
     "read_mjcf_actuated_joints",
     "read_mjcf_equalities",
+    "read_robot_yaml",
     "read_text",
     "readers",
     "register_reader",
     "regularise_inertias",
     "resolve_model_uri",
     "sdf_to_urdf",
+    "sidecar_yaml",
     "unregister_reader",
     "xml_root_tag",
 ]
