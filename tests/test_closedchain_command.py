@@ -183,10 +183,6 @@ def test_singular_instants_are_listed_in_the_summary(tmp_path):
             lambda s: s.replace('<loop_joint name="C" type="spherical">', '<loop_joint name="C" type="revolute">'),
             "type='revolute' is not supported",
         ),
-        (
-            lambda s: s.replace('<link1 link="coupler" xyz="0.35 0 0"', '<link1 link="coupler" xyz="0.36 0 0"'),
-            "<loop_joint name='C'>: the cut frames",
-        ),
     ],
 )
 def test_bad_urdfs_are_exit_2_naming_the_element(tmp_path, capsys, edit, message):
@@ -198,6 +194,21 @@ def test_bad_urdfs_are_exit_2_naming_the_element(tmp_path, capsys, edit, message
     assert main(["closed-chain", "--urdf", str(urdf), "--motion", str(motion), "--out", str(out)]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_cut_point_off_the_file_pose_is_assembled_and_its_gap_reported(tmp_path):
+    """The coupler's cut point 1 cm further out: the file's pose leaves the loop 1 cm open, the command
+    assembles the (different) linkage at the first sample and says how far the file was from closing."""
+    urdf = tmp_path / "moved.urdf"
+    text = HANDWRITTEN.read_text(encoding="utf-8")
+    urdf.write_text(text.replace('<link1 link="coupler" xyz="0.35 0 0"', '<link1 link="coupler" xyz="0.36 0 0"'))
+    t = np.linspace(0.0, 0.1, 11)
+    motion = _write_motion(tmp_path / "m.csv", t, {"q_crank_joint": 0 * t})
+    out = tmp_path / "out"
+    assert main(["closed-chain", "--model", str(urdf), "--motion", str(motion), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["assembly"]["file_pose_gap_m"] == pytest.approx(0.01, abs=1e-12)
+    assert summary["valid"] is True
 
 
 def test_closure_not_met_at_the_first_sample_is_exit_2_naming_the_sample(tmp_path, capsys):

@@ -114,3 +114,47 @@ def test_a_ball_mount_shares_the_worlds_force_with_the_weld_so_the_weld_force_is
     assert {"W.fx", "W.fy", "W.fz"} <= set(forces.undetermined)
     assert not {"W.mx", "W.mz"} & set(forces.undetermined)
     assert np.all(np.isfinite(forces.u))
+
+
+def ball_coupler_fourbar(com_offset: float = 0.0) -> ClosedChain:
+    """The library four-bar with the coupler hung from the crank by a ball joint instead of a revolute: the
+    loop still closes at C, and the coupler can spin about its own axis B-C (a free motion the crank leaves).
+    ``com_offset`` moves the coupler's centre of mass off that axis [m] (then gravity drives the spin)."""
+    fixed = build_fourbar()
+    src = fixed.model
+    model = pin.Model()
+    model.gravity = src.gravity
+    ids = {0: 0}
+    for j in range(1, src.njoints):
+        joint = pin.JointModelSpherical() if str(src.names[j]) == "coupler" else src.joints[j]
+        ids[j] = model.addJoint(ids[src.parents[j]], joint, src.jointPlacements[j], str(src.names[j]))
+        Y = src.inertias[j]
+        if str(src.names[j]) == "coupler" and com_offset:
+            Y = pin.Inertia(Y.mass, Y.lever + np.array([0.0, 0.0, com_offset]), Y.inertia)
+        model.appendBodyToJoint(ids[j], Y, pin.SE3.Identity())
+    for f in src.frames:
+        if f.type == pin.FrameType.BODY:
+            model.addBodyFrame(str(f.name), ids[int(f.parentJoint)], f.placement, 0)
+    constraints = tuple(rigid_constraint(model, lj, LWA) for lj in fixed.loops)
+    return ClosedChain(model, pin.GeometryModel(), fixed.loops, constraints, ("crank",), "")
+
+
+def test_a_coupler_spinning_between_two_balls_is_named_held_and_gives_the_revolute_torque(fixed_forces):
+    """A bar whose centre of mass lies on its axis needs no torque to keep it from spinning (its inertia is
+    symmetric about the axis, its weight passes through it): the spin is held, named, and the crank torque
+    is the four-bar's with a revolute at B."""
+    chain = ball_coupler_fourbar()
+    forces = trajectory_inverse_dynamics(chain, motion(["crank"], T, LAW))
+    ((joints, holding),) = forces.held_free_motions
+    assert "coupler" in joints
+    assert holding <= 1e-6 * np.max(np.abs(forces.tau_tree))
+    np.testing.assert_allclose(forces.u, fixed_forces.u, atol=1e-9)
+
+
+def test_a_spin_that_gravity_drives_is_refused_naming_it_and_how_to_prescribe_it():
+    """1 cm off the axis the coupler's weight (1 kg) has a moment of up to 0.098 N m about it: holding the
+    spin needs a force, so the run is refused."""
+    from pus3sp.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"free motion\(s\) carried by \[.*'coupler'.*\].*not idle; prescribe"):
+        trajectory_inverse_dynamics(ball_coupler_fourbar(0.01), motion(["crank"], T, LAW))

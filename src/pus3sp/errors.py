@@ -65,6 +65,11 @@ class ClosureError(InputError, RuntimeError):
     """The loop closure could not be satisfied (no assembly, or Newton did not converge)."""
 
 
+class UndeterminedError(ClosureError):
+    """The prescribed joints do not determine the state: the dependent joints' loop Jacobian has a null
+    space (too few prescribed joints, or free motions such as a rod spinning between two balls)."""
+
+
 class SingularityError(Pus3spError, RuntimeError):
     """A singular sample cannot be resolved (e.g. no motion law to take its continuous limit)."""
 

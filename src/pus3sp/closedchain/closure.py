@@ -25,7 +25,7 @@ from pus3sp.closedchain.linalg import (
 )
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.closedchain.workspace import Workspace, default_workspace, position_pass
-from pus3sp.errors import ClosureError
+from pus3sp.errors import ClosureError, UndeterminedError
 from pus3sp.tolerances import Tolerances
 
 
@@ -65,6 +65,7 @@ class ClosureSolver:
         ws: Workspace | None = None,
         target: float | None = None,
         projection: bool = False,
+        free: bool = False,
     ) -> None:
         """Args:
         ind: v indices of the independent (held) coordinates.
@@ -78,7 +79,8 @@ class ClosureSolver:
         self.ws = default_workspace(chain) if ws is None else ws
         self.dep = complement(L.nv, ind)
         self.projection = projection
-        self.blocks = None if projection else self.ws.blocks(self.dep)
+        self.min_norm = projection or free
+        self.blocks = None if self.min_norm else self.ws.blocks(self.dep)
         self.data = self.ws.data
         # Newton stops at this residual; a residual that stagnates below tol.loop is the round-off floor.
         self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale) if target is None else target
@@ -89,8 +91,8 @@ class ClosureSolver:
         # (tall systems only: a square one has none). Newton meets the closure on the other rows.
         self.redundancy = tol.redundancy
         self.n_redundant: int | None = None if L.nc > self.dep.size and not projection else 0
-        if self.wide and not projection:
-            raise ClosureError(
+        if self.wide and not self.min_norm:
+            raise UndeterminedError(
                 f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
                 f"give only {L.nc} equations: the chosen joints do not determine the state (choose at least "
                 f"{self.dep.size - L.nc} more)"
@@ -131,8 +133,11 @@ class ClosureSolver:
 
     def step(self, kin: CutKinematics, phi: np.ndarray | None = None) -> np.ndarray:
         """Newton steps of the dependent coordinates (M, n_dep) for the residuals phi (default kin.phi) (NaN
-        where J_dep is singular)."""
-        return newton_steps(kin.J[:, :, self.dep], kin.phi if phi is None else phi, self.blocks)
+        where J_dep is singular; minimum-norm where the solver holds free motions)."""
+        phi = kin.phi if phi is None else phi
+        if self.min_norm:
+            return -np.einsum("mij,mj->mi", np.linalg.pinv(kin.J[:, :, self.dep], rcond=self.redundancy), phi)
+        return newton_steps(kin.J[:, :, self.dep], phi, self.blocks)
 
     def moved(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
         """The configuration (nv,) reached from x by the step dx (n_dep,) of the dependent coordinates."""
@@ -170,7 +175,7 @@ class ClosureSolver:
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
         Jd = J[:, self.dep]
-        if self.projection:  # minimum-norm least squares, whatever the shape and rank of Jd
+        if self.min_norm:  # minimum-norm least squares, whatever the shape and rank of Jd
             return np.linalg.lstsq(Jd, rhs, rcond=None)[0]
         if Jd.shape[0] != Jd.shape[1]:
             rhs = Jd.T @ rhs
@@ -186,7 +191,7 @@ class ClosureSolver:
 
     def singular_error(self, J: np.ndarray, where: str, res: float) -> ClosureError:
         cond = self.dependent_cond(J)
-        return ClosureError(
+        return UndeterminedError(
             f"{where}: the chosen joints do not determine the state: the loop Jacobian of the dependent "
             f"joints is singular (cond = {cond:.3e}) at max |phi| = {res:.3e}"
         )
@@ -275,7 +280,7 @@ class ClosureSolver:
                 if step < 1e-4:
                     if res <= self.loop_tol:  # the round-off floor: accept
                         return x, v_dep
-                    if not self.projection and self.dependent_cond(J) * np.finfo(float).eps > 1e-2:
+                    if not self.min_norm and self.dependent_cond(J) * np.finfo(float).eps > 1e-2:
                         raise self.singular_error(J, where, res)
                     raise ClosureError(
                         f"{where}: the loop closure cannot be met: Newton stagnates, no step reduces "

@@ -14,7 +14,7 @@ from pus3sp.closedchain.closure import ClosureSolver, polish
 from pus3sp.closedchain.cuts import CutKinematics
 from pus3sp.closedchain.layout import Layout
 from pus3sp.closedchain.motion import JointMotion, sample_label
-from pus3sp.errors import ClosureError
+from pus3sp.errors import ClosureError, UndeterminedError
 
 #: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
 #: together from the interpolated guesses.
@@ -174,10 +174,12 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
         return solver.newton(x0, v_ind, where)
     except ClosureError as first_error:
         error = first_error
+    undetermined = isinstance(error, UndeterminedError)
     try:
         return solver.newton(solver.damped(x0, where), v_ind, where)
     except ClosureError as damped_error:
         error = damped_error
+        undetermined |= isinstance(error, UndeterminedError)
     for steps in (4, 16, 64):
         x = start.copy()
         try:
@@ -187,7 +189,8 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
             return x, v_dep
         except ClosureError:
             continue
-    raise ClosureError(f"the closure is not met at the first sample: {error}") from None
+    cls = UndeterminedError if undetermined else ClosureError
+    raise cls(f"the closure is not met at the first sample: {error}") from None
 
 
 def hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:

@@ -21,13 +21,14 @@ import numpy as np
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
 from pus3sp.closedchain.layout import coordinate_indices
+from pus3sp.closedchain.linalg import complement
 from pus3sp.closedchain.loads import ExternalWrench
 from pus3sp.closedchain.mobility import check_actuation, mobility_of
 from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
-from pus3sp.closedchain.systems import KnownForces, cut_component_names
+from pus3sp.closedchain.systems import ForceSystems, KnownForces, cut_component_names
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError
@@ -61,6 +62,9 @@ class ChainForces:
             determines (a redundant closure), e.g. ``"C.fy"``.
         inconsistency: (N,) for a sample flagged ``unbalanced``, max |S_U^T u + J^T lambda - b| / max |b| of the
             least-squares forces it does not carry (the actuators cannot balance the motion there); else 0.
+        held_free_motions: the free motions the states hold (``ChainStates.free_motions``), each with the
+            largest generalized force holding it needs along the motion [N m or N]: round-off of the data
+            (an idle spin), else the run is refused.
     """
 
     states: ChainStates
@@ -78,6 +82,7 @@ class ChainForces:
     singularities: tuple[ChainSingularity, ...]
     undetermined: tuple[str, ...]
     inconsistency: np.ndarray | None = None
+    held_free_motions: tuple[tuple[tuple[str, ...], float], ...] = ()
 
     @property
     def t(self) -> np.ndarray:
@@ -206,13 +211,14 @@ def trajectory_inverse_dynamics(
     if isinstance(motion, ChainStates):
         states, law_motion = motion, motion.motion
     else:
-        states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol)
+        states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol, hold_free_motions=None)
         law_motion = motion
     # the structural rank from a few samples spread over the motion (a singular one loses rank, not all)
     spread = np.unique(np.linspace(0, len(states) - 1, min(len(states), 8)).astype(int))
-    check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol))
+    check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol, len(states.free_motions)))
     problem = ForceProblem(chain, law_motion, U, tau_known, tol, wrenches)
     systems = problem.systems(states, wj)
+    held = holding_forces(systems, tol) if states.free_motions else ()
     solution = solve_force_systems(systems, tol)
     x, cond, pp, r0 = solution.x.copy(), solution.cond, solution.passive_pinv, solution.regular_rank
     determined = solution.determined.copy()
@@ -258,7 +264,38 @@ def trajectory_inverse_dynamics(
         singularities=tuple(found),
         undetermined=undetermined,
         inconsistency=inconsistency,
+        held_free_motions=held,
     )
+
+
+def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[str, ...], float], ...]:
+    """For each free motion the states hold, the largest generalized force [N m or N] that holding it still
+    needs along the motion: the demanded generalized force b along the null space of the dependent joints'
+    loop Jacobian (the loops' forces have no component there, J n = 0). Round-off of the data
+    (``tol.redundancy`` of the largest demanded force, at least 1) is idle: it is held and reported.
+
+    Raises:
+        ModelError: a free motion that needs more to hold, naming its joints, the force, and how to prescribe it.
+    """
+    states = systems.states
+    chain = states.chain
+    dep = complement(chain.model.nv, coordinate_indices(chain, states.independent))
+    nf = len(states.free_motions)
+    _, _, Vt = np.linalg.svd(states.J[:, :, dep], full_matrices=True)
+    null = Vt[:, dep.size - nf :, :]  # (N, nf, n_dep): the free motions at every sample
+    hold = np.linalg.norm(np.einsum("nfd,nd->nf", null, systems.b[:, dep]), axis=1)
+    scale = max(1.0, float(np.max(np.abs(systems.b))))
+    worst = float(np.max(hold))
+    joints = tuple(j for fm in states.free_motions for j in fm.joints)
+    if worst > tol.redundancy * scale:
+        n = int(np.argmax(hold))
+        raise ModelError(
+            f"the prescribed joints {list(states.independent)} leave {nf} free motion(s) carried by {list(joints)}, "
+            f"and holding them needs a generalized force of up to {worst:.3e} (N m or N) at t = {float(states.t[n])!r} "
+            "s: they are not idle; prescribe each (add one of its joints to --independent, and to --actuated "
+            "where a force must hold it)"
+        )
+    return tuple((fm.joints, worst) for fm in states.free_motions)
 
 
 def _largest(x: np.ndarray) -> np.ndarray:

@@ -37,6 +37,8 @@ class Mobility:
             the cut forces can balance any motion; -1 where not computed).
         unbalanced_joints: where it is lower, the joints whose generalized force neither an actuator nor the
             loops can supply (the left null space of [S_U^T J^T]).
+        free: the free motions the states hold (idle: no force needed), which need neither a prescribed
+            joint nor an actuator.
     """
 
     nv: int
@@ -46,6 +48,7 @@ class Mobility:
     unknown: tuple[str, ...]
     balance_rank: int = -1
     unbalanced_joints: tuple[str, ...] = ()
+    free: int = 0
 
     @property
     def redundant(self) -> int:
@@ -62,6 +65,7 @@ def mobility_of(
     independent: Sequence[str],
     unknown: Sequence[str],
     tol: Tolerances = DEFAULT_TOLERANCES,
+    free: int = 0,
 ) -> Mobility:
     """The counts from loop Jacobians J (N, nc, nv) (or (nc, nv)) at closed configurations."""
     model = chain.model
@@ -79,7 +83,7 @@ def mobility_of(
         weight = np.linalg.norm(left, axis=1)
         names = {int(model.idx_vs[j]): str(model.names[j]) for j in range(1, model.njoints) if model.nvs[j] == 1}
         joints = tuple(names[int(i)] for i in np.flatnonzero(weight > 0.1) if int(i) in names)
-    return Mobility(int(model.nv), int(chain.nc), rank, tuple(independent), tuple(unknown), balance, joints)
+    return Mobility(int(model.nv), int(chain.nc), rank, tuple(independent), tuple(unknown), balance, joints, free)
 
 
 def _structural_rank(M: np.ndarray, tol: Tolerances) -> int:
@@ -104,27 +108,30 @@ def check_actuation(m: Mobility, source: str = "the chain") -> None:
         + f": mobility {m.mobility}"
     )
     k, na = len(m.independent), len(m.unknown)
-    if m.independent and k != m.mobility:  # states given without their independent joints: not checked
-        what = "leave the state undetermined" if k < m.mobility else "over-prescribe it"
+    dof = m.mobility - m.free  # the held free motions need neither a prescribed joint nor an actuator
+    if m.free:
+        counts += f" ({m.free} free motion(s) held)"
+    if m.independent and k != dof:  # states given without their independent joints: not checked
+        what = "leave the state undetermined" if k < dof else "over-prescribe it"
         raise ModelError(
             f"{counts}, but the motion prescribes {k} joint(s) {list(m.independent)}, which {what}: prescribe "
-            f"{m.mobility} (--independent)"
+            f"{dof} (--independent)"
         )
-    if na < m.mobility:
+    if na < dof:
         raise ModelError(
             f"{counts}, but only {na} generalized force(s) are unknown {list(m.unknown)}: they cannot balance a "
-            f"general motion of {m.mobility} degrees of freedom (no force is answered by least squares); name "
-            f"{m.mobility} actuated joints (--actuated), e.g. the prescribed ones {list(m.independent)}"
+            f"general motion of {dof} degrees of freedom (no force is answered by least squares); name "
+            f"{dof} actuated joints (--actuated), e.g. the prescribed ones {list(m.independent)}"
         )
-    if 0 <= m.balance_rank < m.nv:
+    if 0 <= m.balance_rank < m.nv - m.free:
         raise ModelError(
             f"{counts}; the unknown forces {list(m.unknown)} and the cut forces cannot balance the generalized "
             f"force of {list(m.unbalanced_joints)} at any configuration examined (rank [S^T J^T] = {m.balance_rank} "
             f"< {m.nv}): a joint the motion drives with no actuator; actuate it (--actuated) instead of one whose "
             "force the loops already fix"
         )
-    if na > m.mobility:
+    if na > dof:
         raise ModelError(
             f"{counts}, but {na} generalized forces are unknown {list(m.unknown)}: the actuation is redundant and "
-            f"the actuator forces are not determined by the motion; name {m.mobility} actuated joints (--actuated)"
+            f"the actuator forces are not determined by the motion; name {dof} actuated joints (--actuated)"
         )

@@ -37,7 +37,7 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
     b = systems.b
     JP = J[:, :, P]
     determined = np.ones((N, na + nc), dtype=bool)
-    if through_passive(JP):
+    if through_passive(JP) and not states.free_motions:
         dep = complement(nv, coordinate_indices(states.chain, states.independent))
         pp = (
             states.dependent_pinv
@@ -92,7 +92,9 @@ def conditioning(systems: ForceSystems, tol: Tolerances) -> np.ndarray:
     """The ``cond`` of :func:`solve_force_systems` (N,), without solving (the SVD refinement near singular samples only
     sharpens values far above any threshold it is compared with)."""
     JP = systems.passive_jacobian()
-    return pseudo_inverse(JP).cond if through_passive(JP) else _solve(systems, tol)[1]
+    if through_passive(JP) and not systems.states.free_motions:
+        return pseudo_inverse(JP).cond
+    return _solve(systems, tol)[1]
 
 
 def through_passive(JP: np.ndarray) -> bool:

@@ -49,7 +49,7 @@ from pus3sp.closedchain.layout import coordinate_indices, coordinate_rates, from
 from pus3sp.closedchain.linalg import Pseudo, complement, project_out, pseudo_inverse, redundant_directions
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
-from pus3sp.errors import ClosureError, InputError, ModelError
+from pus3sp.errors import ClosureError, InputError, ModelError, UndeterminedError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
@@ -83,6 +83,8 @@ class ChainStates:
             its normal); or None.
         closure_defect: (N, 3) what those rows leave of phi, J v and J a + gamma (the model data's precision;
             zero for an exactly redundant loop), or None. ``closure_residual`` is that of the other rows.
+        free_motions: the motions the prescribed joints leave free and the states hold (a rod spinning
+            between two balls), each named by the joints that carry it; empty when there is none.
     """
 
     chain: ClosedChain
@@ -104,6 +106,7 @@ class ChainStates:
     phi: np.ndarray | None = field(default=None, repr=False, compare=False)
     redundant_rows: np.ndarray | None = field(default=None, repr=False, compare=False)
     closure_defect: np.ndarray | None = field(default=None, repr=False, compare=False)
+    free_motions: tuple[FreeMotion, ...] = field(default=(), repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -131,6 +134,7 @@ class ChainStates:
             phi=None if self.phi is None else self.phi[idx],
             redundant_rows=None if self.redundant_rows is None else self.redundant_rows[idx],
             closure_defect=None if self.closure_defect is None else self.closure_defect[idx],
+            free_motions=self.free_motions,
         )
 
     def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
@@ -151,6 +155,7 @@ def complete_states(
     placements: Sequence[int] = (),
     tol: Tolerances = DEFAULT_TOLERANCES,
     stride: int = STRIDE,
+    hold_free_motions: bool | None = False,
 ) -> ChainStates:
     """Consistent (q, v, a) of the whole tree from the motion of the independent joints.
 
@@ -167,6 +172,12 @@ def complete_states(
         tol: ``tol.loop`` is the largest accepted closure residual (Newton itself iterates to
             round-off: 1e-13 m for a mechanism of about a metre).
         stride: every ``stride``-th sample is solved sequentially (see the module docstring).
+        hold_free_motions: where the prescribed joints leave free motions (the dependent joints' loop
+            Jacobian has a null space: a rod spinning between two balls), hold them: positions by
+            minimum-norm Newton steps, rates by the minimum-norm solution (no rate along a free motion); the
+            states then name them (``free_motions``). False (default): such a motion is an error; None: first
+            without, then with, when the state is not determined (what ``trajectory_inverse_dynamics`` does,
+            before it checks that holding them needs no force).
 
     Raises:
         ModelError: an independent joint is not a one-dof joint of the model, or the tree has a
@@ -174,9 +185,23 @@ def complete_states(
         ClosureError: the closure cannot be met at a sample, or the chosen joints do not determine
             the state there (both naming the sample and its time).
     """
+    if hold_free_motions is None:
+        try:
+            return complete_states(
+                chain,
+                motion,
+                q0=q0,
+                q_guess=q_guess,
+                placements=placements,
+                tol=tol,
+                stride=stride,
+                hold_free_motions=False,
+            )
+        except UndeterminedError:
+            hold_free_motions = True
     L = chain_layout(chain)
     ind = coordinate_indices(chain, motion.joints)
-    solver = ClosureSolver(chain, L, ind, tol)
+    solver = ClosureSolver(chain, L, ind, tol, free=hold_free_motions)
     dep = solver.dep
     N = len(motion)
     if q_guess is not None:
@@ -184,7 +209,15 @@ def complete_states(
         guess[:, ind] = motion.q
     elif (ordering := time_order(motion.t)) is not None:  # the continuation runs in time order
         order, back = ordering
-        st = complete_states(chain, motion.take(order), q0=q0, placements=placements, tol=tol, stride=stride)
+        st = complete_states(
+            chain,
+            motion.take(order),
+            q0=q0,
+            placements=placements,
+            tol=tol,
+            stride=stride,
+            hold_free_motions=hold_free_motions,
+        )
         return st.take(back, motion)
     else:
         start = from_q(L, pin.neutral(chain.model) if q0 is None else np.asarray(q0, dtype=float))[0]
@@ -223,11 +256,17 @@ def complete_states(
         guess = hermite_guess(motion, xa, coordinate_rates(L, xa, np.array(vs)), np.array(anchors))
         guess[:, ind] = motion.q
     X, kin = polish(solver, motion, guess, max_jump=None if q_guess is not None else MAX_INTERPOLATION_ERROR)
-    pd = pseudo_inverse(kin.J[:, :, dep], solver.blocks)
-    bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
+    free: tuple[FreeMotion, ...] = ()
+    if hold_free_motions:
+        pd = minimum_norm_inverse(kin.J[:, :, dep], tol.redundancy)
+        free = free_motions_of(chain, kin.J[0], dep, tol.redundancy)
+        bad = np.zeros(0, dtype=int)
+    else:
+        pd = pseudo_inverse(kin.J[:, :, dep], solver.blocks)
+        bad = np.flatnonzero(~(pd.cond * np.finfo(float).eps <= 1e-2))
     if bad.size:
         n = int(bad[0])
-        raise ClosureError(
+        raise UndeterminedError(
             f"{sample_label(motion, n)}: the chosen joints {list(motion.joints)} do not determine the state: the loop "
             f"Jacobian of the dependent joints is singular there (cond = {pd.cond[n]:.3e})"
         )
@@ -262,6 +301,7 @@ def complete_states(
         phi=kin.phi,
         redundant_rows=R,
         closure_defect=defect,
+        free_motions=free,
     )
 
 
@@ -428,3 +468,47 @@ def configuration_of(chain: ClosedChain, values: Mapping[str, float]) -> np.ndar
             raise ModelError(f"no joint (or coordinate) named {name!r}; the chain has {sorted(columns)}")
         x[columns[name]] = float(value)
     return to_q(L, x[None])[0]
+
+
+@dataclass(frozen=True)
+class FreeMotion:
+    """A motion of the dependent joints that the loops leave free with the prescribed joints held.
+
+    Attributes:
+        joints: the joints that carry it (those with a share of at least a tenth of the largest).
+        direction: its direction in the velocity space (nv,), unit, at the first sample.
+    """
+
+    joints: tuple[str, ...]
+    direction: np.ndarray
+
+
+def free_motions_of(chain: ClosedChain, J: np.ndarray, dep: np.ndarray, rtol: float) -> tuple[FreeMotion, ...]:
+    """The free motions at a configuration: the null space of the dependent columns of J (nc, nv) (singular
+    values below ``rtol`` of the largest), each named by the joints carrying it."""
+    model = chain.model
+    Jd = J[:, dep]
+    _, s, Vt = np.linalg.svd(Jd, full_matrices=True)
+    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    owner = {}
+    for j in range(1, model.njoints):
+        for k in range(int(model.nvs[j])):
+            owner[int(model.idx_vs[j]) + k] = str(model.names[j])
+    out = []
+    for row in Vt[rank:]:
+        d = np.zeros(model.nv)
+        d[dep] = row
+        weight = np.abs(d)
+        names = tuple(dict.fromkeys(owner[int(i)] for i in np.flatnonzero(weight >= 0.1 * weight.max())))
+        out.append(FreeMotion(names, d))
+    return tuple(out)
+
+
+def minimum_norm_inverse(B: np.ndarray, rtol: float) -> Pseudo:
+    """The minimum-norm pseudo-inverse of B (N, m, n) of any shape and rank (singular values below ``rtol`` of
+    the largest dropped), as a :class:`~pus3sp.closedchain.linalg.Pseudo` with unit column scales and the
+    2-norm condition of the rank kept."""
+    s = np.linalg.svd(B, compute_uv=False)
+    keep = s > rtol * s[:, :1]
+    smallest = np.min(np.where(keep, s, np.inf), axis=1)
+    return Pseudo(np.ones(B.shape[::2]), np.linalg.pinv(B, rcond=rtol), s[:, 0] / smallest)

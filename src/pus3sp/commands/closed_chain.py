@@ -136,6 +136,10 @@ def build_summary(
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
         "unbalanced_samples": int(np.count_nonzero(forces.singular == SingularKind.UNBALANCED.value)),
         "assembly": _assembly(forces, initial),
+        "free_motions": [
+            {"joints": list(joints), "max_holding_force": r(force), "held": True}
+            for joints, force in forces.held_free_motions
+        ],
         "closure_defect": {
             "position": r(np.max(states.closure_defect[:, 0])) if states.closure_defect is not None else 0.0,
             "meaning": "what loop rows redundant to within the model data's rounding leave of the closure [m]",
@@ -158,8 +162,9 @@ def build_summary(
 
 
 def _assembly(forces, initial: str | None) -> dict[str, Any]:
-    """How the first sample was assembled: where from, the file pose's largest loop gap [m], and the
-    assembly mode taken (every joint's value at the first sample [rad or m])."""
+    """How the first sample was assembled: where from, the file pose's largest loop gap (the distance
+    between the two sides of a cut) [m], and the assembly mode taken (every joint's value at the first
+    sample [rad or m])."""
     import pinocchio as pin
 
     from pus3sp.closedchain.states import states_at
@@ -174,7 +179,7 @@ def _assembly(forces, initial: str | None) -> dict[str, Any]:
         iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
         for k in range(nv):
             mode[name if nv == 1 else f"{name}_{k}"] = float(f"{float(x[iv + k]):.12g}")
-    gap = float(np.max(np.abs(at_file.phi))) if at_file.phi is not None else 0.0
+    gap = float(np.max(np.linalg.norm(at_file.cut_points[0, :, 0] - at_file.cut_points[0, :, 1], axis=1)))
     return {
         "start": initial or "the file's pose",
         "file_pose_gap_m": float(f"{gap:.6g}"),
@@ -251,6 +256,8 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         f"singular instants {kinds or 'none'}"
         + (f", undetermined {list(forces.undetermined)}" if forces.undetermined else "")
     )
+    for joints, force in forces.held_free_motions:
+        print(f"  held free motion of {list(joints)} (idle: it needs at most {force:.2e} to hold)")
     for name in (CSV, SUMMARY):
         print(f"  {Path(args.out) / name}")
     return 0
