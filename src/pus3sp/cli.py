@@ -190,6 +190,13 @@ def _add_mjcf(sub: argparse._SubParsersAction) -> None:
         "an MJCF or an SDF file (--urdf is the same option)",
     )
     mj.add_argument(
+        "--loops",
+        metavar="FILE",
+        default=None,
+        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
+        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
+    )
+    mj.add_argument(
         "--configuration",
         type=int,
         choices=(1, 2),
@@ -280,6 +287,13 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         "needs --motion)",
     )
     p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --model (as closed-chain)")
+    p.add_argument(
+        "--loops",
+        metavar="FILE",
+        default=None,
+        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
+        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
+    )
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 
 
@@ -575,6 +589,13 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="the joints whose generalized force is solved for (default: those the file declares actuated: "
         "<transmission>, MJCF motors); needed where the file declares none (SDF)",
+    )
+    p.add_argument(
+        "--loops",
+        metavar="FILE",
+        default=None,
+        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
+        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
     )
     p.add_argument(
         "--initial",

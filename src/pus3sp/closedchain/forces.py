@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,11 +29,14 @@ from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
-from pus3sp.closedchain.systems import ForceSystems, KnownForces, cut_component_names
+from pus3sp.closedchain.systems import KnownForces, cut_component_names
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
+
+if TYPE_CHECKING:  # ForceSystems is served from here only as a moved name (below), with its warning
+    from pus3sp.closedchain.systems import ForceSystems
 
 
 @dataclass(frozen=True)

@@ -215,7 +215,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     urdf = Path(args.urdf)
     if not urdf.is_file():
         raise ModelError(f"--model {str(urdf)!r}: no such file")
-    chain = load_closed_chain(urdf, assemble=True)
+    chain = load_closed_chain(urdf, assemble=True, loops=getattr(args, "loops", None))
     gravity = _parse_gravity(args.gravity)
     chain.model.gravity = pin.Motion(gravity, np.zeros(3))
     actuated = _joint_list(chain, args.actuated, "--actuated", urdf) if args.actuated else chain.actuated

@@ -77,7 +77,7 @@ def run_mjcf_command(args: argparse.Namespace) -> int:
             raise InputError(
                 "--configuration applies to the 3PUS-S(P) built from --config; a --urdf chain is exported as it is"
             )
-        chain = load_closed_chain(Path(args.urdf))
+        chain = load_closed_chain(Path(args.urdf), loops=getattr(args, "loops", None))
         text = chain_to_mjcf(chain, min_mass=args.min_mass, min_inertia=args.min_inertia)
     else:
         mech = build_mechanism(run_config(args.config).mechanism)

@@ -93,7 +93,7 @@ def _run_chain_view(args: argparse.Namespace) -> int:
         problem = _check_writable(args.html)
         if problem:
             raise OutputError(problem)
-    chain = load_closed_chain(args.urdf)
+    chain = load_closed_chain(args.urdf, assemble=True, loops=getattr(args, "loops", None))
     states = chain_view_states(chain, args.motion, args.dt)
     if args.html is not None:
         vis, window = recording_visualizer()
