@@ -63,3 +63,26 @@ def pytest_sessionfinish(session, exitstatus):
     if path and MEASURED:
         with open(path, "w", encoding="utf-8") as fh:
             json.dump(MEASURED, fh, indent=1, sort_keys=True)
+
+
+@pytest.fixture(scope="session")
+def cassie_file():
+    """example-robot-data's cassie_v2.sdf (the test is skipped where it is not installed)."""
+    from robot_files import cassie_path
+
+    path = cassie_path()
+    if path is None:
+        pytest.skip("example-robot-data's cassie_v2.sdf is not installed")
+    return path
+
+
+@pytest.fixture(scope="session")
+def cassie(cassie_file):
+    """Cassie loaded from its SDF, with no warning (no mesh missing, no default inertia)."""
+    import warnings
+
+    from pus3sp.closedchain import load_closed_chain
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return load_closed_chain(cassie_file)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -24,9 +23,8 @@ import pytest
 
 from closedchain_reference import power_balance_errors
 from pus3sp.cli import main
-from pus3sp.closedchain import JointMotion, load_closed_chain, trajectory_inverse_dynamics
+from pus3sp.closedchain import JointMotion, trajectory_inverse_dynamics
 from pus3sp.errors import ModelError
-from robot_files import cassie_path
 
 MOTORS = tuple(
     f"{side}-{j}" for side in ("left", "right") for j in ("roll-op", "yaw-op", "pitch-op", "knee-op", "foot-op")
@@ -45,21 +43,6 @@ def squat(t: np.ndarray):
     w = math.pi
     amp = np.array([SQUAT.get(name.split("-", 1)[1], 0.0) for name in INDEPENDENT])
     return amp * 0.5 * (1 - np.cos(w * t)), amp * 0.5 * w * np.sin(w * t), amp * 0.5 * w * w * np.cos(w * t)
-
-
-@pytest.fixture(scope="module")
-def cassie_file():
-    path = cassie_path()
-    if path is None:
-        pytest.skip("example-robot-data's cassie_v2.sdf is not installed")
-    return path
-
-
-@pytest.fixture(scope="module")
-def cassie(cassie_file):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        return load_closed_chain(cassie_file)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import re
-import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -36,7 +35,6 @@ from pus3sp.errors import ModelError
 from pus3sp.library import FourBarParams, build_fourbar
 from pus3sp.library.planar import AXIS
 from pus3sp.library.urdf import bar_inertia
-from robot_files import cassie_path
 
 P = FourBarParams()
 JOINTS = ("crank", "coupler", "rocker")
@@ -256,21 +254,6 @@ def test_an_sdf_file_loads_by_its_path_and_names_itself_in_errors(tmp_path):
 
 
 # -- Cassie (example-robot-data) ------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def cassie_file():
-    path = cassie_path()
-    if path is None:
-        pytest.skip("example-robot-data's cassie_v2.sdf is not installed")
-    return path
-
-
-@pytest.fixture(scope="module")
-def cassie(cassie_file):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # no mesh missing, no default inertia
-        return load_closed_chain(cassie_file)
 
 
 def _sdf_pose(el: ET.Element) -> pin.SE3:

@@ -28,6 +28,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from pus3sp import __version__
 from pus3sp.errors import EXIT_INTERRUPTED, Pus3spError, exit_code
@@ -165,6 +166,19 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
+def _add_model_option(parser: Any, what: str, **kwargs: Any) -> None:
+    """The one ``--model FILE`` option (``--urdf`` is the same) of every command that reads a closed chain."""
+    parser.add_argument(
+        "--model",
+        "--urdf",
+        dest="urdf",
+        metavar="FILE",
+        help=f"{what}: a URDF with <loop_joint> (and <transmission>; or a robot.yaml beside it), an MJCF with "
+        "<equality> connect/weld, or an SDF; --urdf is the same option",
+        **kwargs,
+    )
+
+
 def _add_mjcf(sub: argparse._SubParsersAction) -> None:
     mj = sub.add_parser(
         "mjcf",
@@ -181,14 +195,7 @@ def _add_mjcf(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="TOML file whose [mechanism] table sets the 3PUS-S(P)'s parameters (default: the paper's prototype)",
     )
-    source.add_argument(
-        "--model",
-        "--urdf",
-        dest="urdf",
-        metavar="FILE",
-        help="export this closed chain instead: a URDF with <loop_joint> cuts and <transmission> actuators, "
-        "an MJCF or an SDF file (--urdf is the same option)",
-    )
+    _add_model_option(source, "export this closed chain instead")
     mj.add_argument(
         "--loops",
         metavar="FILE",
@@ -277,15 +284,7 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         help="allow a --host other than the loopback names (the viewer has no authentication: anyone who can "
         "reach the address can watch)",
     )
-    p.add_argument(
-        "--model",
-        "--urdf",
-        dest="urdf",
-        type=Path,
-        metavar="FILE",
-        help="animate this closed chain instead (URDF with <loop_joint>, MJCF or SDF; --urdf is the same option; "
-        "needs --motion)",
-    )
+    _add_model_option(p, "animate this closed chain instead (needs --motion)", type=Path)
     p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --model (as closed-chain)")
     p.add_argument(
         "--loops",
@@ -566,14 +565,8 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         description=CLOSED_CHAIN_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--model",
-        "--urdf",
-        dest="urdf",
-        required=True,
-        metavar="FILE",
-        help="the chain: a URDF with <loop_joint> (and <transmission>), an MJCF with <equality> connect/weld, or "
-        "an SDF (loops closed by the joints whose child is already in the tree); --urdf is the same option",
+    _add_model_option(
+        p, "the chain (loops closed by the joints whose child is already in the tree for an SDF)", required=True
     )
     p.add_argument("--motion", required=True, metavar="FILE", help="joint-space motion CSV")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
