@@ -144,4 +144,5 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+    """The public names only (the API of ``__all__``), not the module's own helpers."""
+    return sorted(__all__)

@@ -8,6 +8,8 @@ motion's law. The other samples start from the cubic Hermite interpolant of the 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from pus3sp.closedchain.closure import ClosureSolver, polish
@@ -15,6 +17,7 @@ from pus3sp.closedchain.cuts import CutKinematics
 from pus3sp.closedchain.layout import Layout
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.errors import ClosureError, UndeterminedError
+from pus3sp.tolerances import DEFAULT_TOLERANCES
 
 #: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
 #: together from the interpolated guesses.
@@ -180,17 +183,32 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
     except ClosureError as damped_error:
         error = damped_error
         undetermined |= isinstance(error, UndeterminedError)
-    for steps in (4, 16, 64):
-        x = start.copy()
-        try:
-            for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
-                x[ind] = start[ind] + s * (x_ind - start[ind])
-                x, v_dep = solver.newton(x, v_ind, where)
-            return x, v_dep
-        except ClosureError:
-            continue
+    starts = [start]
+    try:  # every joint free: close the loops wherever they close nearest the start (the independent joints too)
+        starts.append(_closed_anywhere(solver, start, where))
+    except ClosureError:
+        pass
+    for origin in starts[::-1]:  # from the closed configuration first, then from the start itself
+        for steps in (4, 16, 64):
+            x = origin.copy()
+            try:
+                for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+                    x[ind] = origin[ind] + s * (x_ind - origin[ind])
+                    x, v_dep = solver.newton(x, v_ind, where)
+                return x, v_dep
+            except ClosureError:
+                continue
     cls = UndeterminedError if undetermined else ClosureError
     raise cls(f"the closure is not met at the first sample: {error}") from None
+
+
+def _closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np.ndarray:
+    """A closed configuration near ``start`` with every joint free (Levenberg-Marquardt, then minimum-norm Newton
+    on all coordinates): what a file whose loops are far open needs before its independent joints are moved."""
+    tol = replace(DEFAULT_TOLERANCES, loop=solver.loop_tol, redundancy=solver.redundancy)
+    free = ClosureSolver(solver.chain, solver.L, np.zeros(0, dtype=int), tol, ws=solver.ws, projection=True)
+    x, _ = free.newton(free.damped(start, where), np.zeros(0), where, max_iter=100)
+    return x
 
 
 def hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:

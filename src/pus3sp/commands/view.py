@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from pus3sp.errors import InputError, OutputError, ServerError
@@ -88,12 +89,21 @@ def _run_chain_view(args: argparse.Namespace) -> int:
     from pus3sp.viewer.generic import build_chain_scene, chain_view_states
 
     if args.urdf is None or args.motion is None:
-        raise InputError("--urdf and --motion go together: the closed chain and its joint-space motion")
+        raise InputError(
+            "--urdf and --motion go together (--model is --urdf): the closed chain and its joint-space motion"
+        )
     if args.html is not None:
         problem = _check_writable(args.html)
         if problem:
             raise OutputError(problem)
-    chain = load_closed_chain(args.urdf, assemble=True, loops=getattr(args, "loops", None))
+    with warnings.catch_warnings():  # a missing mesh is this command's error, not a warning
+        warnings.simplefilter("ignore")
+        chain = load_closed_chain(args.urdf, assemble=True, loops=getattr(args, "loops", None))
+    if chain.missing_meshes:
+        raise InputError(
+            f"{str(args.urdf)!r}: cannot draw it: its mesh(es) {list(chain.missing_meshes)} are not found (beside the "
+            "file, in its folder's ancestors, or in PUS3SP_MODEL_PATH)"
+        )
     states = chain_view_states(chain, args.motion, args.dt)
     if args.html is not None:
         vis, window = recording_visualizer()

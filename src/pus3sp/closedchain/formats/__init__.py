@@ -18,11 +18,13 @@ writer's public names are re-exported here.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain
 from pus3sp.closedchain.formats.mjcf_common import CONTACT_OF_EQUALITY, EQUALITY_OF_CONTACT, LOOP_TYPE_OF_CONTACT
@@ -149,6 +151,7 @@ def load_closed_chain(
     tolerance: float = CLOSURE_TOLERANCE_M,
     assemble: bool = False,
     loops: str | Path | None = None,
+    gravity: Sequence[float] | np.ndarray | None = None,
 ) -> ClosedChain:
     """Load a URDF (a path, or the URDF text itself) with its loop closures.
 
@@ -171,12 +174,25 @@ def load_closed_chain(
             file's gaps).
         loops: a robot.yaml giving the closures of a plain URDF (default: the ``robot.yaml`` beside a
             URDF file, if there is one).
+        gravity: the gravity vector in world axes [m/s^2] (default the file's, Pinocchio's -9.81 along z).
 
     Raises:
         URDFError: malformed URDF, a closure naming a missing link, an unsupported loop type,
             cut frames that do not coincide at the reference configuration, or no closure; a URDF with
             both ``<loop_joint>`` elements and a robot.yaml; ``loops`` given with a document that is not a URDF.
     """
+    chain = _read(urdf, reference_q, tolerance, assemble, loops)
+    if gravity is not None:
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise InputError(f"gravity={gravity!r}: expected three finite numbers [m/s^2] in world axes")
+        chain.model.gravity = pin.Motion(g, np.zeros(3))
+    return chain
+
+
+def _read(
+    urdf: str | Path, reference_q: np.ndarray | None, tolerance: float, assemble: bool, loops: str | Path | None
+) -> ClosedChain:
     text = read_text(urdf)
     source = None if not isinstance(urdf, Path) and "<" in str(urdf) else str(urdf)
     kind = format_of_text(text)

@@ -71,12 +71,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from urllib.parse import unquote, urlparse
-from xml.parsers import expat
 
 import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain, JointDynamics
+from pus3sp.closedchain.formats.sniff import parse_with_lines
 from pus3sp.closedchain.formats.urdf import chain_from_urdf_text
 from pus3sp.errors import ModelError
 
@@ -150,26 +150,6 @@ def resolve_model_uri(uri: str, folder: str | Path, search: Sequence[str | Path]
     return path if path.is_file() else None
 
 
-def _parse(text: str, source: str) -> tuple[ET.Element, dict[int, int]]:
-    """The root element and each element's line (by ``id``; the root keeps every element alive)."""
-    builder = ET.TreeBuilder()
-    parser = expat.ParserCreate()
-    lines: dict[int, int] = {}
-
-    def start(tag: str, attrs: dict[str, str]) -> None:
-        lines[id(builder.start(tag, attrs))] = parser.CurrentLineNumber
-
-    parser.StartElementHandler = start
-    parser.EndElementHandler = builder.end
-    parser.CharacterDataHandler = builder.data
-    parser.buffer_text = True
-    try:
-        parser.Parse(text, True)
-    except expat.ExpatError as exc:
-        raise ModelError(f"{source}, line {exc.lineno}: not well-formed XML: {expat.ErrorString(exc.code)}") from None
-    return builder.close(), lines
-
-
 def _tag(el: ET.Element) -> str:
     name = el.get("name")
     return f"<{el.tag}>" if name is None else f"<{el.tag} name={name!r}>"
@@ -209,7 +189,7 @@ class _Translator:
 
     def __init__(self, text: str, source: str, folder: Path) -> None:
         self.source, self.folder = source, folder
-        self.root, self.lines = _parse(text, source)
+        self.root, self.lines = parse_with_lines(text, source)
         self.model = self._the_model()
         self.links = self._named("link")
         self.joints = self._named("joint")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
+from xml.parsers import expat
 
 from pus3sp.errors import ModelError
 
@@ -42,3 +43,31 @@ def parse_root(text: str, expected: str, error: type[ModelError], where: str = "
     if root.tag != expected:
         raise error(f"{prefix}root element is <{root.tag}>, expected <{expected}>")
     return root
+
+
+#: A plain decimal number as model files write them: no comma for the point, no "nan", "inf" or "1_0".
+NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+
+def parse_with_lines(text: str, source: str) -> tuple[ET.Element, dict[int, int]]:
+    """The root element and each element's line in the text (by ``id``; the root keeps every element alive).
+
+    Raises:
+        ModelError: not well-formed XML, naming ``source`` and the line.
+    """
+    builder = ET.TreeBuilder()
+    parser = expat.ParserCreate()
+    lines: dict[int, int] = {}
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        lines[id(builder.start(tag, attrs))] = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
+    parser.CharacterDataHandler = builder.data
+    parser.buffer_text = True
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError as exc:
+        raise ModelError(f"{source}, line {exc.lineno}: not well-formed XML: {expat.ErrorString(exc.code)}") from None
+    return builder.close(), lines

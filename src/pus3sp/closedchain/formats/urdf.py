@@ -33,7 +33,7 @@ from pus3sp.closedchain.chain import (
     check_inertias,
     rigid_constraint,
 )
-from pus3sp.closedchain.formats.sniff import parse_root
+from pus3sp.closedchain.formats.sniff import NUMBER, parse_root, parse_with_lines
 from pus3sp.errors import InputError, URDFError
 
 
@@ -135,6 +135,47 @@ def _gap_message(gap: ClosureGap, tolerance: float) -> str:
     )
 
 
+#: The numeric attributes of a URDF that carry model data: element path under <robot> -> attributes, and how
+#: many numbers each holds.
+URDF_NUMBERS: dict[str, dict[str, int]] = {
+    "link/inertial/mass": {"value": 1},
+    "link/inertial/origin": {"xyz": 3, "rpy": 3},
+    "link/inertial/inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "joint/origin": {"xyz": 3, "rpy": 3},
+    "joint/axis": {"xyz": 3},
+    "joint/limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1},
+    "joint/dynamics": {"damping": 1, "friction": 1},
+}
+
+
+def check_urdf_numbers(text: str, source: str = "URDF") -> None:
+    """Read every number of the inertials, joints and limits in Python before Pinocchio sees the file: urdfdom
+    drops an inertial it cannot parse (``<mass value="0,6"/>``) with a line on stderr and leaves the link
+    massless, and a wrong torque would follow.
+
+    Raises:
+        URDFError: a value that is not a plain finite number (or not the count the attribute holds), naming
+            the element, the attribute, the value and the line (a negative mass is refused once loaded, naming
+            its body).
+    """
+    root, lines = parse_with_lines(text, source)
+    if root.tag != "robot":
+        return  # the caller reports the root element
+    for path, attrs in URDF_NUMBERS.items():
+        for el in root.iterfind(path):
+            owner = path.split("/")[0]
+            for attr, count in attrs.items():
+                value = el.get(attr)
+                if value is None:
+                    continue
+                tokens = value.split()
+                if len(tokens) != count or not all(NUMBER.fullmatch(t) for t in tokens):
+                    raise URDFError(
+                        f"{source}, line {lines.get(id(el), '?')}: <{el.tag} {attr}={value!r}> (in a <{owner}>): "
+                        f"expected {count} plain number(s) such as 0.6 (a point, not a comma; no nan or inf)"
+                    )
+
+
 def chain_from_urdf_text(
     text: str, *, reference_q: np.ndarray | None = None, tolerance: float = CLOSURE_TOLERANCE_M
 ) -> ClosedChain:
@@ -154,6 +195,7 @@ def chain_from_urdf_text(
     """
     loops = read_loop_joints(text)
     actuated = read_actuated_joints(text)
+    check_urdf_numbers(text)
     try:
         model = pin.buildModelFromXML(text)
     except (ValueError, RuntimeError) as exc:
