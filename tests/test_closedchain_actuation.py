@@ -278,3 +278,26 @@ def test_initial_joint_values_choose_the_other_assembly_mode(tmp_path):
     second = _closed_chain_cli(straight_fourbar(), tmp_path / "b", "--initial", str(initial))["assembly"]
     assert abs(math.remainder(second["first_sample_joints"]["rocker"] - t4, 2 * math.pi)) < 1e-9
     assert second["start"] == str(initial)
+
+
+def test_a_skew_undetermined_direction_is_named_once_and_the_other_components_are_written():
+    """The four-bar on a turntable turned 0.7 rad: its plane's normal, the cut force no motion determines, is
+    skew to the world axes. Every world component of the cut force is written (the minimum-norm force, with
+    no component along the normal) and the normal is named, instead of three empty components."""
+    chain = load_closed_chain(fourbar(turntable=True, actuated=("yaw", "crank")))
+    law = periodic_law(("yaw", "crank"), [0.2, 0.5], omega=2 * math.pi, offset=[0.7, 0.0])
+    forces = trajectory_inverse_dynamics(chain, motion(("yaw", "crank"), T, law))
+    assert forces.undetermined == () and np.all(np.isfinite(forces.lam))
+    ((d,),) = [[d for d in forces.undetermined_directions if d.loop == "C"]]
+    yaw = float(forces.states.x[0, chain.v_index("yaw")])
+    normal = np.array([-math.sin(yaw), math.cos(yaw), 0.0])  # the plane's normal, y turned by the yaw
+    assert abs(abs(float(d.direction @ normal)) - 1.0) <= 1e-12
+    assert abs(float(forces.lam[0, :3] @ normal)) <= 1e-9 * np.max(np.abs(forces.lam[0]))
+    assert forces.is_valid()
+
+
+def test_an_axis_aligned_undetermined_direction_still_empties_its_component_and_is_named():
+    forces = trajectory_inverse_dynamics(build_fourbar(), motion(*crank_law()[:1], T, crank_law()[1]))
+    assert forces.undetermined == ("C.fy",)
+    ((d,),) = [[d for d in forces.undetermined_directions if d.loop == "C"]]
+    np.testing.assert_allclose(np.abs(d.direction), [0.0, 1.0, 0.0], atol=1e-12)

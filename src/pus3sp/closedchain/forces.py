@@ -66,6 +66,9 @@ class ChainForces:
             determines (a redundant closure), e.g. ``"C.fy"``.
         inconsistency: (N,) for a sample flagged ``unbalanced``, max |S_U^T u + J^T lambda - b| / max |b| of the
             least-squares forces it does not carry (the actuators cannot balance the motion there); else 0.
+        undetermined_directions: the cut-force directions no motion determines, loop by loop, at the first
+            regular sample (:class:`UndeterminedDirection`); the cut forces given have no component along them
+            (the minimum-norm forces). A direction along an axis also empties that component (``undetermined``).
         held_free_motions: the free motions the states hold (``ChainStates.free_motions``), each with the
             largest generalized force holding it needs along the motion [N m or N]: round-off of the data
             (an idle spin), else the run is refused.
@@ -87,6 +90,7 @@ class ChainForces:
     undetermined: tuple[str, ...]
     inconsistency: np.ndarray | None = None
     held_free_motions: tuple[tuple[tuple[str, ...], float], ...] = ()
+    undetermined_directions: tuple[UndeterminedDirection, ...] = ()
 
     @property
     def t(self) -> np.ndarray:
@@ -252,6 +256,7 @@ def trajectory_inverse_dynamics(
     comp = cut_component_names(chain)
     regular = singular == ""
     undetermined = tuple(c for i, c in enumerate(comp) if regular.any() and not np.any(determined[regular, na + i]))
+    directions = undetermined_directions(systems, int(np.argmax(regular)), tol) if regular.any() else ()
     return ChainForces(
         states=states,
         unknown=tuple(names),
@@ -269,7 +274,48 @@ def trajectory_inverse_dynamics(
         undetermined=undetermined,
         inconsistency=inconsistency,
         held_free_motions=held,
+        undetermined_directions=directions,
     )
+
+
+@dataclass(frozen=True)
+class UndeterminedDirection:
+    """A direction of a cut's wrench that no motion determines (a statically indeterminate cut: the normal of a
+    planar loop cut by a ball joint).
+
+    Attributes:
+        loop: the cut's name; part: ``"force"`` [N] or ``"moment"`` [N m] (a weld's).
+        direction: a unit vector (3,) in {world} axes, at the time ``t_s`` [s] (it moves with the bodies).
+    """
+
+    loop: str
+    part: str
+    direction: np.ndarray
+    t_s: float
+
+
+def undetermined_directions(systems: ForceSystems, n: int, tol: Tolerances) -> tuple[UndeterminedDirection, ...]:
+    """The undetermined cut-wrench directions at sample n, loop by loop: the null space of [S_U^T J^T] (the
+    (u, lambda) the balance does not see), restricted to each loop's force and moment rows."""
+    A = systems.A(n)
+    _, s, Vt = np.linalg.svd(A)
+    rank = int(np.sum(s > tol.rcond * s[0])) if s.size else 0
+    null = Vt[rank:, systems.unknown.size :]  # (r, nc): the undetermined lambda directions
+    if not null.size:
+        return ()
+    chain = systems.states.chain
+    L = chain_layout(chain)
+    out = []
+    for k, lj in enumerate(chain.loops):
+        parts = [("force", L.lin_rows[k])]
+        if L.six[k]:
+            parts.append(("moment", L.ang_rows[list(L.ang_loops).index(k)]))
+        for part, rows in parts:
+            U, sv, _ = np.linalg.svd(null[:, rows].T, full_matrices=False)  # (3, r): this loop's share
+            for i in np.flatnonzero(sv > 0.1):
+                d = U[:, i] * np.sign(U[np.argmax(np.abs(U[:, i])), i])
+                out.append(UndeterminedDirection(lj.name, part, d, float(systems.states.t[n])))
+    return tuple(out)
 
 
 def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[str, ...], float], ...]:

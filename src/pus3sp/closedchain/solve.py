@@ -49,7 +49,9 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
         x = np.concatenate([u, lam], axis=1)
         cond = pp.cond
         if nc > P.size:  # redundant closure: what J_P^T does not see is not determined
-            determined[:, na:] = pp.null_projector_diagonal(JP) <= tol.consistency
+            # a cut-force component is undetermined when an undetermined direction lies along its axis; along a
+            # skew direction every component carries the minimum-norm force and the direction is named
+            determined[:, na:] = pp.null_projector_diagonal(JP) <= 1.0 - tol.consistency
             Bs = JP / pp.norms[:, None, :]
             # u_i = b_U,i - J_U,i^T lambda is determined when J_U,i has no component in the null space of
             # J_P^T (the cut forces no motion fixes). Judged relative to the whole loop Jacobian, never to
@@ -84,7 +86,9 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
         Vt = np.linalg.svd(A)[2]
         for i, n in enumerate(redo):
             null = Vt[i, min(int(rank[i]), r0) :]
-            determined[n] = np.linalg.norm(null, axis=0) <= tol.consistency
+            share = np.linalg.norm(null, axis=0)
+            determined[n, :na] = share[:na] <= tol.consistency
+            determined[n, na:] = share[na:] <= 1.0 - tol.consistency
     return x, cond, pp, determined, r0
 
 

@@ -134,6 +134,10 @@ def build_summary(
         "gravity_m_s2": [float(x) for x in gravity],
         "singularities": singularities,
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
+        "undetermined_directions": [
+            {"loop": d.loop, "part": d.part, "direction_world": [r(x) for x in d.direction], "t_s": r(d.t_s)}
+            for d in forces.undetermined_directions
+        ],
         "unbalanced_samples": int(np.count_nonzero(forces.singular == SingularKind.UNBALANCED.value)),
         "assembly": _assembly(forces, initial),
         "free_motions": [
