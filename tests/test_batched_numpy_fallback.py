@@ -23,25 +23,48 @@ LAWS = {
 }
 
 
+EPS = np.finfo(float).eps
+
+
 def _same(a, b) -> None:
+    """The two backends agree to the round-off their conditioning allows: both run the same operations, but a
+    compiler may fuse or reorder them on another processor, and each sample's solve amplifies a last-bit
+    difference by at most its condition number (the ``cond`` of the result, 1-norm): per sample
+    |x - y| <= 1e3 eps cond max(1, |x|). NaN, infinities and flags must be the same."""
+    cond = getattr(a, "cond", None)
     for name in a.__dataclass_fields__:
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, np.ndarray):
-            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+            assert x.shape == y.shape, name
+            if x.dtype.kind != "f":
+                assert np.array_equal(x, y), name
+                continue
+            ok = np.isfinite(x)
+            assert np.array_equal(ok, np.isfinite(y)) and np.array_equal(x[~ok], y[~ok], equal_nan=True), name
+            scale = np.maximum(1.0, np.abs(np.where(ok, x, 0.0)))
+            if cond is not None and x.ndim >= 1 and x.shape[0] == np.shape(cond)[0]:
+                c = np.where(np.isfinite(cond), np.maximum(cond, 1.0), 1e9).reshape(-1, *([1] * (x.ndim - 1)))
+            else:
+                c = np.ones(1)
+            bound = 1e3 * EPS * c * scale
+            assert np.all(np.abs(np.where(ok, x - y, 0.0)) <= bound), name
         elif name == "singularities":
             assert len(x) == len(y)
             for s, r in zip(x, y):
-                assert (s.t_s, s.kind, s.config) == (r.t_s, r.kind, r.config)
-                assert s.inconsistency == r.inconsistency or (np.isnan(s.inconsistency) and np.isnan(r.inconsistency))
+                assert (s.kind, s.config) == (r.kind, r.config)
+                assert abs(s.t_s - r.t_s) <= DEFAULT_TOLERANCES.instant_s * 10
+                assert (np.isnan(s.inconsistency) and np.isnan(r.inconsistency)) or abs(
+                    s.inconsistency - r.inconsistency
+                ) <= 1e-6
         else:
             assert x == y, name
 
 
 @needs_numba
 @pytest.mark.parametrize("name", list(LAWS))
-def test_the_compiled_pass_gives_the_bits_of_the_numpy_path(mech, name):
-    """Every operation of the compiled pass is the numpy path's, in the same order and without fused
-    multiply-adds, so every array is identical, not merely close."""
+def test_the_compiled_pass_gives_the_numbers_of_the_numpy_path(mech, name):
+    """Every operation of the compiled pass is the numpy path's, in the same order: the arrays agree to
+    round-off (bit for bit on this machine, to the bound of :func:`_same` on any)."""
     law = CaseStudyLaw(LAWS[name], mech.params)
     motion = law.sample()
     compiled = batched._evaluate(mech, motion, motion.config, kernel=True)

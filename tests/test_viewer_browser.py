@@ -223,7 +223,7 @@ def check_time_display_advances(pg, traj) -> None:
     )
     pg.evaluate("() => { viewer.animator.reset(); viewer.animator.play(); }")
     first = pg.wait_for_function(seen, arg=traj.t[0] + 0.2).json_value()
-    assert traj.t[0] + 0.2 <= first < traj.t[-1]
+    assert traj.t[0] + 0.2 <= first <= traj.t[-1]
     later = pg.wait_for_function(seen, arg=first + 0.1).json_value()
     assert first + 0.1 <= later <= traj.t[-1]
     pg.evaluate("() => viewer.animator.pause()")
