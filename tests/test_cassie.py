@@ -23,7 +23,7 @@ import pytest
 
 from closedchain_reference import power_balance_errors
 from pus3sp.cli import main
-from pus3sp.closedchain import JointMotion, trajectory_inverse_dynamics
+from pus3sp.closedchain import JointMotion, load_closed_chain, trajectory_inverse_dynamics
 from pus3sp.errors import ModelError
 
 MOTORS = tuple(
@@ -166,3 +166,50 @@ def test_closed_chain_refuses_cassie_with_its_ten_motors_alone(cassie_file, tmp_
     assert code == 2
     assert "mobility 12" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_cassie_with_a_free_pelvis_held_still_needs_its_weight_from_the_world(cassie_file, tmp_path):
+    """--base free, the pelvis held at the file's pose and every joint at rest: the world's force on the pelvis
+    is the weight, 32.94 kg x 9.81 m/s^2 = 323.1414 N up, and its moment about the pelvis origin is
+    (c - o) x f with c the centre of mass (Pinocchio's centerOfMass at the held pose, not the engine)."""
+    from pus3sp.closedchain.base import with_free_base
+
+    rest = tmp_path / "rest.csv"
+    rest.write_text(
+        "t_s,"
+        + ",".join(f"q_{j}" for j in INDEPENDENT)
+        + "\n"
+        + "\n".join(f"{t}," + ",".join(["0.0"] * 12) for t in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5))  # >= 6 for the spline
+        + "\n"
+    )
+    out = tmp_path / "out"
+    args = [
+        "closed-chain",
+        "--model",
+        str(cassie_file),
+        "--motion",
+        str(rest),
+        "--actuated",
+        ",".join(INDEPENDENT),
+        "--base",
+        "free",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    with open(out / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        row = next(csv.DictReader(fh))
+    wrench = np.array([float(row[f"base_{c}"]) for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")])
+    free = with_free_base(load_closed_chain(cassie_file))
+    model = free.chain.model
+    data = model.createData()
+    q = np.zeros(model.nq)
+    q[:3], q[3:7] = free.pose[:3], [0.0, 0.0, 0.0, 1.0]
+    c = pin.centerOfMass(model, data, q)
+    mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    f = -mass * model.gravity.linear
+    np.testing.assert_allclose(wrench[:3], f, atol=1e-6)
+    assert wrench[2] == pytest.approx(323.1414, abs=1e-6)
+    np.testing.assert_allclose(wrench[3:], np.cross(c - free.pose[:3], f), atol=1e-6)
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["base"] == "free" and summary["valid"] is True

@@ -158,3 +158,38 @@ def test_a_spin_that_gravity_drives_is_refused_naming_it_and_how_to_prescribe_it
 
     with pytest.raises(ModelError, match=r"free motion\(s\) carried by \[.*'coupler'.*\].*not idle; prescribe"):
         trajectory_inverse_dynamics(ball_coupler_fourbar(0.01), motion(["crank"], T, LAW))
+
+
+def test_a_free_base_held_still_gives_the_fixed_torque_and_the_base_wrench_of_newtons_law():
+    """The four-bar with its ground link set free (with_free_base) and held at the file's pose: the crank torque
+    is the fixed four-bar's, and the base's generalized force (the world's wrench on the root link, in its frame)
+    has the force sum m (a_G - g) of the whole mechanism (Pinocchio's centre of mass, not the engine)."""
+    from pus3sp.closedchain import JointMotion
+    from pus3sp.closedchain.base import with_free_base
+
+    fixed = build_fourbar()
+    free = with_free_base(fixed)
+    names = ("crank", *free.coordinates)
+
+    def law(t):
+        q, v, a = LAW(t)
+        n = q.shape[0]
+        return (
+            np.hstack([q, np.tile(free.pose, (n, 1))]),
+            np.hstack([v, np.zeros((n, 6))]),
+            np.hstack([a, np.zeros((n, 6))]),
+        )
+
+    forces = trajectory_inverse_dynamics(free.chain, JointMotion.from_function(names, T, law), unknown=names)
+    assert forces.is_valid()
+    np.testing.assert_allclose(
+        forces.u[:, 0], trajectory_inverse_dynamics(fixed, motion(["crank"], T, LAW)).u[:, 0], atol=1e-10
+    )
+    model = free.chain.model
+    data = model.createData()
+    mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    st = forces.states
+    for n in range(0, len(st), 10):
+        pin.centerOfMass(model, data, st.q[n], st.v[n], st.a[n])
+        # the root frame is the world's at the file pose (the ground link at the origin), so axes agree
+        np.testing.assert_allclose(forces.u[n, 1:4], mass * (data.acom[0] - model.gravity.linear), atol=1e-9)

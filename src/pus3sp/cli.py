@@ -591,6 +591,14 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
     )
     p.add_argument(
+        "--base",
+        choices=("fixed", "free"),
+        default="fixed",
+        help="free: the root link is a free body (its six coordinates root_x .. root_rz [m, rad] from the motion "
+        "file's q_root_* columns, or held at the file's pose at rest); the table gains base_fx_N .. base_mz_Nm, the "
+        "wrench the world applies to the root link in its frame about its origin",
+    )
+    p.add_argument(
         "--initial",
         metavar="FILE",
         default=None,

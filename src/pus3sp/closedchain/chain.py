@@ -113,10 +113,20 @@ class ClosedChain:
         return int(self.model.getJointId(name))
 
     def v_index(self, name: str) -> int:
-        """Index in v of a one-dof joint."""
+        """Index in v of a one-dof joint, or of one coordinate of a ball or a free body named
+        ``<joint>_rx``, ``_ry``, ``_rz`` (its rotation vector) or ``<joint>_x``, ``_y``, ``_z`` (a free body's
+        origin), as the tables name them."""
+        joint, _, suffix = name.rpartition("_")
+        if not self.model.existJointName(name) and joint and self.model.existJointName(joint):
+            jid = int(self.model.getJointId(joint))
+            suffixes = {3: ("rx", "ry", "rz"), 6: ("x", "y", "z", "rx", "ry", "rz")}.get(int(self.model.nvs[jid]), ())
+            if suffix in suffixes:
+                return int(self.model.idx_vs[jid]) + suffixes.index(suffix)
         jid = self.joint_id(name)
         if self.model.nvs[jid] != 1:
-            raise URDFError(f"joint {name!r} has {self.model.nvs[jid]} dofs, expected 1")
+            raise URDFError(
+                f"joint {name!r} has {self.model.nvs[jid]} dofs, expected 1 (name one coordinate: {name}_rx, ...)"
+            )
         return int(self.model.idx_vs[jid])
 
     def v_indices(self, names: tuple[str, ...] | list[str]) -> np.ndarray:

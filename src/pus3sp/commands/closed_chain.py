@@ -37,7 +37,14 @@ def table_columns(forces) -> dict[str, np.ndarray]:
     model = chain.model
     cols: dict[str, np.ndarray] = {"t_s": states.t}
     for i, name in enumerate(forces.unknown):
+        if name.startswith("root_") and model.existJointName("root") and model.nvs[model.getJointId("root")] == 6:
+            continue  # a free base's generalized force: the base wrench columns below
         cols[f"tau_{name}"] = forces.u[:, i]
+    if "root_x" in forces.unknown:
+        # the wrench the world applies to the root link, in the root link's frame about its origin
+        k = forces.unknown.index("root_x")
+        for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
+            cols[f"base_{c}"] = forces.u[:, k + i]
     for j in range(1, model.njoints):
         iv, nv = int(model.idx_vs[j]), int(model.nvs[j])
         if nv == 1:
@@ -140,6 +147,7 @@ def build_summary(
         ],
         "unbalanced_samples": int(np.count_nonzero(forces.singular == SingularKind.UNBALANCED.value)),
         "assembly": _assembly(forces, initial),
+        "base": "free" if "root_x" in forces.unknown else "fixed",
         "free_motions": [
             {"joints": list(joints), "max_holding_force": r(force), "held": True}
             for joints, force in forces.held_free_motions
@@ -191,6 +199,52 @@ def _assembly(forces, initial: str | None) -> dict[str, Any]:
     }
 
 
+def _read_motion(path, independent: tuple[str, ...], base) -> Any:
+    """The motion of the independent joints, and with a free base its six coordinates: from the file's
+    ``q_root_x`` .. ``q_root_rz`` columns (and their rates) where it has all six, else held at the file's
+    pose, at rest."""
+    if base is None:
+        return read_joint_motion(path, independent)
+    import csv
+
+    from pus3sp.closedchain.motion import DerivativeErrors, JointMotion
+
+    with open(path, encoding="utf-8", newline="") as fh:
+        header = {c.strip() for c in next(csv.reader(fh), [])}
+    if all(f"q_{c}" in header for c in base.coordinates):
+        return read_joint_motion(path, (*independent, *base.coordinates))
+    m = read_joint_motion(path, independent)
+    n = len(m)
+    held = np.tile(base.pose, (n, 1))
+    law = m.law
+
+    def with_base(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        assert law is not None
+        q, v, a = law(tt)
+        k = np.asarray(tt).size
+        return (
+            np.hstack([q, np.tile(base.pose, (k, 1))]),
+            np.hstack([v, np.zeros((k, 6))]),
+            np.hstack([a, np.zeros((k, 6))]),
+        )
+
+    errors = m.derivative_errors
+    if errors is not None:
+        errors = DerivativeErrors(
+            np.concatenate([errors.velocity, np.zeros(6)]), np.concatenate([errors.acceleration, np.zeros(6)])
+        )
+    zeros = np.zeros((n, 6))
+    return JointMotion(
+        (*m.joints, *base.coordinates),
+        m.t,
+        np.hstack([m.q, held]),
+        np.hstack([m.v, zeros]),
+        np.hstack([m.a, zeros]),
+        None if law is None else with_base,
+        errors,
+    )
+
+
 def _joint_list(chain, text: str, option: str, source: Path) -> tuple[str, ...]:
     """The joint names of a comma-separated option, each a one-dof joint of the chain, none twice."""
     names = tuple(n.strip() for n in text.split(",") if n.strip())
@@ -203,7 +257,9 @@ def _joint_list(chain, text: str, option: str, source: Path) -> tuple[str, ...]:
         if not chain.model.existJointName(name):
             raise ModelError(f"{option}: no joint named {name!r} in {str(source)!r}; its joints are {joints}")
         if chain.model.nvs[chain.model.getJointId(name)] != 1:
-            raise ModelError(f"{option}: joint {name!r} is not a one-dof joint")
+            raise ModelError(
+                f"{option}: joint {name!r} is not a one-dof joint (name a ball's coordinates as {name}_rx, ...)"
+            )
     return names
 
 
@@ -229,7 +285,15 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             "is solved for with --actuated J1,J2,..."
         )
     independent = _joint_list(chain, args.independent, "--independent", urdf) if args.independent else actuated
-    motion = read_joint_motion(args.motion, independent)
+    base = None
+    if getattr(args, "base", "fixed") == "free":
+        from pus3sp.closedchain.base import with_free_base
+
+        base = with_free_base(chain)
+        chain = base.chain
+    motion = _read_motion(args.motion, independent, base)
+    if base is not None:
+        actuated = (*actuated, *base.coordinates)
     q0 = None
     if getattr(args, "initial", None):
         from pus3sp.closedchain.motion import read_joint_values
