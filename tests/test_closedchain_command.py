@@ -107,12 +107,22 @@ def test_output_columns_are_exactly_the_documented_ones(tmp_path):
         "C_fx_N",
         "C_fy_N",
         "C_fz_N",
+    ] + [
+        f"joint_{j}_{c}"
+        for j in ("crank_joint", "coupler_joint", "rocker_joint")
+        for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")
     ]
     assert sorted(p.name for p in out.iterdir()) == ["inverse_dynamics.csv", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
     # planar loop in x-y cut by a spherical joint: the force along z is not determined, its cells are empty
     assert summary["undetermined_cut_forces"] == ["C_fz_N"]
     assert all(c == "" for c in cols["C_fz_N"]) and all(c != "" for c in cols["C_fx_N"])
+    # the cut's undetermined force along z reaches every joint's out-of-plane force and in-plane moments only
+    out_of_plane = [
+        f"joint_{j}_{c}" for j in ("crank_joint", "coupler_joint", "rocker_joint") for c in ("fz_N", "mx_Nm", "my_Nm")
+    ]
+    assert sorted(summary["undetermined_joint_wrench_components"]) == sorted(out_of_plane)
+    assert all(c != "" for j in ("crank_joint", "rocker_joint") for c in cols[f"joint_{j}_fx_N"])
     assert summary["singularities"] == [] and summary["valid"] is True
     assert summary["derivatives"] == {"source": "file"}
     assert max(_floats(cols["loop_residual_m"])) <= 1e-12

@@ -150,3 +150,21 @@ def test_the_single_state_inverse_dynamics_takes_the_same_wrench_as_the_trajecto
     for n in range(2):
         sol = inverse_dynamics(chain, Workspace(chain), st.q[n], st.v[n], st.a[n], U, wrenches=wrench)
         assert abs(sol.u[0] - traj.u[n, 0]) <= 1e3 * EPS * max(1.0, abs(traj.u[n, 0])) * traj.cond[n]
+
+
+def test_the_ground_joints_carry_the_whole_mechanisms_newton_force_in_the_plane():
+    """The four-bar's two ground joints (crank at A, rocker at D) are the only supports: in the plane (x, z) the
+    forces they transmit add up to sum m (a_G - g) of the moving links (Pinocchio's centre of mass, not the
+    engine); the out-of-plane component is the one the undetermined cut force reaches, so it is empty."""
+    chain = build_fourbar()
+    forces = trajectory_inverse_dynamics(chain, motion(("crank",), T, _fourbar()[2]))
+    model = chain.model
+    data = model.createData()
+    mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    total = forces.joint_wrench_world["crank"][:, :3] + forces.joint_wrench_world["rocker"][:, :3]
+    st = forces.states
+    assert np.all(np.isnan(total[:, 1]))  # y: the plane's normal
+    for n in range(0, len(st), 8):
+        pin.centerOfMass(model, data, st.q[n], st.v[n], st.a[n])
+        expected = mass * (data.acom[0] - model.gravity.linear)
+        np.testing.assert_allclose(total[n, [0, 2]], expected[[0, 2]], atol=1e-8)

@@ -14,7 +14,7 @@ undetermined (NaN), the actuator force still unique.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,7 +54,9 @@ class ChainForces:
         tau_tree: RNEA(q, v, a), (N, nv).
         joint_wrench: joint name -> (N, 6) the wrench the joint transmits from its parent body onto
             its child subtree, in the joint's frame: [force [N]; moment [N m] about the joint
-            origin]; the joint's own generalized force is its projection on the joint axis.
+            origin]; the joint's own generalized force is its projection on the joint axis. NaN only in the
+            components a cut force no motion determines reaches (a planar chain's out-of-plane ones).
+        joint_wrench_world: the same wrenches in {world} axes (still about the joint's origin), NaN likewise.
         rank: numerical rank of [S_U^T J^T] per sample (its regular rank is ``regular_rank``).
         regular_rank: the rank at a regular sample (na + n_P when J_P has full column rank).
         cond: (N,) the conditioning of the force problem (module docstring).
@@ -91,6 +93,7 @@ class ChainForces:
     inconsistency: np.ndarray | None = None
     held_free_motions: tuple[tuple[tuple[str, ...], float], ...] = ()
     undetermined_directions: tuple[UndeterminedDirection, ...] = ()
+    joint_wrench_world: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def t(self) -> np.ndarray:
@@ -125,6 +128,7 @@ class ChainForces:
             lam=self.lam[idx],
             tau_tree=self.tau_tree[idx],
             joint_wrench={k: w[idx] for k, w in self.joint_wrench.items()},
+            joint_wrench_world={k: w[idx] for k, w in self.joint_wrench_world.items()},
             rank=self.rank[idx],
             cond=self.cond[idx],
             dynamics_residual=self.dynamics_residual[idx],
@@ -237,6 +241,7 @@ def trajectory_inverse_dynamics(
     # the residual of the solution found (the minimum-norm one where cut forces are not determined: the
     # components set to zero would not satisfy the balance where an undetermined direction is skew)
     resid = dynamics_residual(systems, x)
+    solution_x = x.copy()  # the minimum-norm solution, before the undetermined components are emptied
     x = np.where(determined, x, np.nan)
     resid[~np.all(np.isfinite(x[:, :na]), axis=1)] = np.inf
     # a regular sample whose forces do not satisfy the balance has none: the actuators cannot balance it
@@ -247,12 +252,22 @@ def trajectory_inverse_dynamics(
         singular[unbalanced] = SingularKind.UNBALANCED.value
         x[unbalanced] = np.nan
     lam = x[:, na:]
-    lam_for_wrench = np.where(np.isfinite(lam), lam, 0.0)
-    joint_wrench = {}
+    # joint wrenches from the minimum-norm cut forces; a component that the undetermined cut-force directions
+    # reach is not determined either (a planar chain's out-of-plane components): NaN there
+    has_forces = np.all(np.isfinite(x[:, :na]), axis=1)
+    lam_for_wrench = np.where(has_forces[:, None], np.nan_to_num(solution_x[:, na:]), 0.0)
+    reach = _undetermined_reach(systems, wj) if wj and not np.all(determined[:, na:]) else {}
+    joint_wrench, joint_wrench_world = {}, {}
     for j in wj:
         w = systems.wrench_base[j] - np.einsum("nij,nj->ni", systems.wrench_cut[j], lam_for_wrench)
-        w[~np.all(np.isfinite(x), axis=1)] = np.nan
+        w[~has_forces] = np.nan
+        R = states.placements[j][0]
+        ww = np.concatenate([np.einsum("nij,nj->ni", R, w[:, :3]), np.einsum("nij,nj->ni", R, w[:, 3:])], axis=1)
+        if j in reach:
+            w[reach[j][0]] = np.nan
+            ww[reach[j][1]] = np.nan
         joint_wrench[str(model.names[j])] = w
+        joint_wrench_world[str(model.names[j])] = ww
     comp = cut_component_names(chain)
     regular = singular == ""
     undetermined = tuple(c for i, c in enumerate(comp) if regular.any() and not np.any(determined[regular, na + i]))
@@ -275,6 +290,7 @@ def trajectory_inverse_dynamics(
         inconsistency=inconsistency,
         held_free_motions=held,
         undetermined_directions=directions,
+        joint_wrench_world=joint_wrench_world,
     )
 
 
@@ -346,6 +362,30 @@ def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[
             "where a force must hold it)"
         )
     return tuple((fm.joints, worst) for fm in states.free_motions)
+
+
+def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """joint id -> ((N, 6) in the joint's frame, (N, 6) in world axes) True where the joint's wrench component
+    moves with a cut force no motion determines: C_j n != 0 for a null direction n of [S_U^T J^T] restricted to
+    the cut forces (sample by sample)."""
+    na = systems.unknown.size
+    A = systems.A()
+    _, s, Vt = np.linalg.svd(A)
+    rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
+    nc = A.shape[2] - na
+    null = np.zeros((A.shape[0], nc, nc))
+    for n in range(A.shape[0]):  # the cut-force part of each sample's null space, as columns
+        rows = Vt[n, int(rank[n]) :, na:]
+        null[n, :, : rows.shape[0]] = rows.T
+    out = {}
+    for j in joints:
+        C = systems.wrench_cut[j]  # (N, 6, nc)
+        moved = np.einsum("nik,nkr->nir", C, null)
+        R = systems.states.placements[j][0]
+        world = np.concatenate([R @ moved[:, :3], R @ moved[:, 3:]], axis=1)
+        floor = 1e-9 * np.maximum(np.abs(C).max(axis=(1, 2)), np.finfo(float).tiny)[:, None]
+        out[j] = (np.abs(moved).max(axis=2) > floor, np.abs(world).max(axis=2) > floor)
+    return out
 
 
 def _largest(x: np.ndarray) -> np.ndarray:

@@ -64,6 +64,9 @@ def table_columns(forces) -> dict[str, np.ndarray]:
         if w.shape[1] == 6:
             for i, c in enumerate("xyz"):
                 cols[f"{lj.name}_m{c}_Nm"] = w[:, 3 + i]
+    for name, w in forces.joint_wrench_world.items():  # the parent's wrench on the child, world axes, joint origin
+        for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
+            cols[f"joint_{name}_{c}"] = w[:, i]
     return cols
 
 
@@ -141,6 +144,12 @@ def build_summary(
         "gravity_m_s2": [float(x) for x in gravity],
         "singularities": singularities,
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
+        "undetermined_joint_wrench_components": [
+            f"joint_{name}_{c}"
+            for name, w in forces.joint_wrench_world.items()
+            for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm"))
+            if regular.any() and np.all(np.isnan(w[regular, i]))
+        ],
         "undetermined_directions": [
             {"loop": d.loop, "part": d.part, "direction_world": [r(x) for x in d.direction], "t_s": r(d.t_s)}
             for d in forces.undetermined_directions
@@ -302,7 +311,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         q0 = configuration_of(chain, read_joint_values(args.initial))
     folder = OutputFolder(args.out, (CSV, SUMMARY))
     with folder as stage:
-        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints=(), q0=q0)
+        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints="all", q0=q0)
         unbalanced = forces.singular == SingularKind.UNBALANCED.value
         if unbalanced.all():
             k = int(np.argmax(forces.inconsistency)) if forces.inconsistency is not None else 0
