@@ -213,3 +213,57 @@ def test_cassie_with_a_free_pelvis_held_still_needs_its_weight_from_the_world(ca
     np.testing.assert_allclose(wrench[3:], np.cross(c - free.pose[:3], f), atol=1e-6)
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["base"] == "free" and summary["valid"] is True
+
+
+def _passive_by_hand(cassie, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The file's springs and dampers as generalized forces, from the numbers the reader recorded and
+    Pinocchio's joint Jacobians (not the engine): -k (q - q_ref) - c v on each tree joint; for a ball cut's
+    damper -c (J_w1 - J_w2)^T (w1 - w2) with J_wk the angular Jacobian of the cut's side-k body."""
+    model = cassie.model
+    data = model.createData()
+    tau = np.zeros(model.nv)
+    pin.computeJointJacobians(model, data, q)
+    loops = {lj.name: c for lj, c in zip(cassie.loops, cassie.constraints)}
+    for d in cassie.passive:
+        if d.joint in loops:
+            c = loops[d.joint]
+            J1 = pin.getJointJacobian(model, data, c.joint1_id, pin.LOCAL_WORLD_ALIGNED)[3:]
+            J2 = pin.getJointJacobian(model, data, c.joint2_id, pin.LOCAL_WORLD_ALIGNED)[3:]
+            tau += -d.damping * (J1 - J2).T @ ((J1 - J2) @ v)
+        else:
+            j = model.getJointId(d.joint)
+            i, iq = model.idx_vs[j], model.idx_qs[j]
+            tau[i] += -d.spring_stiffness * (q[iq] - d.spring_reference) - d.damping * v[i]
+    return tau
+
+
+def test_cassie_with_its_springs_and_dampers_equals_the_balance_built_by_hand(cassie):
+    """The squat with the file's springs (knee-shin 1500, tarsus-spring 1250 N m/rad) and dampers acting: the
+    12 torques equal numpy's least squares of [S^T J^T] x = RNEA(q, v, a) - tau_passive, tau_passive and J
+    from Pinocchio and the file's numbers alone, to 1e-6 of the peak; the springs do change them."""
+    from pus3sp.closedchain.passive import passive_forces
+
+    motion = JointMotion.from_function(INDEPENDENT, T[::4], squat)
+    rigid = trajectory_inverse_dynamics(cassie, motion, unknown=INDEPENDENT)
+    sprung = trajectory_inverse_dynamics(
+        cassie, motion, unknown=INDEPENDENT, tau_known=lambda st: passive_forces(cassie, st)
+    )
+    assert sprung.is_valid()
+    assert np.max(np.abs(sprung.u - rigid.u)) > 1e-2  # the premise: the passive elements matter
+    model = cassie.model
+    data = model.createData()
+    cms, cds = cassie.constraint_list(), cassie.create_constraint_datas()
+    idx = cassie.v_indices(INDEPENDENT)
+    S = np.zeros((idx.size, model.nv))
+    S[np.arange(idx.size), idx] = 1.0
+    st = sprung.states
+    worst = 0.0
+    for n in range(len(st)):
+        pin.computeJointJacobians(model, data, st.q[n])
+        for cm, cd in zip(cms, cds):
+            cm.calc(model, data, cd)
+        J = pin.getConstraintsJacobian(model, data, cms, cds)
+        b = pin.rnea(model, data, st.q[n], st.v[n], st.a[n]) - _passive_by_hand(cassie, st.q[n], st.v[n])
+        x = np.linalg.lstsq(np.hstack([S.T, J.T]), b, rcond=None)[0]
+        worst = max(worst, float(np.max(np.abs(x[: idx.size] - sprung.u[n]))))
+    assert worst <= 1e-6 * float(np.max(np.abs(sprung.u)))

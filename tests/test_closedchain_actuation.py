@@ -301,3 +301,45 @@ def test_an_axis_aligned_undetermined_direction_still_empties_its_component_and_
     assert forces.undetermined == ("C.fy",)
     ((d,),) = [[d for d in forces.undetermined_directions if d.loop == "C"]]
     np.testing.assert_allclose(np.abs(d.direction), [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_a_urdf_dampers_force_is_added_to_the_crank_torque_it_acts_on():
+    """<dynamics damping="0.3"/> on the crank: the actuator must also overcome -c v, so its torque grows by
+    exactly 0.3 N m s/rad times the crank's rate, the rest unchanged."""
+    from pus3sp.closedchain.passive import passive_elements, passive_forces
+    from pus3sp.library import fourbar_urdf
+
+    text = fourbar_urdf(P)
+    damped = text.replace(
+        '<joint name="crank" type="revolute">',
+        '<joint name="crank" type="revolute">\n    <dynamics damping="0.3" friction="0"/>',
+        1,
+    )
+    assert damped != text
+    chain = load_closed_chain(damped)
+    assert passive_elements(chain).applied == ("crank",)
+    names, law = crank_law()
+    plain = trajectory_inverse_dynamics(load_closed_chain(text), motion(names, T, law))
+    with_damper = trajectory_inverse_dynamics(
+        chain, motion(names, T, law), tau_known=lambda st: passive_forces(chain, st)
+    )
+    np.testing.assert_allclose(with_damper.u[:, 0] - plain.u[:, 0], 0.3 * with_damper.states.v[:, 0], atol=1e-12)
+
+
+def test_the_command_applies_the_files_passive_elements_unless_told_not_to(tmp_path):
+    from pus3sp.library import fourbar_urdf
+
+    text = fourbar_urdf(P).replace(
+        '<joint name="crank" type="revolute">',
+        '<joint name="crank" type="revolute">\n    <dynamics damping="0.3" friction="0"/>',
+        1,
+    )
+    with_passive = _closed_chain_cli(text, tmp_path / "a")
+    without = _closed_chain_cli(text, tmp_path / "b", "--no-passive")
+    assert with_passive["passive"] == {"applied": ["crank"], "not_applied": [], "off": False}
+    assert without["passive"]["off"] is True
+    import csv
+
+    with open(tmp_path / "a" / "out" / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        header = next(csv.reader(fh))
+    assert "tau_passive_crank" in header

@@ -591,6 +591,11 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
     )
     p.add_argument(
+        "--no-passive",
+        action="store_true",
+        help="leave out the file's springs, dampers and friction (by default they act: tau_passive_<joint> columns)",
+    )
+    p.add_argument(
         "--base",
         choices=("fixed", "free"),
         default="fixed",

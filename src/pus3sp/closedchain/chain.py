@@ -54,10 +54,10 @@ class LoopJoint:
 class JointDynamics:
     """The passive elements a model file declares on one joint (SDF ``<axis><dynamics>``).
 
-    Recorded, not applied: the inverse dynamics does not add these forces (pass them as ``tau_known``
-    if they are wanted). The damping and friction of a tree joint are also on the Pinocchio model
-    (``model.damping``, ``model.friction``): the engine reads neither; the MJCF writer carries them
-    to MuJoCo's joints.
+    :mod:`pus3sp.closedchain.passive` turns them into generalized forces (``pus3sp closed-chain`` applies
+    them unless ``--no-passive``; from Python, pass ``passive_forces`` as ``tau_known``). The damping and
+    friction of a tree joint are also on the Pinocchio model (``model.damping``, ``model.friction``); the
+    MJCF writer carries them to MuJoCo's joints.
 
     Attributes:
         joint: the joint's name (a tree joint, or a cut: a loop's name).

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from pus3sp.closedchain.motion import read_joint_motion
+from pus3sp.closedchain.passive import passive_elements, passive_forces
 from pus3sp.closedchain.singular import SingularKind
 from pus3sp.errors import ModelError, MotionError
 
@@ -30,8 +31,9 @@ def _parse_gravity(values: list[float]) -> np.ndarray:
     return g
 
 
-def table_columns(forces) -> dict[str, np.ndarray]:
-    """The columns of ``inverse_dynamics.csv`` (the command's docs and docs/closedchain.md list them)."""
+def table_columns(forces, tau_passive: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The columns of ``inverse_dynamics.csv`` (the command's docs and docs/closedchain.md list them);
+    ``tau_passive`` (N, nv): the passive elements' generalized forces, written for the joints they act on."""
     states = forces.states
     chain = states.chain
     model = chain.model
@@ -64,6 +66,11 @@ def table_columns(forces) -> dict[str, np.ndarray]:
         if w.shape[1] == 6:
             for i, c in enumerate("xyz"):
                 cols[f"{lj.name}_m{c}_Nm"] = w[:, 3 + i]
+    if tau_passive is not None:  # the springs', dampers' and friction's generalized force on each joint
+        for j in range(1, model.njoints):
+            iv = int(model.idx_vs[j])
+            if model.nvs[j] == 1 and np.any(tau_passive[:, iv] != 0.0):
+                cols[f"tau_passive_{model.names[j]}"] = tau_passive[:, iv]
     for name, w in forces.joint_wrench_world.items():  # the parent's wrench on the child, world axes, joint origin
         for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
             cols[f"joint_{name}_{c}"] = w[:, i]
@@ -311,7 +318,15 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         q0 = configuration_of(chain, read_joint_values(args.initial))
     folder = OutputFolder(args.out, (CSV, SUMMARY))
     with folder as stage:
-        forces = trajectory_inverse_dynamics(chain, motion, unknown=actuated, wrench_joints="all", q0=q0)
+        passive = None if getattr(args, "no_passive", False) else passive_elements(chain)
+        known = (
+            None
+            if passive is None or not (passive.tree or passive.cuts)
+            else (lambda st: passive_forces(chain, st, passive))
+        )
+        forces = trajectory_inverse_dynamics(
+            chain, motion, unknown=actuated, wrench_joints="all", q0=q0, tau_known=known
+        )
         unbalanced = forces.singular == SingularKind.UNBALANCED.value
         if unbalanced.all():
             k = int(np.argmax(forces.inconsistency)) if forces.inconsistency is not None else 0
@@ -320,9 +335,14 @@ def run_closed_chain(args: argparse.Namespace) -> int:
                 f"{float(forces.inconsistency[k]) if forces.inconsistency is not None else float('nan'):.3e} at "
                 f"t = {float(forces.t[k])!r} s): actuate the joints the motion drives (--actuated)"
             )
-        cols = table_columns(forces)
+        cols = table_columns(forces, None if known is None else known(forces.states))
         _check_cells(cols, forces)
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion, getattr(args, "initial", None))
+        summary["passive"] = {
+            "applied": [] if passive is None else list(passive.applied),
+            "not_applied": [] if passive is None else list(passive.not_applied),
+            "off": passive is None,
+        }
         (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     kinds: dict[str, int] = {}
