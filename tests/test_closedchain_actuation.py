@@ -343,3 +343,82 @@ def test_the_command_applies_the_files_passive_elements_unless_told_not_to(tmp_p
     with open(tmp_path / "a" / "out" / "inverse_dynamics.csv", encoding="utf-8") as fh:
         header = next(csv.reader(fh))
     assert "tau_passive_crank" in header
+
+
+def test_a_load_at_a_point_in_link_axes_changes_the_crank_torque_as_virtual_work_says():
+    """3 N along the coupler's own x and -2 N along its z, 0.1 m along it, and a 0.2 N m torque about its own
+    axis: the crank torque changes by du with du q' + F . p' + T . w = 0, the point's velocity p' by a
+    central difference of its position and the torque's axis from Pinocchio's forward kinematics."""
+    import pinocchio as pin
+
+    from pus3sp.closedchain.loads import LinkLoad
+
+    chain = build_fourbar()
+    names, law = crank_law()
+    t = np.linspace(0.05, 0.95, 19)
+    load = LinkLoad("coupler_link", point=(0.1, 0.0, 0.0), force=(3.0, 0.0, -2.0), torque=(0.0, -0.2, 0.0), axes="link")
+    plain = trajectory_inverse_dynamics(chain, motion(names, t, law))
+    loaded = trajectory_inverse_dynamics(chain, motion(names, t, law), loads=[load])
+    model, data = chain.model, chain.model.createData()
+    fid = model.getFrameId("coupler_link")
+
+    def placements(times):
+        out = []
+        for q in complete_states(chain, motion(names, times, law)).q:
+            pin.framesForwardKinematics(model, data, q)
+            out.append(data.oMf[fid].copy())
+        return out
+
+    h = 1e-5
+    now, ahead, behind = placements(t), placements(t + h), placements(t - h)
+    power = []
+    for M, Ma, Mb in zip(now, ahead, behind):
+        p_dot = (Ma.act(np.array(load.point)) - Mb.act(np.array(load.point))) / (2 * h)
+        w = pin.log3(Ma.rotation @ Mb.rotation.T) / (2 * h)  # the link's angular velocity, world axes
+        power.append(M.rotation @ np.array(load.force) @ p_dot + M.rotation @ np.array(load.torque) @ w)
+    du = loaded.u[:, 0] - plain.u[:, 0]
+    assert np.max(np.abs(du)) > 0.1
+    # central differences err by h^2 |p'''| / 6 ~ 1e-10: the powers agree to ~1e-9 W
+    np.testing.assert_allclose(du * law(t)[1][:, 0] + np.array(power), 0.0, atol=1e-8)
+
+
+def test_the_command_reads_loads_from_toml_as_the_python_api_takes_them(tmp_path):
+    from pus3sp.closedchain.loads import LinkLoad
+    from pus3sp.library import fourbar_urdf
+
+    toml = tmp_path / "loads.toml"
+    toml.write_text(
+        '[[load]]\nlink = "rocker_link"\npoint = [0.15, 0.0, 0.0]\nforce = [0.0, 0.0, -5.0]\n', encoding="utf-8"
+    )
+    summary = _closed_chain_cli(fourbar_urdf(P), tmp_path / "a", "--loads", str(toml))
+    assert summary["loads"] == [
+        {
+            "link": "rocker_link",
+            "point_m": [0.15, 0.0, 0.0],
+            "frame": "world",
+            "force_N": [0.0, 0.0, -5.0],
+            "torque_Nm": [0.0, 0.0, 0.0],
+        }
+    ]
+    import csv
+
+    with open(tmp_path / "a" / "out" / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    t = np.array([float(r["t_s"]) for r in rows])
+    q, v, a = periodic_law(["crank"], [0.3], omega=2 * math.pi, offset=[math.pi / 3])(t)
+    py = trajectory_inverse_dynamics(
+        build_fourbar(),
+        JointMotion.from_samples(("crank",), t, q, v, a),
+        loads=[LinkLoad("rocker_link", point=(0.15, 0.0, 0.0), force=(0.0, 0.0, -5.0))],
+    )
+    np.testing.assert_allclose([float(r["tau_crank"]) for r in rows], py.u[:, 0], atol=1e-12)
+
+
+def test_a_loads_file_with_an_unknown_key_is_refused_naming_it(tmp_path):
+    from pus3sp.closedchain.loads import read_loads
+    from pus3sp.errors import InputError
+
+    toml = tmp_path / "bad.toml"
+    toml.write_text('[[load]]\nlink = "rocker_link"\nforse = [1, 0, 0]\n', encoding="utf-8")
+    with pytest.raises(InputError, match=r"\[\[load\]\] number 1: unknown key\(s\) \['forse'\]"):
+        read_loads(toml)

@@ -591,6 +591,13 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
     )
     p.add_argument(
+        "--loads",
+        metavar="FILE.toml",
+        default=None,
+        help="loads on links: [[load]] tables with link, point (link frame [m]), force [N], torque [N m], "
+        "frame = 'world' or 'link', or table = a CSV (t_s, fx_N .. mz_Nm) for a load that varies in time",
+    )
+    p.add_argument(
         "--no-passive",
         action="store_true",
         help="leave out the file's springs, dampers and friction (by default they act: tau_passive_<joint> columns)",

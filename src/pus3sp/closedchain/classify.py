@@ -20,7 +20,7 @@ from pus3sp.closedchain.closure import ClosureSolver
 from pus3sp.closedchain.continuation import closure_near
 from pus3sp.closedchain.layout import coordinate_indices, to_q
 from pus3sp.closedchain.linalg import Pseudo, complement
-from pus3sp.closedchain.loads import ExternalWrench
+from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.motion import JointMotion
 from pus3sp.closedchain.singular import (
     ChainSingularity,
@@ -52,7 +52,7 @@ class ForceProblem:
         unknown: np.ndarray,
         tau_known: KnownForces | None,
         tol: Tolerances,
-        wrenches: Mapping[str, ExternalWrench] | None = None,
+        wrenches: Mapping[str, ExternalWrench] | Sequence[LinkLoad] | None = None,
     ) -> None:
         self.chain, self.motion, self.unknown, self.tau_known, self.tol = chain, motion, unknown, tau_known, tol
         self.wrenches = wrenches

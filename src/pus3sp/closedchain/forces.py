@@ -23,7 +23,7 @@ from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
 from pus3sp.closedchain.layout import coordinate_indices
 from pus3sp.closedchain.linalg import complement
-from pus3sp.closedchain.loads import ExternalWrench
+from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.mobility import check_actuation, mobility_of
 from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
@@ -163,6 +163,7 @@ def trajectory_inverse_dynamics(
     unknown: Sequence[str] | None = None,
     tau_known: KnownForces | None = None,
     wrenches: Mapping[str, ExternalWrench] | None = None,
+    loads: Sequence[LinkLoad] = (),
     wrench_joints: Sequence[str] | str = "all",
     q0: np.ndarray | None = None,
     tol: Tolerances = DEFAULT_TOLERANCES,
@@ -181,6 +182,8 @@ def trajectory_inverse_dynamics(
             moment [N m] about the frame's origin, {world} axes;
             :class:`~pus3sp.closedchain.loads.ExternalWrench`); they enter RNEA, so ``tau_tree``, the
             forces and the joint wrenches include them.
+        loads: loads on links (:class:`~pus3sp.closedchain.loads.LinkLoad`: a force at a point and a torque, in
+            world or link axes, constant or from a table in time), entering the same way.
         wrench_joints: tree joints whose transmitted wrench is wanted: ``"all"`` (default; for states
             given, all those whose placements they carry), or names.
         q0: configuration to start the state completion from (see ``complete_states``).
@@ -204,6 +207,7 @@ def trajectory_inverse_dynamics(
             unknown=unknown,
             tau_known=tau_known,
             wrenches=wrenches,
+            loads=loads,
             wrench_joints=wrench_joints,
             q0=q0,
             tol=tol,
@@ -228,7 +232,8 @@ def trajectory_inverse_dynamics(
     # the structural rank from a few samples spread over the motion (a singular one loses rank, not all)
     spread = np.unique(np.linspace(0, len(states) - 1, min(len(states), 8)).astype(int))
     check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol, len(states.free_motions)))
-    problem = ForceProblem(chain, law_motion, U, tau_known, tol, wrenches)
+    all_loads = [*loads, *(LinkLoad(name, force=w.force, torque=w.moment) for name, w in (wrenches or {}).items())]
+    problem = ForceProblem(chain, law_motion, U, tau_known, tol, all_loads)
     systems = problem.systems(states, wj)
     held = holding_forces(systems, tol) if states.free_motions else ()
     solution = solve_force_systems(systems, tol)

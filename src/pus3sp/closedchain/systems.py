@@ -21,7 +21,7 @@ import numpy as np
 
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.linalg import complement, skew
-from pus3sp.closedchain.loads import ExternalWrench, frame_loads, joint_external_forces, pinocchio_forces
+from pus3sp.closedchain.loads import ExternalWrench, LinkLoad, frame_loads, joint_external_forces, pinocchio_forces
 from pus3sp.closedchain.states import ChainStates
 from pus3sp.closedchain.workspace import Workspace, chain_layout, placement_pass, rnea_pass
 from pus3sp.errors import ModelError
@@ -77,7 +77,7 @@ def force_systems(
     *,
     tau_known: np.ndarray | None = None,
     wrench_joints: Sequence[int] = (),
-    wrenches: Mapping[str, ExternalWrench] | None = None,
+    wrenches: Mapping[str, ExternalWrench] | Sequence[LinkLoad] | None = None,
     ws: Workspace | None = None,
 ) -> ForceSystems:
     """One RNEA pass per sample and the force balance (see the module docstring).
@@ -106,7 +106,7 @@ def force_systems(
         known = {j: states.placements[j][0] for j in joints if j in states.placements}
         missing = sorted(joints - set(known))
         known.update({j: R for j, (R, _) in placement_pass(chain, states.q, missing, ws=ws).items()})
-        fext = pinocchio_forces(joint_external_forces(model.njoints, loads, known))
+        fext = pinocchio_forces(joint_external_forces(model.njoints, loads, known, states.t))
     tau, F, lo = rnea_pass(chain, states.q, states.v, states.a, wrench_joints, fext=fext, ws=ws)
     b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
     base = {j: F[:, j - lo] for j in wrench_joints}

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from pus3sp.closedchain.loads import read_loads
 from pus3sp.closedchain.motion import read_joint_motion
 from pus3sp.closedchain.passive import passive_elements, passive_forces
 from pus3sp.closedchain.singular import SingularKind
@@ -324,8 +325,9 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             if passive is None or not (passive.tree or passive.cuts)
             else (lambda st: passive_forces(chain, st, passive))
         )
+        link_loads = () if getattr(args, "loads", None) is None else read_loads(args.loads)
         forces = trajectory_inverse_dynamics(
-            chain, motion, unknown=actuated, wrench_joints="all", q0=q0, tau_known=known
+            chain, motion, unknown=actuated, wrench_joints="all", q0=q0, tau_known=known, loads=link_loads
         )
         unbalanced = forces.singular == SingularKind.UNBALANCED.value
         if unbalanced.all():
@@ -338,6 +340,19 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         cols = table_columns(forces, None if known is None else known(forces.states))
         _check_cells(cols, forces)
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion, getattr(args, "initial", None))
+        summary["loads"] = [
+            {
+                "link": ld.link,
+                "point_m": list(ld.point),
+                "frame": ld.axes,
+                **(
+                    {"force_N": list(ld.force), "torque_Nm": list(ld.torque)}
+                    if ld.table is None
+                    else {"table_samples": int(ld.table[0].size)}
+                ),
+            }
+            for ld in link_loads
+        ]
         summary["passive"] = {
             "applied": [] if passive is None else list(passive.applied),
             "not_applied": [] if passive is None else list(passive.not_applied),
