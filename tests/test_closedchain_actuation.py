@@ -16,6 +16,7 @@ Every chain here is written in the test from the library's four-bar and five-bar
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -422,3 +423,50 @@ def test_a_loads_file_with_an_unknown_key_is_refused_naming_it(tmp_path):
     toml.write_text('[[load]]\nlink = "rocker_link"\nforse = [1, 0, 0]\n', encoding="utf-8")
     with pytest.raises(InputError, match=r"\[\[load\]\] number 1: unknown key\(s\) \['forse'\]"):
         read_loads(toml)
+
+
+def _crank_file(tmp_path, rate_factor: float) -> tuple:
+    """A crank rising 0.3 rad/s over 1 s, its v column the true rate times rate_factor, a = 0."""
+    from pus3sp.library import fourbar_urdf
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "m.urdf").write_text(fourbar_urdf(P), encoding="utf-8")
+    t = np.linspace(0.0, 1.0, 21)
+    rows = ["t_s,q_crank,v_crank,a_crank"] + [f"{x!r},{0.3 * x!r},{0.3 * rate_factor!r},0.0" for x in t.tolist()]
+    (tmp_path / "m.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+    return tmp_path / "m.urdf", tmp_path / "m.csv"
+
+
+def test_rates_that_contradict_the_positions_are_refused_naming_the_column_and_line(tmp_path, capsys):
+    from pus3sp.cli import main
+
+    urdf, csv_path = _crank_file(tmp_path, 0.0)
+    code = main(["closed-chain", "--model", str(urdf), "--motion", str(csv_path), "--out", str(tmp_path / "o")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert re.search(r"line \d+: v_crank is 0\.0 where q_crank moves at 0\.3 ", err) and "a unit or sign error?" in err
+
+
+def test_rates_in_degrees_per_second_are_refused(tmp_path, capsys):
+    from pus3sp.cli import main
+
+    urdf, csv_path = _crank_file(tmp_path, math.degrees(1.0))
+    assert main(["closed-chain", "--model", str(urdf), "--motion", str(csv_path), "--out", str(tmp_path / "o")]) == 2
+    assert "v_crank is 17.18" in capsys.readouterr().err
+
+
+def test_static_takes_every_row_as_a_static_pose(tmp_path):
+    from pus3sp.cli import main
+
+    urdf, csv_path = _crank_file(tmp_path, 0.0)
+    out = tmp_path / "o"
+    assert main(["closed-chain", "--model", str(urdf), "--motion", str(csv_path), "--out", str(out), "--static"]) == 0
+    import csv
+
+    with open(out / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    # a static pose's torque holds the weight only: the same at every row whatever the file's rates say
+    static = trajectory_inverse_dynamics(
+        build_fourbar(), JointMotion.from_samples(("crank",), [0.0], [[0.3]], [[0.0]], [[0.0]])
+    )
+    assert float(rows[-1]["tau_crank"]) == pytest.approx(float(static.u[0, 0]), abs=1e-12)

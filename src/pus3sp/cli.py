@@ -598,6 +598,11 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         "frame = 'world' or 'link', or table = a CSV (t_s, fx_N .. mz_Nm) for a load that varies in time",
     )
     p.add_argument(
+        "--static",
+        action="store_true",
+        help="take every row as a static pose (v = a = 0), whatever rates the file gives",
+    )
+    p.add_argument(
         "--no-passive",
         action="store_true",
         help="leave out the file's springs, dampers and friction (by default they act: tau_passive_<joint> columns)",

@@ -350,17 +350,38 @@ def joint_motion_columns(independent: tuple[str, ...]) -> tuple[list[str], list[
     return [f"q_{j}" for j in independent], [f"{c}_{j}" for j in independent for c in ("v", "a")]
 
 
-def read_joint_motion(path: str | Path, independent: tuple[str, ...]) -> JointMotion:
+#: How far given rates may stray from the derivatives of the positions' quintic spline: this many times the
+#: spline's own error estimate, plus a floor of this relative size (of the largest rate given).
+DERIVATIVE_SLACK = 10.0
+DERIVATIVE_FLOOR = 1e-6
+
+
+def read_joint_motion(path: str | Path, independent: tuple[str, ...], *, static: bool = False) -> JointMotion:
     """The independent joints' motion from a CSV file (missing derivative columns from a quintic spline).
+
+    Given ``v_J`` / ``a_J`` columns must agree with the derivatives of ``q_J``'s quintic spline to within
+    :data:`DERIVATIVE_SLACK` times the spline's error estimate (plus :data:`DERIVATIVE_FLOOR` of the largest
+    rate): a velocity column of zeros under a moving joint, or in deg/s, is refused. ``static`` takes every
+    row as a static pose (v = a = 0), whatever the file says.
 
     Returns a :class:`~pus3sp.closedchain.motion.JointMotion`; its ``derivative_errors`` is set
     when a spline supplied a derivative (the estimate of each joint's, NaN where the file gave it).
+
+    Raises:
+        MotionError: as :func:`read_motion_table`, and a rate column that contradicts its positions (naming
+            the column, the line, both values and the size of the disagreement).
     """
     required, optional = joint_motion_columns(independent)
     t, cols = read_motion_table(path, required, optional)
     if t.size < 2:
         raise MotionError(f"motion file {str(path)!r} has {t.size} sample: the inverse dynamics needs at least 2")
     k = len(independent)
+    if static:
+        q = np.column_stack([cols[f"q_{j}"] for j in independent])
+        zero = np.zeros_like(q)
+        return JointMotion(tuple(independent), t, q, zero, zero)
+    if t.size >= MIN_SPLINE_SAMPLES:
+        _check_rates(path, t, cols, independent)
     q = np.column_stack([cols[f"q_{j}"] for j in independent])
     v = np.full((t.size, k), np.nan)
     a = np.full((t.size, k), np.nan)
@@ -411,3 +432,32 @@ def read_joint_values(path: str | Path) -> dict[str, float]:
             raise MotionError(f"{str(path)!r}: column {column!r} appears twice")
         out[column[2:]] = _finite(str(path), line, column, cell)
     return out
+
+
+def _data_lines(path: str | Path) -> list[int]:
+    """The file's line number of each data row (after the header; blank lines skipped, as the reader does)."""
+    lines = [n for n, text in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), start=1) if text.strip()]
+    return lines[1:]
+
+
+def _check_rates(path: str | Path, t: np.ndarray, cols: dict[str, np.ndarray], independent: tuple[str, ...]) -> None:
+    """Refuse a given v_J or a_J that contradicts the derivatives of q_J's spline (:func:`read_joint_motion`)."""
+    for j in independent:
+        given = [(kind, cols[f"{kind}_{j}"]) for kind in ("v", "a") if f"{kind}_{j}" in cols]
+        if not given:
+            continue
+        dq, ddq, err = spline_derivatives(t, cols[f"q_{j}"])
+        for kind, values in given:
+            spline, estimate = (dq, float(err.velocity)) if kind == "v" else (ddq, float(err.acceleration))
+            gap = np.abs(values - spline)
+            bound = DERIVATIVE_SLACK * estimate + DERIVATIVE_FLOOR * max(1.0, float(np.max(np.abs(values))))
+            if float(gap.max()) > bound:
+                n = int(np.argmax(gap))
+                line = _data_lines(path)[n]
+                unit = "rad/s or m/s" if kind == "v" else "rad/s^2 or m/s^2"
+                raise MotionError(
+                    f"motion file {str(path)!r}, line {line}: {kind}_{j} is {float(values[n])!r} where q_{j} moves at "
+                    f"{float(spline[n]):.6g} ({unit}, the derivative of its quintic spline): they disagree by "
+                    f"{float(gap[n]):.3g}, the spline's error estimate is {estimate:.1e}: a unit or sign error? "
+                    "(--static takes every row as a static pose)"
+                )

@@ -216,12 +216,12 @@ def _assembly(forces, initial: str | None) -> dict[str, Any]:
     }
 
 
-def _read_motion(path, independent: tuple[str, ...], base) -> Any:
+def _read_motion(path, independent: tuple[str, ...], base, static: bool = False) -> Any:
     """The motion of the independent joints, and with a free base its six coordinates: from the file's
     ``q_root_x`` .. ``q_root_rz`` columns (and their rates) where it has all six, else held at the file's
     pose, at rest."""
     if base is None:
-        return read_joint_motion(path, independent)
+        return read_joint_motion(path, independent, static=static)
     import csv
 
     from pus3sp.closedchain.motion import DerivativeErrors, JointMotion
@@ -229,8 +229,8 @@ def _read_motion(path, independent: tuple[str, ...], base) -> Any:
     with open(path, encoding="utf-8", newline="") as fh:
         header = {c.strip() for c in next(csv.reader(fh), [])}
     if all(f"q_{c}" in header for c in base.coordinates):
-        return read_joint_motion(path, (*independent, *base.coordinates))
-    m = read_joint_motion(path, independent)
+        return read_joint_motion(path, (*independent, *base.coordinates), static=static)
+    m = read_joint_motion(path, independent, static=static)
     n = len(m)
     held = np.tile(base.pose, (n, 1))
     law = m.law
@@ -308,7 +308,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
 
         base = with_free_base(chain)
         chain = base.chain
-    motion = _read_motion(args.motion, independent, base)
+    motion = _read_motion(args.motion, independent, base, getattr(args, "static", False))
     if base is not None:
         actuated = (*actuated, *base.coordinates)
     q0 = None
