@@ -194,6 +194,14 @@ def trajectory_inverse_dynamics(
         ClosureError: the states cannot be completed (see ``complete_states``).
         SingularityError: a sample lies exactly on a removable singularity but the motion has no law.
     """
+    if not isinstance(chain, ClosedChain):
+        raise InputError(
+            f"chain is a {type(chain).__name__}, not a ClosedChain: load it first (pus3sp.load_closed_chain(path))"
+        )
+    if not isinstance(motion, (JointMotion, ChainStates)):
+        raise InputError(f"motion is a {type(motion).__name__}: expected a JointMotion or ChainStates")
+    if q0 is not None and np.shape(q0) != (chain.model.nq,):
+        raise InputError(f"q0 has shape {np.shape(q0)}; expected ({chain.model.nq},) (nq of the chain)")
     if (ordering := time_order(motion.t)) is not None:  # singular instants are located in time order
         order, back = ordering
         if isinstance(motion, ChainStates):

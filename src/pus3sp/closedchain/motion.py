@@ -27,7 +27,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -62,8 +62,10 @@ class JointMotion:
     derivative_errors: DerivativeErrors | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
+        if isinstance(self.joints, str):
+            raise MotionError(f"joints={self.joints!r}: a sequence of joint names is expected, not one string")
         object.__setattr__(self, "joints", tuple(self.joints))
-        t = np.asarray(self.t, dtype=float)
+        t = _real_array("t", self.t)
         object.__setattr__(self, "t", t)
         k = len(self.joints)
         if t.ndim != 1 or t.size == 0:
@@ -71,7 +73,7 @@ class JointMotion:
         if not np.all(np.isfinite(t)):
             raise MotionError("sample times must be finite")
         for name in ("q", "v", "a"):
-            x = np.asarray(getattr(self, name), dtype=float)
+            x = _real_array(name, getattr(self, name))
             if x.ndim == 1 and k == 1:
                 x = x[:, None]
             if x.shape != (t.size, k):
@@ -138,15 +140,17 @@ class JointMotion:
         from scipy.interpolate import BPoly
 
         joints = tuple(joints)
-        t = np.asarray(t, dtype=float)
-        q = np.asarray(q, dtype=float).reshape(t.size, len(joints))
+        t = _real_array("t", t)
+        if t.ndim != 1:
+            raise MotionError(f"t has shape {t.shape}; expected (N,)")
+        q = _samples_of("q", q, t.size, joints)
         errors = None
         if v is None or a is None:
             dq, ddq, errors = spline_derivatives(t, q)
             v = dq if v is None else v
             a = ddq if a is None else a
-        v = np.asarray(v, dtype=float).reshape(q.shape)
-        a = np.asarray(a, dtype=float).reshape(q.shape)
+        v = _samples_of("v", v, t.size, joints)
+        a = _samples_of("a", a, t.size, joints)
         if t.size < 2:
             return cls(joints, t, q, v, a, None, errors)
         polys = [BPoly.from_derivatives(t, np.stack([q[:, j], v[:, j], a[:, j]], axis=1)) for j in range(len(joints))]
@@ -156,6 +160,26 @@ class JointMotion:
             return tuple(np.stack([p(tt, nu) for p in polys], axis=-1) for nu in (0, 1, 2))  # type: ignore[return-value]
 
         return cls(joints, t, q, v, a, law, errors)
+
+
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """value as a float array, or a MotionError naming ``name`` (complex, text or ragged values are refused)."""
+    if np.iscomplexobj(value):
+        raise MotionError(f"{name} is complex: real numbers are expected")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MotionError(f"{name} is not an array of numbers") from None
+
+
+def _samples_of(name: str, value: Any, n: int, joints: tuple[str, ...]) -> np.ndarray:
+    """value as (n, k) samples of the k joints (a (n,) array for one joint), or a MotionError naming ``name``."""
+    x = _real_array(name, value)
+    if x.ndim == 1 and len(joints) == 1 and x.size == n:
+        x = x[:, None]
+    if x.shape != (n, len(joints)):
+        raise MotionError(f"{name} has shape {x.shape}; expected ({n}, {len(joints)}) for joints {list(joints)}")
+    return x
 
 
 def sample_label(motion: JointMotion, n: int) -> str:

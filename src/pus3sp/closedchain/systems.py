@@ -24,7 +24,7 @@ from pus3sp.closedchain.linalg import complement, skew
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad, frame_loads, joint_external_forces, pinocchio_forces
 from pus3sp.closedchain.states import ChainStates
 from pus3sp.closedchain.workspace import Workspace, chain_layout, placement_pass, rnea_pass
-from pus3sp.errors import ModelError
+from pus3sp.errors import InputError, ModelError
 
 KnownForces = Callable[[ChainStates], np.ndarray]
 
@@ -108,7 +108,9 @@ def force_systems(
         known.update({j: R for j, (R, _) in placement_pass(chain, states.q, missing, ws=ws).items()})
         fext = pinocchio_forces(joint_external_forces(model.njoints, loads, known, states.t))
     tau, F, lo = rnea_pass(chain, states.q, states.v, states.a, wrench_joints, fext=fext, ws=ws)
-    b = tau if tau_known is None else tau - np.asarray(tau_known, dtype=float).reshape(N, model.nv)
+    if tau_known is not None and np.shape(tau_known) not in ((N, model.nv), (model.nv,)):
+        raise InputError(f"tau_known has shape {np.shape(tau_known)}; expected ({N}, {model.nv}) (samples, nv)")
+    b = tau if tau_known is None else tau - np.broadcast_to(np.asarray(tau_known, dtype=float), (N, model.nv))
     base = {j: F[:, j - lo] for j in wrench_joints}
     cut = {j: cut_force_map(states, j) for j in wrench_joints}
     return ForceSystems(states, unknown, passive, tau, b, base, cut)
