@@ -112,7 +112,21 @@ def test_output_columns_are_exactly_the_documented_ones(tmp_path):
         for j in ("crank_joint", "coupler_joint", "rocker_joint")
         for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")
     ]
-    assert sorted(p.name for p in out.iterdir()) == ["inverse_dynamics.csv", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [
+            "inverse_dynamics.csv",
+            "inverse_dynamics_columns.json",
+            "summary.json",
+            "actuator_forces.png",
+            "cut_forces.png",
+            "conditioning.png",
+        ]
+    )
+    columns = json.loads((out / "inverse_dynamics_columns.json").read_text())
+    assert list(columns) == header  # every column described, in the table's order
+    assert all(entry["unit"] and entry["meaning"] for entry in columns.values())
+    assert columns["tau_crank_joint"]["unit"] == "N m or N" and columns["C_fx_N"]["frame"] == "world"
+    assert all((out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for f in ("actuator_forces.png", "conditioning.png"))
     summary = json.loads((out / "summary.json").read_text())
     # planar loop in x-y cut by a spherical joint: the force along z is not determined, its cells are empty
     assert summary["undetermined_cut_forces"] == ["C_fz_N"]

@@ -22,7 +22,7 @@ from pus3sp.closedchain.passive import passive_elements, passive_forces
 from pus3sp.closedchain.singular import SingularKind
 from pus3sp.errors import ModelError, MotionError
 
-CSV, SUMMARY = "inverse_dynamics.csv", "summary.json"
+CSV, SUMMARY, COLUMNS = "inverse_dynamics.csv", "summary.json", "inverse_dynamics_columns.json"
 
 
 def _parse_gravity(values: list[float]) -> np.ndarray:
@@ -76,6 +76,65 @@ def table_columns(forces, tau_passive: np.ndarray | None = None) -> dict[str, np
         for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
             cols[f"joint_{name}_{c}"] = w[:, i]
     return cols
+
+
+def column_dictionary(cols: dict[str, np.ndarray]) -> dict[str, dict[str, str]]:
+    """Unit, frame and meaning (with the sign) of every column of ``inverse_dynamics.csv``."""
+    out: dict[str, dict[str, str]] = {}
+    comp = {"fx": "x", "fy": "y", "fz": "z", "mx": "x", "my": "y", "mz": "z"}
+    for name in cols:
+        if name == "t_s":
+            entry = ("s", "", "time")
+        elif name.startswith("tau_passive_"):
+            entry = (
+                "N m or N",
+                "joint axis",
+                f"the file's springs, dampers and friction on joint {name[12:]} (a known force)",
+            )
+        elif name.startswith("tau_"):
+            entry = (
+                "N m or N",
+                "joint axis",
+                f"generalized force of actuated joint {name[4:]}: what it applies, along its axis, on its child",
+            )
+        elif name.startswith("q_"):
+            entry = ("rad or m", "parent", f"value of tree joint (or coordinate) {name[2:]}")
+        elif name == "cond":
+            entry = ("-", "", "1-norm condition number of the force problem (large near a singularity)")
+        elif name == "singular":
+            entry = (
+                "-",
+                "",
+                "'' regular, or the singular kind: removable, parallel, indeterminate, unresolved, unbalanced",
+            )
+        elif name == "loop_residual_m":
+            entry = ("m", "world", "largest gap between the two sides of any cut after the state completion")
+        elif name.startswith("base_"):
+            c = name.split("_")[1]
+            entry = (
+                "N" if c[0] == "f" else "N m",
+                "root link",
+                f"{'force' if c[0] == 'f' else 'moment about its origin'} along {comp[c]} that the world applies "
+                "to the root link",
+            )
+        elif name.startswith("joint_"):
+            c = name.rsplit("_", 2)[-2]
+            entry = (
+                "N" if c[0] == "f" else "N m",
+                "world",
+                f"{'force' if c[0] == 'f' else 'moment about the joint origin'} ({comp[c]}) the parent body "
+                f"exerts on the child through joint {name[6:].rsplit('_', 2)[0]}",
+            )
+        else:
+            loop, c, _unit = name.rsplit("_", 2)
+            entry = (
+                "N" if c[0] == "f" else "N m",
+                "world",
+                f"{'force' if c[0] == 'f' else 'moment about the cut point'} ({comp.get(c, c)}) on link2's body "
+                f"from link1's at cut {loop}",
+            )
+        out[name] = {"unit": entry[0], "frame": entry[1], "meaning": entry[2]}
+    return out
 
 
 def _cut_column(component: str) -> str:
@@ -317,7 +376,9 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         from pus3sp.closedchain.states import configuration_of
 
         q0 = configuration_of(chain, read_joint_values(args.initial))
-    folder = OutputFolder(args.out, (CSV, SUMMARY))
+    from pus3sp.output.chain_figures import CHAIN_FIGURES, chain_figures
+
+    folder = OutputFolder(args.out, (CSV, SUMMARY, COLUMNS, *CHAIN_FIGURES))
     with folder as stage:
         passive = None if getattr(args, "no_passive", False) else passive_elements(chain)
         known = (
@@ -359,6 +420,9 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             "off": passive is None,
         }
         (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
+        (stage / COLUMNS).write_text(json.dumps(column_dictionary(cols), indent=2) + "\n", encoding="utf-8")
+        for name, data in chain_figures(forces).items():
+            (stage / name).write_bytes(data)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     kinds: dict[str, int] = {}
     for s in forces.singularities:
@@ -370,6 +434,6 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     )
     for joints, force in forces.held_free_motions:
         print(f"  held free motion of {list(joints)} (idle: it needs at most {force:.2e} to hold)")
-    for name in (CSV, SUMMARY):
+    for name in (CSV, COLUMNS, SUMMARY, *CHAIN_FIGURES):
         print(f"  {Path(args.out) / name}")
     return 0
