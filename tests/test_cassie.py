@@ -267,3 +267,16 @@ def test_cassie_with_its_springs_and_dampers_equals_the_balance_built_by_hand(ca
         x = np.linalg.lstsq(np.hstack([S.T, J.T]), b, rcond=None)[0]
         worst = max(worst, float(np.max(np.abs(x[: idx.size] - sprung.u[n]))))
     assert worst <= 1e-6 * float(np.max(np.abs(sprung.u)))
+
+
+def test_ten_motors_and_a_motion_of_ten_joints_are_refused_naming_the_spring_joints(cassie_file, tmp_path, capsys):
+    """The 10 motors prescribed and actuated leave the two knee-shin springs free; holding them needs a force
+    (the weight bends them), so the run is refused at once, naming them, not after failing along the motion."""
+    rows = [",".join(["t_s", *(f"q_{j}" for j in MOTORS)])]
+    rows += [",".join([repr(float(t)), *["0.0"] * len(MOTORS)]) for t in np.linspace(0.0, 0.5, 6)]
+    motion = tmp_path / "motors.csv"
+    motion.write_text("\n".join(rows) + "\n")
+    args = ["closed-chain", "--model", str(cassie_file), "--motion", str(motion), "--out", str(tmp_path / "o")]
+    assert main([*args, "--actuated", ",".join(MOTORS)]) == 2
+    err = capsys.readouterr().err
+    assert "free motion" in err and "knee-shin-joint" in err and "prescribe each" in err

@@ -27,12 +27,12 @@ from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.mobility import check_actuation, mobility_of
 from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
-from pus3sp.closedchain.solve import dynamics_residual, solve_force_systems
+from pus3sp.closedchain.solve import ALONG_AXIS, dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
 from pus3sp.closedchain.systems import KnownForces, cut_component_names
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
-from pus3sp.errors import InputError, ModelError
+from pus3sp.errors import InputError, ModelError, UndeterminedError
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 if TYPE_CHECKING:  # ForceSystems is served from here only as a moved name (below), with its warning
@@ -232,15 +232,23 @@ def trajectory_inverse_dynamics(
             wj = tuple(j for j in wj if j in motion.placements)
     else:
         wj = tuple(chain.joint_id(n) if model.existJointName(n) else _missing(chain, n) for n in wrench_joints)
+    all_loads = [*loads, *(LinkLoad(name, force=w.force, torque=w.moment) for name, w in (wrenches or {}).items())]
     if isinstance(motion, ChainStates):
         states, law_motion = motion, motion.motion
     else:
-        states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol, hold_free_motions=None)
         law_motion = motion
+        try:
+            states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol, hold_free_motions=False)
+        except UndeterminedError:
+            # free motions: checked at the first sample (counts, and whether holding them needs a force) before
+            # the whole motion is completed holding them
+            first = complete_states(chain, motion.take(np.array([0])), q0=q0, tol=tol, hold_free_motions=True)
+            check_actuation(mobility_of(chain, first.J, first.independent, names, tol, len(first.free_motions)))
+            holding_forces(ForceProblem(chain, None, U, tau_known, tol, all_loads).systems(first), tol)
+            states = complete_states(chain, motion, q0=q0, placements=wj, tol=tol, hold_free_motions=True)
     # the structural rank from a few samples spread over the motion (a singular one loses rank, not all)
     spread = np.unique(np.linspace(0, len(states) - 1, min(len(states), 8)).astype(int))
     check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol, len(states.free_motions)))
-    all_loads = [*loads, *(LinkLoad(name, force=w.force, torque=w.moment) for name, w in (wrenches or {}).items())]
     problem = ForceProblem(chain, law_motion, U, tau_known, tol, all_loads)
     systems = problem.systems(states, wj)
     held = holding_forces(systems, tol) if states.free_motions else ()
@@ -396,8 +404,21 @@ def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[in
         moved = np.einsum("nik,nkr->nir", C, null)
         R = systems.states.placements[j][0]
         world = np.concatenate([R @ moved[:, :3], R @ moved[:, 3:]], axis=1)
-        floor = 1e-9 * np.maximum(np.abs(C).max(axis=(1, 2)), np.finfo(float).tiny)[:, None]
-        out[j] = (np.abs(moved).max(axis=2) > floor, np.abs(world).max(axis=2) > floor)
+        # a cut inside the joint's subtree (both sides) cancels to round-off: judged against the mechanism's size;
+        # and a component an undetermined direction reaches only by its skew from an axis (within 0.03 rad, a
+        # file's rounding) is not taken as reached: forces and moments each against their own largest
+        floor = 1e-9 * (1.0 + chain_layout(systems.states.chain).scale)
+        out[j] = (_reached(moved, floor), _reached(world, floor))
+    return out
+
+
+def _reached(moved: np.ndarray, floor: float) -> np.ndarray:
+    """(N, 6) True where the wrench components moved (N, 6, r) by the undetermined directions are reached."""
+    size = np.abs(moved).max(axis=2)
+    out = np.zeros(size.shape, dtype=bool)
+    for part in (slice(0, 3), slice(3, 6)):
+        largest = size[:, part].max(axis=1, keepdims=True)
+        out[:, part] = (size[:, part] > floor) & (size[:, part] > np.sqrt(ALONG_AXIS) * largest)
     return out
 
 

@@ -25,6 +25,11 @@ from pus3sp.closedchain.linalg import Pseudo, column_norms, complement, pseudo_i
 from pus3sp.closedchain.systems import ForceSystems
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
+#: An undetermined cut-force direction lies along a world axis when its squared cosine with it is at least
+#: 1 - ALONG_AXIS (within 0.03 rad): that component is then empty at every such sample (a planar loop a file
+#: makes planar only to its rounding keeps its normal's component empty, not a 1e-3 N value of noise).
+ALONG_AXIS = 1e-3
+
 
 def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarray, Pseudo | None, np.ndarray, int]:
     """x = (u, lambda) (N, na + nc), cond (N,), the pseudo-inverse of J_P (None on the general path), the
@@ -51,7 +56,7 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
         if nc > P.size:  # redundant closure: what J_P^T does not see is not determined
             # a cut-force component is undetermined when an undetermined direction lies along its axis; along a
             # skew direction every component carries the minimum-norm force and the direction is named
-            determined[:, na:] = pp.null_projector_diagonal(JP) <= 1.0 - tol.consistency
+            determined[:, na:] = pp.null_projector_diagonal(JP) <= 1.0 - ALONG_AXIS
             Bs = JP / pp.norms[:, None, :]
             # u_i = b_U,i - J_U,i^T lambda is determined when J_U,i has no component in the null space of
             # J_P^T (the cut forces no motion fixes). Judged relative to the whole loop Jacobian, never to
@@ -88,7 +93,7 @@ def _solve(systems: ForceSystems, tol: Tolerances) -> tuple[np.ndarray, np.ndarr
             null = Vt[i, min(int(rank[i]), r0) :]
             share = np.linalg.norm(null, axis=0)
             determined[n, :na] = share[:na] <= tol.consistency
-            determined[n, na:] = share[na:] <= 1.0 - tol.consistency
+            determined[n, na:] = share[na:] ** 2 <= 1.0 - ALONG_AXIS
     return x, cond, pp, determined, r0
 
 

@@ -20,6 +20,7 @@ from pus3sp.closedchain.loads import read_loads
 from pus3sp.closedchain.motion import read_joint_motion
 from pus3sp.closedchain.passive import passive_elements, passive_forces
 from pus3sp.closedchain.singular import SingularKind
+from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.errors import ModelError, MotionError
 
 CSV, SUMMARY, COLUMNS = "inverse_dynamics.csv", "summary.json", "inverse_dynamics_columns.json"
@@ -68,9 +69,17 @@ def table_columns(forces, tau_passive: np.ndarray | None = None) -> dict[str, np
             for i, c in enumerate("xyz"):
                 cols[f"{lj.name}_m{c}_Nm"] = w[:, 3 + i]
     if tau_passive is not None:  # the springs', dampers' and friction's generalized force on each joint
+        from pus3sp.closedchain.passive import passive_elements
+
+        elements = passive_elements(chain)
+        acted = {iv for iv, *_ in elements.tree}
+        if elements.cuts:  # a cut's damper acts on the joints between its two sides
+            L = chain_layout(chain)
+            for k, _ in elements.cuts:
+                acted |= set(np.flatnonzero(L.side_mask[2 * k] != L.side_mask[2 * k + 1]).tolist())
         for j in range(1, model.njoints):
             iv = int(model.idx_vs[j])
-            if model.nvs[j] == 1 and np.any(tau_passive[:, iv] != 0.0):
+            if model.nvs[j] == 1 and iv in acted:
                 cols[f"tau_passive_{model.names[j]}"] = tau_passive[:, iv]
     for name, w in forces.joint_wrench_world.items():  # the parent's wrench on the child, world axes, joint origin
         for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
@@ -427,10 +436,12 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     kinds: dict[str, int] = {}
     for s in forces.singularities:
         kinds[s.kind.value] = kinds.get(s.kind.value, 0) + 1
+    actuators = [n for n in forces.unknown if base is None or n not in base.coordinates]
     print(
-        f"pus3sp closed-chain: {len(forces)} samples, actuators {list(forces.unknown)}, "
-        f"singular instants {kinds or 'none'}"
-        + (f", undetermined {list(forces.undetermined)}" if forces.undetermined else "")
+        f"pus3sp closed-chain: {len(forces)} samples, actuators {actuators}"
+        + (", base free" if base is not None else "")
+        + f", singular instants {kinds or 'none'}"
+        + (f", undetermined {[_cut_column(c) for c in forces.undetermined]}" if forces.undetermined else "")
     )
     for joints, force in forces.held_free_motions:
         print(f"  held free motion of {list(joints)} (idle: it needs at most {force:.2e} to hold)")
