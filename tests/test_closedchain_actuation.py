@@ -470,3 +470,24 @@ def test_static_takes_every_row_as_a_static_pose(tmp_path):
         build_fourbar(), JointMotion.from_samples(("crank",), [0.0], [[0.3]], [[0.0]], [[0.0]])
     )
     assert float(rows[-1]["tau_crank"]) == pytest.approx(float(static.u[0, 0]), abs=1e-12)
+
+
+def test_the_summary_sizes_every_actuator_with_the_tables_peak_and_its_work(tmp_path):
+    """The sizing peak is the table's largest |tau|, and the net work is the trapezoidal integral of the power
+    tau q' (computed here from the table's own columns)."""
+    import csv
+
+    from pus3sp.library import fourbar_urdf
+
+    summary = _closed_chain_cli(fourbar_urdf(P), tmp_path / "a")
+    with open(tmp_path / "a" / "out" / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    tau = np.array([float(r["tau_crank"]) for r in rows])
+    t = np.array([float(r["t_s"]) for r in rows])
+    sizing = summary["sizing"]["crank"]["all"]
+    assert sizing["peak_abs_Nm"] == float(np.max(np.abs(tau)))
+    assert sizing["t_peak_s"] == float(t[np.argmax(np.abs(tau))])
+    rate = periodic_law(["crank"], [0.3], omega=2 * math.pi, offset=[math.pi / 3])(t)[1][:, 0]
+    power = tau * rate
+    np.testing.assert_allclose(sizing["net_work_J"], np.trapezoid(power, t), rtol=1e-9, atol=1e-12)
+    assert sizing["positive_work_J"] >= max(sizing["net_work_J"], 0.0)

@@ -410,6 +410,9 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         cols = table_columns(forces, None if known is None else known(forces.states))
         _check_cells(cols, forces)
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion, getattr(args, "initial", None))
+        from pus3sp.closedchain.sizing import actuator_sizing
+
+        summary["sizing"] = actuator_sizing(forces)
         summary["loads"] = [
             {
                 "link": ld.link,
