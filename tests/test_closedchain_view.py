@@ -65,3 +65,66 @@ def test_view_motion_column_naming_no_joint_is_exit_2(tmp_path, capsys):
     motion = _motion(tmp_path / "m.csv", np.linspace(0, 1, 11), {"q_elbow": np.zeros(11)})
     assert main(["view", "--urdf", str(urdf), "--motion", str(motion), "--html", str(tmp_path / "x.html")]) == 2
     assert "q_elbow names no one-dof joint" in capsys.readouterr().err
+
+
+def _fourbar_without_visuals(tmp_path, p):
+    import re
+
+    text = re.sub(r"<visual\b.*?</visual>", "", fourbar_urdf(p), flags=re.S)
+    assert "<visual" not in text
+    urdf = tmp_path / "bare.urdf"
+    urdf.write_text(text, encoding="utf-8")
+    return urdf
+
+
+def test_view_command_draws_a_chain_without_visuals(tmp_path, capsys):
+    """A URDF without any <visual> is drawn (as a skeleton), not a traceback (issue 23, item 9)."""
+    urdf = _fourbar_without_visuals(tmp_path, FourBarParams())
+    t = np.linspace(0.0, 1.0, 51)
+    motion = _motion(tmp_path / "m.csv", t, {"q_crank": 2 * np.pi * t})
+    page = tmp_path / "bare.html"
+    assert main(["view", "--urdf", str(urdf), "--motion", str(motion), "--html", str(page), "--dt", "0.05"]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert "__scene_ready" in page.read_text(encoding="utf-8")
+
+
+def test_skeleton_rods_span_the_links_of_a_chain_without_visuals(tmp_path):
+    """Each rod's rigid transform takes the ends (0, -+L/2, 0) of a cylinder of height L onto the joints it
+    joins, and the rods are as long as the links the parameters give: |AB| = crank, |BC| = coupler,
+    |DC| = rocker."""
+    from pus3sp.closedchain.formats import load_closed_chain
+    from pus3sp.viewer.generic import segment_transform
+
+    p = FourBarParams()
+    chain = load_closed_chain(str(_fourbar_without_visuals(tmp_path, p)))
+    t = np.linspace(0.0, 1.0, 21)
+    states = chain_view_states(chain, str(_motion(tmp_path / "m.csv", t, {"q_crank": 2 * np.pi * t})), 0.05)
+    vis, _ = recording_visualizer()
+    info = build_chain_scene(vis, chain, states)
+    assert info.visual_nodes == ()
+    expected = {"rod_coupler": p.crank.length, "rod_C_1": p.coupler.length, "rod_C_2": p.rocker.length}
+    segments = {n.rsplit("/", 1)[1]: ab for n, ab in _skeleton(chain, states).items()}
+    assert {f"chain/skeleton/{n}" for n in expected} <= set(info.skeleton_nodes)
+    assert {f"chain/skeleton/joint_{j}" for j in ("crank", "coupler", "rocker")} <= set(info.skeleton_nodes)
+    for name, length in expected.items():
+        a, b = segments[name]
+        np.testing.assert_allclose(np.linalg.norm(b - a, axis=1), length, atol=1e-9)  # closure holds to 1e-9 m
+        for k in range(len(states)):
+            T = segment_transform(a[k], b[k])
+            np.testing.assert_allclose(T @ [0, -length / 2, 0, 1], [*a[k], 1], atol=1e-9)
+            np.testing.assert_allclose(T @ [0, length / 2, 0, 1], [*b[k], 1], atol=1e-9)
+            np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
+            assert np.linalg.det(T[:3, :3]) > 0
+
+
+def _skeleton(chain, states):
+    from pus3sp.viewer.generic import skeleton_segments
+
+    model, data = chain.model, chain.model.createData()
+    origins = np.empty((len(states), model.njoints, 3))
+    mounts = np.empty_like(origins)
+    for k in range(len(states)):
+        pin.forwardKinematics(model, data, states.q[k])
+        origins[k] = [data.oMi[j].translation for j in range(model.njoints)]
+        mounts[k] = [(data.oMi[model.parents[j]] * model.jointPlacements[j]).translation for j in range(model.njoints)]
+    return skeleton_segments(chain, origins, mounts, states.cut_points)

@@ -1,6 +1,8 @@
 """The meshcat scene of any closed chain moving along a joint trajectory (``pus3sp view --urdf --motion``).
 
-The chain's URDF visuals (Pinocchio's ``MeshcatVisualizer``), a marker at every cut, one
+The chain's URDF visuals (Pinocchio's ``MeshcatVisualizer``; a chain without any ``<visual>`` is drawn as a
+skeleton instead: a sphere at every joint, a rod from each joint to its children's and to the cut points of
+its body), a marker at every cut, one
 ``meshcat.animation.Animation`` key per sample (page time = (t - t[0]) / speed) and a camera that
 frames the swept volume. Served by :class:`~pus3sp.viewer.server.MeshcatServer` or recorded for
 :func:`~pus3sp.viewer.html_export.write_html`, like the case study's scene.
@@ -24,6 +26,8 @@ from pus3sp.errors import InputError
 ROOT = "chain"
 VISUALS = f"{ROOT}/visuals"
 MARKERS = "cuts"
+SKELETON = f"{ROOT}/skeleton"
+SKELETON_RGB = 0x6C8EBF
 MARKER_RGB = 0xF233BF
 CAMERA_FOV_DEG = 75.0
 
@@ -38,6 +42,8 @@ class ChainSceneInfo:
     camera_position: np.ndarray
     duration_s: float
     animation: Animation = field(repr=False)
+    skeleton_nodes: tuple[str, ...] = ()
+    """The rods and joint spheres drawn for a chain without visuals (empty when it has visuals)."""
 
 
 def build_chain_scene(
@@ -61,14 +67,19 @@ def build_chain_scene(
     moving = [g.name for g in gm.geometryObjects if g.parentJoint != 0]
     n = len(states)
     poses = np.empty((n, len(names), 4, 4))
+    origins = np.empty((n, model.njoints, 3))  # every joint's origin in the world [m]
+    mounts = np.empty((n, model.njoints, 3))  # where each joint sits on its parent body (its q = 0 origin) [m]
     for k in range(n):
         pin.forwardKinematics(model, data, states.q[k])
         pin.updateGeometryPlacements(model, data, gm, gdata)
-        poses[k] = [gdata.oMg[i].homogeneous for i in range(len(names))]
+        for i in range(len(names)):
+            poses[k, i] = gdata.oMg[i].homogeneous
+        origins[k] = [data.oMi[j].translation for j in range(model.njoints)]
+        mounts[k] = [(data.oMi[model.parents[j]] * model.jointPlacements[j]).translation for j in range(model.njoints)]
     viz.display(states.q[0])
     cuts = states.cut_points[:, :, 0, :]  # (N, loops, 3): the cut point on link1 (on link2 alike)
 
-    pts = np.concatenate([poses[:, :, :3, 3].reshape(-1, 3), cuts.reshape(-1, 3)])
+    pts = np.concatenate([poses[:, :, :3, 3].reshape(-1, 3), cuts.reshape(-1, 3), origins.reshape(-1, 3)])
     lo, hi = pts.min(axis=0) - 0.05, pts.max(axis=0) + 0.05
     centre = 0.5 * (lo + hi)
     radius = 0.5 * float(np.linalg.norm(hi - lo))
@@ -85,10 +96,18 @@ def build_chain_scene(
     for p in markers:
         vis[p].set_object(mg.Sphere(size), mg.MeshLambertMaterial(color=MARKER_RGB, opacity=0.6))
 
+    skeleton = skeleton_segments(chain, origins, mounts, states.cut_points) if not names else {}
+    for p, (a, b) in skeleton.items():
+        length = float(np.linalg.norm(b[0] - a[0]))  # a rod lies on one body: its length is constant
+        geometry = mg.Sphere(0.8 * size) if length == 0.0 else mg.Cylinder(length, 0.4 * size)
+        vis[p].set_object(geometry, mg.MeshLambertMaterial(color=SKELETON_RGB))
+
     anim = Animation(default_framerate=speed)  # key "frames" are trajectory seconds
     idx = {name: i for i, name in enumerate(names)}
     for k in range(n):
         frame = anim.at_frame(vis, float(states.t[k] - states.t[0]))
+        for p, (a, b) in skeleton.items():
+            frame[p].set_transform(segment_transform(a[k], b[k]))
         for name in moving:
             frame[f"{VISUALS}/{name}"].set_transform(poses[k, idx[name]])
         for j, p in enumerate(markers):
@@ -103,7 +122,61 @@ def build_chain_scene(
         camera_position=cam,
         duration_s=float(states.t[-1] - states.t[0]) / speed,
         animation=anim,
+        skeleton_nodes=tuple(skeleton),
     )
+
+
+def skeleton_segments(
+    chain: ClosedChain, origins: np.ndarray, mounts: np.ndarray, cut_points: np.ndarray
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The skeleton of a chain without visuals: meshcat path -> (start, end), each (N, 3) [m] in the world.
+
+    A joint sphere is a segment from the joint's origin to itself (``joint_<name>``). A rod lies on one body,
+    so its length is constant: from a joint's parent joint's origin to where the joint is mounted on that
+    parent body (``rod_<name>``, the joint's origin at q = 0; for a revolute joint its origin; none of zero
+    length), and from a body's joint to each cut point on that body (``rod_<loop>_1``, ``rod_<loop>_2``).
+
+    Args:
+        origins: every joint's origin, (N, njoints, 3) [m] (index 0 the universe).
+        mounts: every joint's placement on its parent body, ``oMi[parent] * jointPlacements[j]``,
+            (N, njoints, 3) [m].
+        cut_points: both cut points of every loop, (N, n_loops, 2, 3) [m].
+    """
+    model = chain.model
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for j in range(1, model.njoints):
+        name = model.names[j]
+        out[f"{SKELETON}/joint_{name}"] = (origins[:, j], origins[:, j])
+        parent = model.parents[j]
+        if np.any(mounts[:, j] != origins[:, parent]):
+            out[f"{SKELETON}/rod_{name}"] = (origins[:, parent], mounts[:, j])
+    for loop_index, lj in enumerate(chain.loops):
+        for side_index, side in enumerate((lj.side1, lj.side2)):
+            joint = model.frames[model.getFrameId(side.link)].parentJoint
+            out[f"{SKELETON}/rod_{lj.name}_{side_index + 1}"] = (
+                origins[:, joint],
+                cut_points[:, loop_index, side_index],
+            )
+    return out
+
+
+def segment_transform(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rigid 4x4 transform that takes a meshcat cylinder of height |b - a| (along its y axis, centred)
+    onto the segment a-b (3,) [m]: its y axis along b - a, x and z orthogonal to it (meshcat's animation
+    keeps position and rotation only, so the rod is made at its length). A point segment (a = b) gives a
+    translation to a (a joint's sphere)."""
+    T = np.eye(4)
+    T[:3, 3] = 0.5 * (a + b)
+    d = b - a
+    length = float(np.linalg.norm(d))
+    if length == 0.0:
+        return T
+    y = d / length
+    helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    x = np.cross(y, helper)
+    x /= np.linalg.norm(x)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, np.cross(x, y)
+    return T
 
 
 def chain_view_states(chain: ClosedChain, motion_path: str, dt: float) -> ChainStates:
