@@ -67,15 +67,17 @@ def build_chain_scene(
     moving = [g.name for g in gm.geometryObjects if g.parentJoint != 0]
     n = len(states)
     poses = np.empty((n, len(names), 4, 4))
-    origins = np.empty((n, model.njoints, 3))  # every joint's origin in the world [m]
-    mounts = np.empty((n, model.njoints, 3))  # where each joint sits on its parent body (its q = 0 origin) [m]
+    joints = range(model.njoints) if not names else range(0)  # a skeleton only where there are no visuals
+    origins = np.empty((n, len(joints), 3))  # every joint's origin in the world [m]
+    mounts = np.empty((n, len(joints), 3))  # where each joint sits on its parent body (its q = 0 origin) [m]
     for k in range(n):
         pin.forwardKinematics(model, data, states.q[k])
         pin.updateGeometryPlacements(model, data, gm, gdata)
         for i in range(len(names)):
             poses[k, i] = gdata.oMg[i].homogeneous
-        origins[k] = [data.oMi[j].translation for j in range(model.njoints)]
-        mounts[k] = [(data.oMi[model.parents[j]] * model.jointPlacements[j]).translation for j in range(model.njoints)]
+        for j in joints:
+            origins[k, j] = data.oMi[j].translation
+            mounts[k, j] = (data.oMi[model.parents[j]] * model.jointPlacements[j]).translation
     viz.display(states.q[0])
     cuts = states.cut_points[:, :, 0, :]  # (N, loops, 3): the cut point on link1 (on link2 alike)
 
@@ -96,7 +98,7 @@ def build_chain_scene(
     for p in markers:
         vis[p].set_object(mg.Sphere(size), mg.MeshLambertMaterial(color=MARKER_RGB, opacity=0.6))
 
-    skeleton = skeleton_segments(chain, origins, mounts, states.cut_points) if not names else {}
+    skeleton = skeleton_segments(chain, origins, mounts, states.cut_points) if joints else {}
     for p, (a, b) in skeleton.items():
         length = float(np.linalg.norm(b[0] - a[0]))  # a rod lies on one body: its length is constant
         geometry = mg.Sphere(0.8 * size) if length == 0.0 else mg.Cylinder(length, 0.4 * size)
