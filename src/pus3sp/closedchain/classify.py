@@ -18,25 +18,29 @@ import numpy as np
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.closure import ClosureSolver
 from pus3sp.closedchain.continuation import closure_near
-from pus3sp.closedchain.layout import coordinate_indices, to_q
+from pus3sp.closedchain.layout import coordinate_indices, coordinate_owners, to_q
 from pus3sp.closedchain.linalg import Pseudo, complement
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
-from pus3sp.closedchain.motion import JointMotion
+from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.closedchain.singular import (
+    TOUCH_SIGMA,
+    BranchPoint,
     ChainSingularity,
     SingularKind,
     band_mask,
     dedupe_singularities,
     derivative_stencil,
     inconsistency,
+    refine_minima,
     refine_roots,
     removable_limit,
+    v_minimum_candidates,
 )
 from pus3sp.closedchain.solve import conditioning
 from pus3sp.closedchain.states import ChainStates, complete_states
 from pus3sp.closedchain.systems import ForceSystems, KnownForces, force_systems
 from pus3sp.closedchain.workspace import chain_layout
-from pus3sp.errors import SingularityError
+from pus3sp.errors import ClosureError, SingularityError
 from pus3sp.tolerances import Tolerances
 
 _Start = tuple[np.ndarray, np.ndarray, np.ndarray]  # states x, v (M, nv) at times (M,) to continue from
@@ -81,6 +85,15 @@ class ForceProblem:
         B = JP / np.linalg.norm(JP, axis=1)[:, None, :]
         return np.linalg.det(np.einsum("mki,mkj->mij", refs, B))
 
+    def sigmas_at(self, t: np.ndarray, start: _Start) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Smallest singular values of the column-scaled passive (M,) and dependent (M,) columns of the loop
+        Jacobian at the times t (M,), and the solutions (M, nv) there, each continued from ``start`` as in
+        :meth:`passive_dets_at`."""
+        assert self.motion is not None
+        solver = self._position_solver()
+        X, kin = closure_near(solver, self.motion, np.asarray(t, dtype=float), *start)
+        return smallest_scaled_sigma(kin.J[:, :, self._passive]), smallest_scaled_sigma(kin.J[:, :, solver.dep]), X
+
     def configurations_near(self, t: np.ndarray, start: _Start) -> np.ndarray:
         """Configurations (M, nq) at the times t (M,), continued from ``start`` as in :meth:`passive_dets_at`."""
         assert self.motion is not None
@@ -105,6 +118,17 @@ def taylor_guesses(states: ChainStates, n: np.ndarray, t: np.ndarray) -> np.ndar
     return to_q(chain_layout(states.chain), states.x[n] + h * states.v[n] + 0.5 * h * h * states.a[n])
 
 
+def smallest_scaled_sigma(J: np.ndarray) -> np.ndarray:
+    """The smallest singular value (M,) of each J (M, rows, cols) with its columns scaled to unit norm (0 where
+    a column vanishes or there are fewer rows than columns: the columns are then dependent)."""
+    norms = np.linalg.norm(J, axis=1)
+    B = J / np.where(norms > 0.0, norms, 1.0)[:, None, :]
+    if B.shape[1] < B.shape[2]:
+        return np.zeros(B.shape[0])
+    sigma = np.linalg.svd(B, compute_uv=False)[:, -1]
+    return np.where(np.all(norms > 0.0, axis=1), sigma, 0.0)
+
+
 def _scaled_passive(systems: ForceSystems, pp: Pseudo | None) -> np.ndarray:
     JP = systems.passive_jacobian()
     norms = np.linalg.norm(JP, axis=1) if pp is None else pp.norms
@@ -120,9 +144,10 @@ def classify(
     r0: int,
     rank: np.ndarray,
     determined: np.ndarray,
-) -> tuple[np.ndarray, list[ChainSingularity]]:
+) -> tuple[np.ndarray, list[ChainSingularity], list[BranchPoint]]:
     """Classify the singular samples and locate the rank losses between samples (module docstring); x, rank
-    and determined are updated in place. Returns the per-sample kinds and the instants."""
+    and determined are updated in place. Returns the per-sample kinds, the instants and the branch points of
+    the closure among them."""
     tol = problem.tol
     states = systems.states
     t = states.t
@@ -184,13 +209,20 @@ def classify(
         if regular.size:  # take it from the nearest regular sample
             determined[n] = determined[regular[np.argmin(np.abs(regular - n))]]
     found += _indeterminate_runs(t, singular)
-    found += _sign_changes(problem, systems, pp, singular, has_law)
+    touches, branches = _touches(problem, systems, singular, has_law)
+    found += touches
+    near = {int(np.argmin(np.abs(t - s_.t_s))) for s_ in touches}
+    found += _sign_changes(problem, systems, pp, singular, has_law, skip=near)
     found = dedupe_singularities(found, t)
     out = []
+    at_branch = {b.t_s for b in branches}
     for s_ in found:
         band = None
         if s_.kind in (SingularKind.PARALLEL, SingularKind.UNRESOLVED):
             mask = band_mask(t, cond, s_.t_s, tol.band_cond)
+            if s_.t_s in at_branch:  # the states themselves are not determined there: whatever a sample was given
+                singular[mask] = s_.kind.value
+                x[mask] = np.nan
             singular[mask & (singular == "")] = s_.kind.value
             if mask.any():
                 idx = np.flatnonzero(mask)
@@ -198,7 +230,7 @@ def classify(
         elif s_.kind is SingularKind.INDETERMINATE:
             band = s_.band_s
         out.append(ChainSingularity(s_.t_s, s_.kind, s_.inconsistency, band))
-    return singular, out
+    return singular, out, branches
 
 
 def _indeterminate_runs(t: np.ndarray, singular: np.ndarray) -> list[ChainSingularity]:
@@ -230,9 +262,16 @@ def _first_trial(t: np.ndarray, B: np.ndarray, k: int) -> float | None:
 
 
 def _sign_changes(
-    problem: ForceProblem, systems: ForceSystems, pp: Pseudo | None, singular: np.ndarray, has_law: bool
+    problem: ForceProblem,
+    systems: ForceSystems,
+    pp: Pseudo | None,
+    singular: np.ndarray,
+    has_law: bool,
+    skip: set[int] | frozenset[int] = frozenset(),
 ) -> list[ChainSingularity]:
-    """Rank losses between consecutive regular samples: det(J_P,k^T J_P,k+1) < 0 (columns scaled)."""
+    """Rank losses between consecutive regular samples: det(J_P,k^T J_P,k+1) < 0 (columns scaled), except
+    across the samples ``skip`` (where a touched rank loss was located already). The states inside a bracket
+    are continued from its better-conditioned end (next to a fold the other end may be on either branch)."""
     t = systems.states.t
     if t.size < 2 or pp is None:
         return []
@@ -247,7 +286,11 @@ def _sign_changes(
     tol = problem.tol
     r0 = int(systems.unknown.size + systems.passive.size)
     out: list[ChainSingularity] = []
-    ks = [int(k) for k in candidates if det[k] < 0 and not (singular[k] or singular[k + 1])]
+    ks = [
+        int(k)
+        for k in candidates
+        if det[k] < 0 and not (singular[k] or singular[k + 1]) and k not in skip and k + 1 not in skip
+    ]
     if not ks:
         return out
     if not has_law:
@@ -256,9 +299,11 @@ def _sign_changes(
         ]
     idx = np.array(ks)
     refs = B[idx]
-    # every state inside a bracket is continued from its left sample's (on the same assembly mode)
+    # every state inside a bracket is continued from its better-conditioned end's (on the same assembly mode)
     states = systems.states
-    start = (states.x[idx], states.v[idx], t[idx])
+    sigma = smallest_scaled_sigma(B)
+    js = np.where(sigma[idx] >= sigma[idx + 1], idx, idx + 1)
+    start = (states.x[js], states.v[js], t[js])
     f_lo = np.linalg.det(np.einsum("mki,mkj->mij", refs, refs))
 
     def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
@@ -272,3 +317,86 @@ def _sign_changes(
         kind = SingularKind.REMOVABLE if incons < tol.consistency else SingularKind.PARALLEL
         out.append(ChainSingularity(float(t_s), kind, incons))
     return out
+
+
+def _touches(
+    problem: ForceProblem, systems: ForceSystems, singular: np.ndarray, has_law: bool
+) -> tuple[list[ChainSingularity], list[BranchPoint]]:
+    """Rank losses that the samples touch or straddle without a sign change of det J_P to show: interior
+    minima of the scaled smallest singular value of J_P shaped as a V reaching zero
+    (:func:`~pus3sp.closedchain.singular.v_minimum_candidates`), located by golden section on the motion's
+    law and kept where the minimum is within :data:`~pus3sp.closedchain.singular.TOUCH_SIGMA` of zero. Where
+    the dependent joints' loop Jacobian loses rank there too, the instant is a branch point of the closure
+    (a dead centre): the dependent rates, hence the forces, are not determined at it (``parallel``,
+    inconsistency NaN), and the two branches met are reported."""
+    states = systems.states
+    t = states.t
+    if not has_law or t.size < 5 or problem.motion is None:
+        return [], []
+    sigma = smallest_scaled_sigma(systems.passive_jacobian())
+    ks = v_minimum_candidates(t, sigma)
+    if ks.size:  # a sample classified singular on its own keeps its kind, unless the closure folds there
+        dep = problem._position_solver().dep
+        folds = smallest_scaled_sigma(states.J[ks][:, :, dep]) <= TOUCH_SIGMA
+        ks = ks[(singular[ks] == "") | folds]
+    if not ks.size:
+        return [], []
+    js = np.where(sigma[ks - 1] >= sigma[ks + 1], ks - 1, ks + 1)  # continue from the better-conditioned side
+    start = (states.x[js], states.v[js], t[js])
+
+    def values_at(tt: np.ndarray, which: np.ndarray) -> np.ndarray:
+        return problem.sigmas_at(tt, (start[0][which], start[1][which], start[2][which]))[0]
+
+    t_min, f_min = refine_minima(values_at, t[ks - 1], t[ks + 1], tol=problem.tol.instant_s)
+    keep = np.flatnonzero(f_min <= TOUCH_SIGMA)
+    if not keep.size:
+        return [], []
+    roots, sub = t_min[keep], (start[0][keep], start[1][keep], start[2][keep])
+    _, sigma_dep, X = problem.sigmas_at(roots, sub)
+    at = problem.at(roots, to_q(chain_layout(problem.chain), X))
+    r0 = int(systems.unknown.size + systems.passive.size)
+    found: list[ChainSingularity] = []
+    branches: list[BranchPoint] = []
+    for i, t_s in enumerate(roots.tolist()):
+        if sigma_dep[i] <= TOUCH_SIGMA:
+            found.append(ChainSingularity(float(t_s), SingularKind.PARALLEL, float("nan")))
+            branches.append(_branch_point(problem, states, float(t_s), X[i]))
+            continue
+        incons = inconsistency(at.A(i), at.b[i], problem.tol.rcond, max_rank=r0 - 1)
+        kind = SingularKind.REMOVABLE if incons < problem.tol.consistency else SingularKind.PARALLEL
+        found.append(ChainSingularity(float(t_s), kind, incons))
+    return found, branches
+
+
+def _branch_point(problem: ForceProblem, states: ChainStates, t_s: float, x_fold: np.ndarray) -> BranchPoint:
+    """The branch point at t_s (the closure's solution there x_fold (nv,)): the dependent joints along the
+    fold's null direction, their values at the first sample after it on the branch taken, and on the other
+    branch (Newton there from the taken solution mirrored through the fold)."""
+    assert problem.motion is not None
+    solver = problem._position_solver()
+    dep = solver.dep
+    Jd = solver.evaluate_one(x_fold)[1][:, dep]
+    norms = np.linalg.norm(Jd, axis=0)
+    null = np.linalg.svd(Jd / np.where(norms > 0.0, norms, 1.0), full_matrices=True)[2][-1]
+    null = null / np.where(norms > 0.0, norms, 1.0)
+    cols = dep[np.abs(null) >= 0.1 * np.abs(null).max()]
+    owner = coordinate_owners(problem.chain.model)
+    names = tuple(dict.fromkeys(owner[int(c)] for c in cols))
+    t = states.t
+    spacing = float(np.min(np.diff(t))) if t.size > 1 else 1.0
+    after = np.flatnonzero(t > t_s + 0.1 * spacing)  # not the sample on the fold itself
+    k = int(after[0]) if after.size else int(t.size - 1)
+    x_taken = states.x[k]
+    taken = {owner[int(c)]: float(x_taken[c]) for c in cols}
+    other = None
+    guess = x_taken.copy()
+    guess[dep] = 2.0 * x_fold[dep] - x_taken[dep]
+    at = problem.motion.at(np.array([t[k]]))
+    guess[solver.ind] = at.q[0]
+    try:
+        x_other = solver.newton(guess, at.v[0], sample_label(at, 0))[0]
+        if float(np.abs(x_other[dep] - x_taken[dep]).max()) > 1e3 * problem.tol.loop:
+            other = {owner[int(c)]: float(x_other[c]) for c in cols}
+    except ClosureError:
+        pass
+    return BranchPoint(float(t_s), names, taken, other, float(t[k]))

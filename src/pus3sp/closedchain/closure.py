@@ -86,6 +86,8 @@ class ClosureSolver:
         self.target = max(1e-13, 1e2 * np.finfo(float).eps * L.scale) if target is None else target
         self.loop_tol = tol.loop
         self.wide = L.nc < self.dep.size
+        #: the loop Jacobian (nc, nv) of newton's last iterate (at its solution, or one accepted step before)
+        self.last_jacobian: np.ndarray | None = None
         # Loop rows redundant to within the data's round-off (a planar loop cut by a ball joint, or a loop
         # a file makes planar to 5.6e-8 rad): their number, found at the first configuration evaluated
         # (tall systems only: a square one has none). Newton meets the closure on the other rows.
@@ -183,6 +185,15 @@ class ClosureSolver:
         sol, info = _dgesv(Jd, rhs)[2:]
         return sol if info == 0 and math.isfinite(sol.sum()) else None
 
+    def dependent_cond2(self, J: np.ndarray) -> float:
+        """The 2-norm condition number of the column-scaled dependent columns of J (nc, nv): one small SVD."""
+        Jd = J[:, self.dep]
+        norms = np.linalg.norm(Jd, axis=0)
+        if not np.all(norms > 0.0):
+            return math.inf
+        s = np.linalg.svd(Jd / norms, compute_uv=False)
+        return math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
+
     def dependent_cond(self, J: np.ndarray) -> float:
         """The column-scaled 1-norm condition number of the dependent columns of J (nc, nv) (of their transpose
         where they are wide)."""
@@ -259,6 +270,7 @@ class ClosureSolver:
         for _ in range(max_iter):
             np.negative(phi, out=rhs[:, 0])
             np.matmul(J[:, self.ind], -v_ind, out=rhs[:, 1])
+            self.last_jacobian = J
             sol = self._solve_one(J, rhs)
             if sol is None:
                 raise self.singular_error(J, where, res)

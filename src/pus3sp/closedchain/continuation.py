@@ -49,6 +49,18 @@ MIN_CORRECTION = 1e-3
 MAX_INTERPOLATION_ERROR = TRUST_FRACTION * MAX_MOVE
 
 
+#: Above this condition number of J_dep (2-norm, columns scaled) the continuation takes a sample's dependent rates
+#: from continuity rather than from the closure's velocity equation. The rates' relative error is about the
+#: condition number times the position's relative error, and at a fold of the closure (a branch point: a
+#: dead centre where the motion's joints cannot drive the others) the position is a double root, known to
+#: about sqrt(eps) only (less at an accepted continuation step): above 1e-3 / sqrt(eps) ~ 6.7e4 the rates may
+#: be wrong by more than 1e-3 of themselves (the minimum-norm ones are 0 at the dead centre itself, and a
+#: prediction built on them turns back onto the branch the motion came from, whatever the sampling), and
+#: the continuous estimate (second order in the step) is the better one. They only seed predictions: every
+#: sample is solved again and its rates recomputed afterwards.
+RATE_COND = 1e-3 / float(np.sqrt(np.finfo(float).eps))
+
+
 def trusted_step(correction: np.ndarray, move: np.ndarray) -> bool:
     """Whether a continuation step, its Newton correction (nv,) and its predicted move (nv,), is trusted."""
     step = float(np.abs(move + correction).max())
@@ -59,6 +71,13 @@ def full_rates(L: Layout, ind: np.ndarray, dep: np.ndarray, v_ind: np.ndarray, v
     v = np.empty(L.nv)
     v[ind], v[dep] = v_ind, v_dep
     return v
+
+
+def continuous_rates(x_prev: np.ndarray, v_prev: np.ndarray, t_prev: float, x: np.ndarray, t: float) -> np.ndarray:
+    """Rates (nv,) at t that keep the velocities continuous from the solution before: the end slope of the
+    quadratic through x_prev with slope v_prev at t_prev and through x at t (what a sample on a fold of the
+    closure takes, where the velocity equation leaves them undetermined; see :data:`RATE_COND`)."""
+    return 2.0 * (x - x_prev) / (t - t_prev) - v_prev
 
 
 def predict(xs: list[np.ndarray], vs: list[np.ndarray], ts: list[float], t: float) -> np.ndarray:

@@ -26,7 +26,7 @@ from pus3sp.closedchain.linalg import complement
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.mobility import check_actuation, mobility_of
 from pus3sp.closedchain.motion import JointMotion, time_order
-from pus3sp.closedchain.singular import NO_FORCE_KINDS, ChainSingularity, SingularKind
+from pus3sp.closedchain.singular import NO_FORCE_KINDS, BranchPoint, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import ALONG_AXIS, dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
 from pus3sp.closedchain.systems import KnownForces, cut_component_names
@@ -74,6 +74,9 @@ class ChainForces:
         held_free_motions: the free motions the states hold (``ChainStates.free_motions``), each with the
             largest generalized force holding it needs along the motion [N m or N]: round-off of the data
             (an idle spin), else the run is refused.
+        branch_points: where two branches of the closure meet along the motion (a dead centre that the
+            motion's joints drive the chain into), each with the branch taken (velocities continuous) and the
+            other (:class:`~pus3sp.closedchain.singular.BranchPoint`).
     """
 
     states: ChainStates
@@ -94,6 +97,7 @@ class ChainForces:
     held_free_motions: tuple[tuple[tuple[str, ...], float], ...] = ()
     undetermined_directions: tuple[UndeterminedDirection, ...] = ()
     joint_wrench_world: dict[str, np.ndarray] = field(default_factory=dict)
+    branch_points: tuple[BranchPoint, ...] = ()
 
     @property
     def t(self) -> np.ndarray:
@@ -258,7 +262,7 @@ def trajectory_inverse_dynamics(
     N = len(states)
     na = U.size
     rank = np.full(N, r0, dtype=int)
-    singular, found = classify(problem, systems, x, cond, pp, r0, rank, determined)
+    singular, found, branches = classify(problem, systems, x, cond, pp, r0, rank, determined)
     # the residual of the solution found (the minimum-norm one where cut forces are not determined: the
     # components set to zero would not satisfy the balance where an undetermined direction is skew)
     resid = dynamics_residual(systems, x)
@@ -312,6 +316,7 @@ def trajectory_inverse_dynamics(
         held_free_motions=held,
         undetermined_directions=directions,
         joint_wrench_world=joint_wrench_world,
+        branch_points=tuple(branches),
     )
 
 

@@ -236,6 +236,15 @@ def coordinate_rates(L: Layout, x: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
+def coordinate_owners(model: pin.Model) -> list[str]:
+    """The name of the joint that owns each coordinate of v (nv,)."""
+    owner = [""] * int(model.nv)
+    for j in range(1, model.njoints):
+        for k in range(int(model.nvs[j])):
+            owner[int(model.idx_vs[j]) + k] = str(model.names[j])
+    return owner
+
+
 def coordinate_indices(chain: ClosedChain, joints: Sequence[str], what: str = "independent") -> np.ndarray:
     idx = []
     for name in joints:

@@ -227,6 +227,107 @@ def refine_roots(
     return np.where(np.isfinite(root), root, 0.5 * (t_lo + t_hi))
 
 
+#: A located minimum of a smallest singular value (columns scaled to unit norm) this small reaches zero within
+#: its error. Where the rank loss is a fold of the closure (a dead centre touched), the configuration there is
+#: a double root known to about sqrt(eps) of its size only, and the singular value, linear in the distance to
+#: the fold, to about as much: measured 1.6e-7 to 2.5e-7 (11 to 17 sqrt(eps)) at a slider-crank's dead centre
+#: (tests/test_closedchain_dead_centre.py). 1000 sqrt(eps) ~ 1.5e-5 leaves a margin of 60 over that. A
+#: minimum above it is a regular pose near a singularity (a condition number below ~ 6.7e4: its forces are
+#: determined to ~1e-11 of themselves) and is not flagged.
+TOUCH_SIGMA = 1000.0 * float(np.sqrt(np.finfo(float).eps))
+
+
+#: Golden-section ratio (sqrt(5) - 1) / 2.
+_GOLDEN = 0.5 * (5.0**0.5 - 1.0)
+
+
+def refine_minima(
+    values_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    t_lo: np.ndarray,
+    t_hi: np.ndarray,
+    tol: float = 1e-9,
+    max_iter: int = 200,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Minima of scalars f(t) that are unimodal on the brackets [t_lo, t_hi] (K,) (e.g. a smallest singular
+    value along a trajectory, V-shaped at a rank loss), by golden-section search in lockstep: each round
+    evaluates one trial point of every bracket not yet narrower than tol, ``values_at(times (m,), which
+    (m,)) -> (m,)``. Returns the times (K,) of the smallest values found and those values (K,)."""
+    a, b = np.array(t_lo, dtype=float), np.array(t_hi, dtype=float)
+    K = a.size
+    idx = np.arange(K)
+    c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    fc, fd = values_at(c, idx), values_at(d, idx)
+    best_t, best_f = np.where(fc <= fd, c, d), np.minimum(fc, fd)
+    for _ in range(max_iter):
+        todo = np.flatnonzero(b - a > tol)
+        if not todo.size:
+            break
+        left = fc[todo] <= fd[todo]  # the minimum lies in [a, d]: d becomes b, c becomes d
+        t_new = np.empty(todo.size)
+        for i, k in enumerate(todo.tolist()):
+            if left[i]:
+                b[k], d[k], fd[k] = d[k], c[k], fc[k]
+                c[k] = t_new[i] = b[k] - _GOLDEN * (b[k] - a[k])
+            else:
+                a[k], c[k], fc[k] = c[k], d[k], fd[k]
+                d[k] = t_new[i] = a[k] + _GOLDEN * (b[k] - a[k])
+        f_new = values_at(t_new, todo)
+        for i, k in enumerate(todo.tolist()):
+            if left[i]:
+                fc[k] = f_new[i]
+            else:
+                fd[k] = f_new[i]
+            if f_new[i] < best_f[k]:
+                best_t[k], best_f[k] = t_new[i], f_new[i]
+    return best_t, best_f
+
+
+def v_minimum_candidates(t: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Samples k (interior local minima of sigma (N,) over the times t (N,)) where the lines through the two
+    samples on each side meet at most half as high as sigma_k, or where sigma_k is under a tenth of both
+    neighbours': a V reaching (nearly) zero between k - 1 and k + 1 (a rank loss that the samples straddle or
+    touch without a sign change to show), to be located and checked against :data:`TOUCH_SIGMA`. A smooth
+    minimum well above zero fails both tests."""
+    out = []
+    for k in range(2, t.size - 2):
+        if not (sigma[k] <= sigma[k - 1] and sigma[k] <= sigma[k + 1]):
+            continue
+        s_l = (sigma[k - 1] - sigma[k - 2]) / (t[k - 1] - t[k - 2])
+        s_r = (sigma[k + 2] - sigma[k + 1]) / (t[k + 2] - t[k + 1])
+        if not (s_l < 0.0 < s_r):
+            continue
+        # sigma_{k-1} + s_l (x - t_{k-1}) = sigma_{k+1} + s_r (x - t_{k+1})
+        x = (sigma[k + 1] - sigma[k - 1] + s_l * t[k - 1] - s_r * t[k + 1]) / (s_l - s_r)
+        deep = sigma[k] <= 0.1 * min(sigma[k - 1], sigma[k + 1])  # a sample next to the zero itself
+        if deep or sigma[k - 1] + s_l * (x - t[k - 1]) <= 0.5 * sigma[k]:
+            out.append(k)
+    return np.array(out, dtype=int)
+
+
+@dataclass(frozen=True)
+class BranchPoint:
+    """An instant where two branches of the closure (assembly modes) meet: the dependent joints' loop Jacobian
+    loses rank on a fold (a dead centre that the motion's joints drive the chain into).
+
+    Attributes:
+        t_s: its time [s] (the located minimum of the scaled smallest singular value).
+        joints: the dependent joints that move apart between the branches (the fold's null direction).
+        taken: those joints' values [rad or m] at the sample ``t_sample_s`` (the first after t_s, the one on
+            the fold excepted) on the branch taken: the one on which the velocities stay continuous (the
+            physical one for bodies with inertia).
+        other: their values at that sample on the other branch, or None where Newton did not find it.
+        t_sample_s: the time of that sample [s].
+        rule: how the branch was chosen.
+    """
+
+    t_s: float
+    joints: tuple[str, ...]
+    taken: dict[str, float]
+    other: dict[str, float] | None
+    t_sample_s: float = float("nan")
+    rule: str = "continuous velocities"
+
+
 @dataclass(frozen=True)
 class ChainSingularity:
     """A singular instant of a closed chain's force system along a trajectory.

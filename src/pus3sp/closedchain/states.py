@@ -28,9 +28,11 @@ from pus3sp.closedchain.continuation import (
     ACCEPT_STEP,
     MAX_INTERPOLATION_ERROR,
     MAX_MOVE,
+    RATE_COND,
     STRIDE,
     History,
     bridge,
+    continuous_rates,
     first_sample,
     full_rates,
     hermite_guess,
@@ -45,7 +47,14 @@ from pus3sp.closedchain.cuts import (
     point_jacobians,
     point_positions,
 )
-from pus3sp.closedchain.layout import coordinate_indices, coordinate_rates, from_q, rotations, to_q
+from pus3sp.closedchain.layout import (
+    coordinate_indices,
+    coordinate_owners,
+    coordinate_rates,
+    from_q,
+    rotations,
+    to_q,
+)
 from pus3sp.closedchain.linalg import Pseudo, complement, project_out, pseudo_inverse, redundant_directions
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
@@ -243,6 +252,11 @@ def complete_states(
                         raise
                 m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
             v = full_rates(L, ind, dep, motion.v[m], v_dep)
+            J_last = solver.last_jacobian
+            if not L.lie and J_last is not None and solver.dependent_cond2(J_last) > RATE_COND:
+                # on a fold of the closure the velocity equation leaves the dependent rates open: take the
+                # continuous ones, so that the next prediction keeps the branch the velocities continue on
+                v[dep] = continuous_rates(hist[0][-1], hist[1][-1], hist[2][-1], x, float(motion.t[m]))[dep]
             # the next step: as long as this one, or twice as long (up to stride) if this one moved little
             moved = float(np.abs(x - hist[0][-1]).max())
             step = min(max(1, stride), (m - n) * (2 if moved < 0.5 * MAX_MOVE else 1))
@@ -490,10 +504,7 @@ def free_motions_of(chain: ClosedChain, J: np.ndarray, dep: np.ndarray, rtol: fl
     Jd = J[:, dep]
     _, s, Vt = np.linalg.svd(Jd, full_matrices=True)
     rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
-    owner = {}
-    for j in range(1, model.njoints):
-        for k in range(int(model.nvs[j])):
-            owner[int(model.idx_vs[j]) + k] = str(model.names[j])
+    owner = coordinate_owners(model)
     out = []
     for row in Vt[rank:]:
         d = np.zeros(model.nv)

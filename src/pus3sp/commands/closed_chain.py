@@ -219,6 +219,17 @@ def build_summary(
         ],
         "gravity_m_s2": [float(x) for x in gravity],
         "singularities": singularities,
+        "branch_points": [
+            {
+                "t_s": r(b.t_s),
+                "joints": list(b.joints),
+                "t_sample_s": r(b.t_sample_s),
+                "taken": {j: r(v) for j, v in b.taken.items()},
+                "other": None if b.other is None else {j: r(v) for j, v in b.other.items()},
+                "rule": b.rule,
+            }
+            for b in forces.branch_points
+        ],
         "undetermined_cut_forces": [_cut_column(c) for c in forces.undetermined],
         "undetermined_joint_wrench_components": [
             f"joint_{name}_{c}"
@@ -448,6 +459,13 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     )
     for joints, force in forces.held_free_motions:
         print(f"  held free motion of {list(joints)} (idle: it needs at most {force:.2e} to hold)")
+    for b in forces.branch_points:
+        other = "not found" if b.other is None else ", ".join(f"{j} = {v:.6g}" for j, v in b.other.items())
+        print(
+            f"  branch point at t = {b.t_s:.9g} s ({', '.join(b.joints)}): took the branch with {b.rule} ("
+            + ", ".join(f"{j} = {v:.6g}" for j, v in b.taken.items())
+            + f" at t = {b.t_sample_s:.9g} s; the other branch: {other})"
+        )
     for name in (CSV, COLUMNS, SUMMARY, *CHAIN_FIGURES):
         print(f"  {Path(args.out) / name}")
     return 0
