@@ -151,25 +151,16 @@ def test_version_matches_the_package_metadata(capsys):
     assert capsys.readouterr().out.strip() == f"pus3sp {pus3sp.__version__}"
 
 
-@pytest.mark.parametrize(
-    ("dt", "missed"), [("0.7", "the end time t = 4.0 s"), ("0.003", "the end time t = 4.0 s"), ("0.0008", None)]
-)
-def test_a_sample_spacing_that_misses_the_switch_or_the_end_is_refused(tmp_path, capsys, dt, missed):
-    """dt must divide t_switch and t_end, or the samples would skip the switch or run past the end."""
-    code = cli.main(["case-study", "--dt", dt, "--out", str(tmp_path / "o")])
-    if missed is None:
-        assert code == 0
-        import csv
+def test_a_sample_spacing_that_divides_the_switch_and_the_end_gives_clean_grid_times(tmp_path):
+    """dt = 0.8 ms divides 2 s and 4 s: the samples are the grid k dt, without float noise (the spacings that
+    divide neither are in test_sample_times.py)."""
+    import csv
 
-        with open(tmp_path / "o" / "case_study.csv", newline="") as fh:
-            times = [r["t_s"] for r in csv.DictReader(fh)]
-        assert "2.0" in times and times[-1] == "4.0" and "2.0000000000000004" not in times
-        assert all(len(x) <= 8 for x in times)  # no float noise such as 2.0999999999999996
-    else:
-        assert code == 2
-        line = _one_line_no_traceback(capsys.readouterr().err)
-        assert f"dt = {dt} s does not divide" in line and missed in line
-        assert not (tmp_path / "o").exists()
+    assert cli.main(["case-study", "--dt", "0.0008", "--out", str(tmp_path / "o")]) == 0
+    with open(tmp_path / "o" / "case_study.csv", newline="") as fh:
+        times = [r["t_s"] for r in csv.DictReader(fh)]
+    assert "2.0" in times and times[-1] == "4.0" and "2.0000000000000004" not in times
+    assert all(len(x) <= 8 for x in times)  # no float noise such as 2.0999999999999996
 
 
 def test_an_output_path_with_a_name_too_long_is_exit_3(tmp_path, capsys):

@@ -109,7 +109,8 @@ def _add_case_study(sub: argparse._SubParsersAction) -> None:
         "--dt",
         type=_positive_float,
         default=None,
-        help="sample spacing [s]; must divide t_switch and t_end (default 1e-3, or the config's)",
+        help="sample spacing [s]: samples every dt from 0, plus t_switch and t_end exactly, none past t_end "
+        "(default 1e-3, or the config's)",
     )
     cs.add_argument(
         "--engine",

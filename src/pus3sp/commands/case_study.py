@@ -71,6 +71,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
+        added = CaseStudyLaw(config.case_study, config.mechanism).samples.added_s
+        if added:
+            print(f"samples added at t = {', '.join(f'{x:g}' for x in added)} s (the grid k dt misses them)")
         for name in (TABLES[fmt], COLUMNS, SUMMARY):
             print(f"  {Path(args.out) / name}")
         if fmt == "csv" and n > SUGGEST_PARQUET_SAMPLES:
@@ -120,7 +123,7 @@ def _full(
 def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
     """Write the long run's table chunk by chunk (CSV text or Parquet row groups), its column dictionary
     and a summary; returns the sample count."""
-    from pus3sp.output.summary import provenance, summary_json
+    from pus3sp.output.summary import provenance, samples_added, summary_json
     from pus3sp.output.tables import columns_json, stream_case_study_table
     from pus3sp.studies.long_run import iter_case_study, n_samples
 
@@ -128,6 +131,7 @@ def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
     summary = {
         "samples": n_samples(config),
+        "samples_added_s": samples_added(config),
         "engine": "fast",
         "jobs": jobs,
         "table_format": fmt,

@@ -30,14 +30,24 @@ def sign_change_brackets(det_sign: np.ndarray, singular: np.ndarray, config: np.
 
 
 def dedupe_instants(instants: list[SingularInstant], t: np.ndarray) -> list[SingularInstant]:
-    """Sorted instants, one per kind within half a sample spacing."""
-    dt = float(np.min(np.diff(t))) if t.size > 1 else 1.0
+    """Sorted instants, one per kind within half the sample spacing where they lie (the local spacing, so a
+    sample inserted at a switch or at the end does not change what is merged elsewhere, and a chunk of a
+    run merges what the whole run does)."""
     kept: list[SingularInstant] = []
     for s in sorted(instants, key=lambda s: (s.t_s, s.kind)):
-        if kept and abs(s.t_s - kept[-1].t_s) < 0.5 * dt and s.kind == kept[-1].kind:
+        if kept and abs(s.t_s - kept[-1].t_s) < 0.5 * local_spacing(t, s.t_s) and s.kind == kept[-1].kind:
             continue
         kept.append(s)
     return kept
+
+
+def local_spacing(t: np.ndarray, t_s: float) -> float:
+    """The spacing [s] of the two samples of t (N,) around the time t_s (of the first or last two beyond
+    the ends; 1 s for a single sample)."""
+    if t.size < 2:
+        return 1.0
+    k = int(np.clip(np.searchsorted(t, t_s, side="right") - 1, 0, t.size - 2))
+    return float(t[k + 1] - t[k])
 
 
 def flag_parallel_bands(

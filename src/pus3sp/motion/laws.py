@@ -9,6 +9,7 @@ singularities and to locate singular instants.
 
 from __future__ import annotations
 
+import itertools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -24,7 +25,8 @@ from pus3sp.params import CaseStudy, MechanismParams
 def case_study_motion(
     cs: CaseStudy, mech: MechanismParams, t: np.ndarray | None = None, force_config: int | None = None
 ) -> PlatformMotion:
-    """The paper's motion law (section 3), sampled at ``t`` (default 0 to t_end every dt).
+    """The paper's motion law (section 3), sampled at ``t`` (default: every dt from 0, plus t_switch and
+    t_end exactly; :class:`SampleTimes`).
 
     Configuration 2 holds for t >= t_switch, with d = d0 - depth sin^2(pi (t - t_switch));
     d'' jumps from 0 to -2 pi^2 depth at the switch (docs/model.md section 6, erratum 8). ``force_config``
@@ -50,29 +52,111 @@ def case_study_motion(
     return PlatformMotion(t, phi, dphi, ddphi, d, dd, ddd, config)
 
 
-def grid(t0: float, t1: float, dt: float, *, must_include: tuple[float, ...] = ()) -> np.ndarray:
-    """Sample times t0, t0 + dt, ..., t1 without float noise (each rounded to 12 decimals), shape (N,) [s].
+#: A grid point t0 + k dt closer than SNAP_RTOL max(|t - t0|, dt) (and at least SNAP_ATOL_S) to an instant
+#: t that must be sampled (a switch, the end) is that instant: it takes the instant's exact value instead
+#: of being kept next to it. 1e-9 is far above the float noise of k dt (about 1e-16 k dt) and far below any
+#: sample spacing that makes sense; SNAP_ATOL_S is the grid's rounding (12 decimals).
+SNAP_RTOL = 1e-9
+SNAP_ATOL_S = 1e-12
+
+
+@dataclass(frozen=True)
+class SampleTimes:
+    """The samples of [t0, t1] every dt that hit given instants exactly: the grid t0 + k dt (k >= 0, each
+    rounded to 12 decimals, strictly before t1) plus every instant of ``must_include`` in (t0, t1) and t1
+    itself, each with its exact value. A grid point within the snap tolerance (:data:`SNAP_RTOL`) of such
+    an instant becomes the instant; an instant the grid misses is inserted between its two grid points.
+    None is past t1. When dt divides t1 - t0 and every instant, these are exactly the grid points.
+
+    Any slice is computed without the others (:meth:`times`), so a run of any length can be sampled in
+    chunks; build one with :func:`sample_times_of`.
+
+    Attributes:
+        t0: first sample [s].
+        dt: grid spacing [s].
+        n_grid: grid points t0 + k dt with 0 <= k < n_grid (one may be replaced by an instant).
+        snapped: (k, t) for each grid point k that is the instant t.
+        added: (sample index, t) for each instant off the grid, in time order (t1 is the last sample).
+    """
+
+    t0: float
+    dt: float
+    n_grid: int
+    snapped: tuple[tuple[int, float], ...]
+    added: tuple[tuple[int, float], ...]
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return self.n_grid + len(self.added)
+
+    @property
+    def added_s(self) -> tuple[float, ...]:
+        """The instants the grid t0 + k dt misses, inserted as samples [s] (empty when dt divides them)."""
+        return tuple(t for _, t in self.added)
+
+    def times(self, k0: int = 0, k1: int | None = None) -> np.ndarray:
+        """The samples with indices k0 <= k < k1 (clipped to 0..n), shape (k1 - k0,) [s]."""
+        k0, k1 = max(0, k0), self.n if k1 is None else min(k1, self.n)
+        idx = np.arange(k0, max(k0, k1))
+        extra = np.array([k for k, _ in self.added], dtype=np.int64)
+        k = idx - np.searchsorted(extra, idx, side="right")  # the grid index of each sample off the extras
+        out = np.round(self.t0 + k * self.dt, 12)
+        for kg, t in self.snapped:
+            out[k == kg] = t
+        for ks, t in self.added:
+            out[idx == ks] = t
+        return out
+
+
+def sample_times_of(t0: float, t1: float, dt: float, *, must_include: tuple[float, ...] = ()) -> SampleTimes:
+    """The samples of [t0, t1] every ``dt`` [s] with ``must_include`` (e.g. switch times) and t1 sampled
+    exactly: see :class:`SampleTimes`. Instants outside (t0, t1) need no sample and are ignored.
 
     Raises:
-        MotionError: dt does not divide t1 - t0, or a time in ``must_include`` (e.g. a switch) is not
-            a sample: the grid would skip it.
+        MotionError: dt is not a positive finite number, or two instants are closer than the snap
+            tolerance (they cannot be two samples).
     """
     if not (math.isfinite(dt) and dt > 0):
         raise MotionError(f"sample spacing dt = {dt!r} s must be a positive finite number")
-    n = round((t1 - t0) / dt)
-    for name, t in (("the end time", t1), *(("a switch time", x) for x in must_include)):
-        k = (t - t0) / dt
-        if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
-            raise MotionError(
-                f"dt = {dt!r} s does not divide {t - t0!r} s: the samples would miss {name} t = {t!r} s "
-                f"(choose dt = {(t - t0) / max(1, math.ceil(k)):.6g} s or another divisor)"
-            )
-    return grid_points(t0, dt, 0, n + 1)
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise MotionError(f"the sampled span [{t0!r}, {t1!r}] s must be finite with its end after its start")
+
+    def tol(t: float) -> float:
+        return max(SNAP_RTOL * max(abs(t - t0), dt), SNAP_ATOL_S)
+
+    def point(k: int) -> float:
+        return float(np.round(t0 + k * dt, 12))
+
+    def below(t: float) -> int:  # number of grid points before t
+        g = max(0, math.floor((t - t0) / dt) + 1)
+        while g > 0 and point(g - 1) >= t:
+            g -= 1
+        while point(g) < t:
+            g += 1
+        return g
+
+    instants = sorted({float(x) for x in must_include if t0 < float(x) < t1} | {float(t1)})
+    for a, b in itertools.pairwise(instants):
+        if b - a <= tol(b):
+            raise MotionError(f"the instants t = {a!r} and {b!r} s are too close to be two samples")
+    k_end = round((t1 - t0) / dt)
+    end_on_grid = abs(t0 + k_end * dt - t1) <= tol(t1)
+    n_grid = k_end + 1 if end_on_grid else below(t1)
+    snapped, off = [], []
+    for t in instants:
+        k = round((t - t0) / dt)
+        if abs(t0 + k * dt - t) <= tol(t) and k < n_grid:
+            snapped.append((k, t))
+        else:
+            off.append(t)
+    added = tuple((below(t) + j, t) for j, t in enumerate(off))
+    return SampleTimes(float(t0), float(dt), n_grid, tuple(snapped), added)
 
 
-def grid_points(t0: float, dt: float, k0: int, k1: int) -> np.ndarray:
-    """The samples k0 <= k < k1 of the grid t0 + k dt, each rounded to 12 decimals, shape (k1 - k0,) [s]."""
-    return np.round(t0 + np.arange(k0, k1) * dt, 12)
+def grid(t0: float, t1: float, dt: float, *, must_include: tuple[float, ...] = ()) -> np.ndarray:
+    """The sample times of :func:`sample_times_of`, all of them, shape (N,) [s]."""
+    return sample_times_of(t0, t1, dt, must_include=must_include).times()
 
 
 class MotionLaw(ABC):
@@ -146,18 +230,23 @@ class CaseStudyLaw(MotionLaw):
             return np.full(t.shape, int(self.force_config))
         return np.where(t >= self.case_study.t_switch, 2, 1)
 
-    def sample_times(self) -> np.ndarray:
+    @property
+    def samples(self) -> SampleTimes:
+        """The default samples: every dt from 0, plus t_switch and t_end exactly (:class:`SampleTimes`)."""
         cs = self.case_study
-        return grid(0.0, cs.t_end, cs.dt, must_include=(cs.t_switch,))
+        return sample_times_of(0.0, cs.t_end, cs.dt, must_include=(cs.t_switch,))
+
+    def sample_times(self) -> np.ndarray:
+        return self.samples.times()
 
     @property
     def n_samples(self) -> int:
-        """Number of default samples (0 to t_end every dt)."""
-        return round(self.case_study.t_end / self.case_study.dt) + 1
+        """Number of default samples (the grid k dt before t_end, t_switch and t_end)."""
+        return self.samples.n
 
     def sample_slice(self, k0: int, k1: int) -> np.ndarray:
         """The default sample times with indices k0 <= k < k1, exactly as :meth:`sample_times` has them."""
-        return grid_points(0.0, self.case_study.dt, max(0, k0), min(k1, self.n_samples))
+        return self.samples.times(k0, k1)
 
     def with_config(self, config: int) -> CaseStudyLaw:
         return replace(self, force_config=int(config))
@@ -174,7 +263,8 @@ class FunctionLaw(MotionLaw):
     Attributes:
         fn: the motion at any times in ``span``.
         span: (first, last) time [s]; the default samples run from one to the other every ``dt``.
-        dt: default sample spacing [s] (it must divide the span and reach every switch time).
+        dt: default sample spacing [s]: the samples are every dt from span[0], plus each switch time
+            and span[1] exactly (:class:`SampleTimes`).
         switches: times at which ``fn`` changes configuration [s].
         force_config: None (fn's own configuration), or 1 or 2 at every time.
     """

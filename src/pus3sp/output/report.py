@@ -19,6 +19,9 @@ def print_report(result: CaseStudyResult, summary: dict[str, Any], files: list[P
         f"pus3sp {what}: {f.t.size} samples, t = {f.t[0]:g}..{f.t[-1]:g} s, "
         f"switch at {switches} s (computed in {elapsed_s:.1f} s)"
     )
+    if summary.get("samples_added_s"):
+        added = ", ".join(f"{x:g}" for x in summary["samples_added_s"])
+        print(f"samples added at t = {added} s (the grid k dt misses them)")
     print()
     print(f"{'quantity [N]':<12} {'config 1 min':>13} {'config 1 max':>13} {'config 2 min':>13} {'config 2 max':>13}")
     ranges = summary["ranges_well_conditioned_samples"]

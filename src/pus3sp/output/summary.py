@@ -17,6 +17,7 @@ from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.dynamics.singularities import band_of
 from pus3sp.errors import InputError, Pus3spError
 from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
+from pus3sp.motion.laws import CaseStudyLaw
 from pus3sp.params import RunConfig
 from pus3sp.studies.case_study import CaseStudyResult
 from pus3sp.studies.sizing import actuator_sizing, slider_rates
@@ -273,6 +274,7 @@ def build_summary(result: CaseStudyResult, claims: bool = True) -> dict[str, Any
     return {
         **provenance(f.engine, result.config),
         "samples": int(f.t.size),
+        **({"samples_added_s": samples_added(result.config)} if case_study else {}),
         "ranges_regular_samples": ranges,
         "ranges_well_conditioned_samples": ranges_calm,
         "well_conditioned_cond_threshold": TOL.well_conditioned_cond,
@@ -291,6 +293,12 @@ def build_summary(result: CaseStudyResult, claims: bool = True) -> dict[str, Any
             "acceleration_m_s2": _round(_max(f.closure_residual[:, 2])),
         },
     }
+
+
+def samples_added(config: RunConfig) -> list[float]:
+    """The case study's samples off the grid k dt [s]: t_switch and t_end where dt does not divide them
+    (inserted so that both are sampled exactly; empty when dt divides both)."""
+    return list(CaseStudyLaw(config.case_study, config.mechanism).samples.added_s)
 
 
 def provenance(engine: str, config: RunConfig) -> dict[str, Any]:

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pus3sp.errors import InputError, OutputError
+from pus3sp.errors import InputError, OutputError, Pus3spError
 from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
 from pus3sp.output.atomic import output_error, write_atomic, write_bytes_atomic, write_text_atomic
 from pus3sp.output.summary import provenance, summary_json
@@ -123,18 +123,79 @@ def results_table(
     return pa.table({n: cols[n] for n in sch.names}, schema=sch)
 
 
+def partition_names(n_designs: int, batch: int) -> list[str]:
+    """The file names of a sweep's partitions in ``sweep.parquet/``, in design order (the only files a sweep
+    writes there, besides the hidden temporaries of a partition being written)."""
+    n_parts = math.ceil(n_designs / batch)
+    return [_partition_name(i, n_parts) for i in range(n_parts)]
+
+
+def _is_temporary(name: str, partitions: set[str]) -> bool:
+    """A partition's hidden temporary (write_atomic's ``.NAME.XXXX.tmp``, never read as a partition)."""
+    stem = name[1:].split(".parquet.", 1)[0] + ".parquet"
+    return name.startswith(".") and name.endswith(".tmp") and stem in partitions
+
+
+def check_partitions(folder: Path, partitions: Sequence[str]) -> None:
+    """Raise where the dataset folder holds anything the sweep does not write (only its partitions and their
+    temporaries belong there: any other file would be read into the dataset by a Parquet reader).
+
+    Raises:
+        InputError: naming the first foreign entry and the names that belong there.
+    """
+    allowed = set(partitions)
+    try:
+        names = sorted(p.name for p in folder.iterdir())
+    except OSError as exc:
+        raise output_error(folder, exc, "dataset folder cannot be read:") from None
+    foreign = [n for n in names if n not in allowed and not _is_temporary(n, allowed)]
+    if foreign:
+        more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
+        raise InputError(
+            f"{str(folder / foreign[0])!r}{more} is not a partition of this sweep (it writes "
+            f"{partitions[0]}{f' to {partitions[-1]}' if len(partitions) > 1 else ''} only): "
+            "move it out of the dataset folder, or choose another folder"
+        )
+
+
+def _spec_partitions(out: Path) -> list[str]:
+    """The partition names of the sweep in ``out``, from its ``sweep_spec.json``."""
+    path = out / SPEC
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        return partition_names(int(record["n_designs"]), int(record["batch"]))
+    except FileNotFoundError:
+        raise InputError(f"{str(out)!r} holds no sweep ({SPEC} is missing)") from None
+    except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError) as exc:
+        raise InputError(f"{str(path)!r} cannot be read ({exc})") from None
+
+
 def read_sweep(out: str | Path, columns: Sequence[str] | None = None) -> pa.Table:
-    """The rows of a sweep's dataset (every finished partition), sorted by design index."""
+    """The rows of a sweep's dataset (every finished partition the sweep's spec names), sorted by design index.
+
+    Raises:
+        InputError: no spec, no partition, a file in ``sweep.parquet/`` that the sweep did not write (named),
+            or a design in more than one row.
+    """
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    files = sorted((Path(out) / DATASET).glob("part-*.parquet"))
+    out = Path(out)
+    partitions = _spec_partitions(out)
+    folder = out / DATASET
+    if not folder.is_dir():
+        raise InputError(f"{str(folder)!r} holds no partitions")
+    check_partitions(folder, partitions)
+    files = [folder / n for n in partitions if (folder / n).exists()]
     if not files:
-        raise InputError(f"{str(Path(out) / DATASET)!r} holds no partitions")
+        raise InputError(f"{str(folder)!r} holds no partitions")
     cols = None if columns is None else list(dict.fromkeys(["design", *columns]))
-    import pyarrow as pa
-
-    table = pa.concat_tables([pq.read_table(f, columns=cols) for f in files])
-    return table.sort_by("design")
+    table = pa.concat_tables([pq.read_table(f, columns=cols) for f in files]).sort_by("design")
+    ids = table.column("design").to_numpy()
+    twice = ids[1:][ids[1:] == ids[:-1]]
+    if twice.size:
+        raise InputError(f"{str(folder)!r} holds design {int(twice[0])} in more than one row: choose another folder")
+    return table
 
 
 # --- running a sweep ------------------------------------------------------------------------------
@@ -287,7 +348,8 @@ def _partition_name(index: int, n_parts: int) -> str:
 
 
 def _finished(folder: Path, n_parts: int, batch: int, n_designs: int) -> set[int]:
-    """Indices of the partitions already written whole (row count checked against the spec)."""
+    """Indices of the partitions already written whole: each holds exactly its own designs, once each (any
+    other partition is computed again and replaced)."""
     import pyarrow.parquet as pq
 
     done = set()
@@ -296,10 +358,10 @@ def _finished(folder: Path, n_parts: int, batch: int, n_designs: int) -> set[int
         if not path.exists():
             continue
         try:
-            rows = pq.read_metadata(path).num_rows
+            ids = pq.read_table(path, columns=["design"]).column("design").to_numpy()
         except Exception:  # unreadable: computed again and replaced
             continue
-        if rows == min(batch, n_designs - index * batch):
+        if np.array_equal(ids, np.arange(index * batch, min(n_designs, (index + 1) * batch))):
             done.add(index)
     return done
 
@@ -353,6 +415,7 @@ def run_sweep(
         _prepare_folder(out, record, resume)
         folder = out / DATASET
         _remove_temporaries(folder)
+        check_partitions(folder, partition_names(n, batch))
         done = _finished(folder, n_parts, batch, n)
         reused = sum(min(batch, n - i * batch) for i in done)
         todo = [i for i in range(n_parts) if i not in done]
@@ -395,8 +458,17 @@ def build_sweep_summary(out: Path, spec: SweepSpec, law: MotionLaw | None, batch
 
     names = list(spec.names)
     table = read_sweep(out, [*names, *CRITERIA, "feasible", "valid", "n_parallel", "error"])
+    ids = table.column("design").to_numpy()
+    if not np.array_equal(ids, np.arange(spec.n_designs)):  # read_sweep refused repeats: one is missing
+        missing = np.setdiff1d(np.arange(spec.n_designs), ids)
+        raise Pus3spError(f"{str(out / DATASET)!r} lacks design {int(missing[0])}: run again with --resume")
     feasible = table.filter(pc.field("feasible"))
     free = feasible.filter(pc.field("n_parallel") == 0)
+    valid = table.filter(pc.field("valid"))
+
+    def count(t: pa.Table) -> int:  # designs, not rows
+        return int(np.unique(t.column("design").to_numpy()).size)
+
     errors: dict[str, int] = {}
     for e in table.filter(~pc.field("feasible")).column("error").to_pylist():
         kind = str(e).split(":", 1)[0]
@@ -423,10 +495,10 @@ def build_sweep_summary(out: Path, spec: SweepSpec, law: MotionLaw | None, batch
     prov["versions"].update(_library_versions())
     return {
         "designs": spec.n_designs,
-        "feasible": feasible.num_rows,
-        "infeasible": table.num_rows - feasible.num_rows,
-        "valid": int(pc.sum(table.column("valid")).as_py() or 0),
-        "singularity_free": free.num_rows,
+        "feasible": count(feasible),
+        "infeasible": count(table) - count(feasible),
+        "valid": count(valid),
+        "singularity_free": count(free),
         "errors": errors,
         "grid": {
             "parameters": names,

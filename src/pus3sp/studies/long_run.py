@@ -76,9 +76,12 @@ def compute_chunk(
             break
         margin = min(4 * margin, MAX_MARGIN)  # a band may continue beyond the window: look further, within bounds
     keep = slice(spec.start - lo, spec.stop - lo)
-    t0 = spec.start * cs.dt
-    t1 = spec.stop * cs.dt if spec.stop < spec.n else np.inf
-    mine = tuple(s for s in ft.singularities if t0 - 0.5 * cs.dt <= s.t_s < t1 - 0.5 * cs.dt)
+    # the chunk owns the instants from halfway between its first sample and the one before it to halfway
+    # between its last sample and the next (the samples need not be evenly spaced: t_switch, t_end)
+    t = motion.t
+    t0 = 0.5 * (t[spec.start - lo - 1] + t[spec.start - lo]) if spec.start > 0 else -np.inf
+    t1 = 0.5 * (t[spec.stop - lo - 1] + t[spec.stop - lo]) if spec.stop < spec.n else np.inf
+    mine = tuple(s for s in ft.singularities if t0 <= s.t_s < t1)
     return CaseStudyResult(config, mech, motion.at(keep), ft.select(keep, mine))
 
 

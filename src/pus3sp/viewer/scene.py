@@ -34,7 +34,7 @@ from pus3sp.dynamics.kinematics import tree_configurations
 from pus3sp.dynamics.reference import inverse_dynamics
 from pus3sp.errors import InputError
 from pus3sp.model.mechanism import SLIDE_JOINT, Mechanism, build_mechanism
-from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
+from pus3sp.motion.laws import CaseStudyLaw, MotionLaw, sample_times_of
 from pus3sp.motion.samples import PlatformMotion
 from pus3sp.params import RunConfig
 from pus3sp.resources import require_memory
@@ -316,21 +316,20 @@ def trajectory_from_motion(
 
 
 def case_study_trajectory(config: RunConfig, dt: float = 0.01, forces: bool = True) -> tuple[Mechanism, ViewTrajectory]:
-    """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0 to t_end."""
+    """The mechanism of ``config`` and its case-study motion sampled every ``dt`` [s] from 0, with t_switch
+    and t_end exactly (:class:`~pus3sp.motion.laws.SampleTimes`), none past t_end."""
     if not (np.isfinite(dt) and 0 < dt <= config.case_study.t_end):
         raise InputError(f"dt = {dt!r} s must be in (0, t_end = {config.case_study.t_end} s]")
     cs = config.case_study
-    n = round(cs.t_end / dt)
+    frames = sample_times_of(0.0, cs.t_end, dt, must_include=(cs.t_switch,))
     require_memory(
-        n + 1,
+        frames.n,
         BYTES_PER_FRAME,
-        f"an animation of {n + 1:.3g} frames (dt = {dt!r} s)",
+        f"an animation of {frames.n:.3g} frames (dt = {dt!r} s)",
         "use a larger --dt (the page cannot show more frames than the screen refreshes anyway)",
     )
     mech = build_mechanism(config.mechanism)
-    t = np.round(np.minimum(np.arange(n + 1) * dt, cs.t_end), 12)
-    if t[-1] < cs.t_end - 1e-12:
-        t = np.append(t, cs.t_end)
+    t = frames.times()
     return mech, trajectory_from_motion(mech, CaseStudyLaw(cs, mech.params), t, forces=forces)
 
 
