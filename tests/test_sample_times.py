@@ -100,6 +100,13 @@ def test_two_instants_too_close_to_be_two_samples_are_refused():
         sample_times_of(0.0, 4.0, 0.003, must_include=(2.0, 2.000000000001))
 
 
+def test_a_spacing_too_small_to_count_its_samples_is_refused_naming_it():
+    from pus3sp.errors import MotionError
+
+    with pytest.raises(MotionError, match=r"dt = 5e-324 s is too small for the span \[0\.0, 4\.0\] s"):
+        sample_times_of(0.0, 4.0, 5e-324)
+
+
 def test_instants_are_merged_by_the_spacing_where_they_lie_not_by_the_smallest_anywhere():
     """Two detections of one parallel instant 0.3 ms apart in a 1.3 ms interval are one instant, whether or
     not the samples elsewhere include an instant inserted 0.1 ms after its grid neighbour (a chunk without it

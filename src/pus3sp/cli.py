@@ -265,7 +265,10 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument(
-        "--dt", type=_positive_float, default=0.01, help="time step of the animation samples [s] (default 0.01)"
+        "--dt",
+        type=_positive_float,
+        default=0.01,
+        help="time step of the animation samples [s], plus t_switch and t_end (default 0.01)",
     )
     p.add_argument(
         "--host",

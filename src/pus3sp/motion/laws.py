@@ -122,6 +122,9 @@ def sample_times_of(t0: float, t1: float, dt: float, *, must_include: tuple[floa
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise MotionError(f"the sampled span [{t0!r}, {t1!r}] s must be finite with its end after its start")
 
+    if not math.isfinite((t1 - t0) / dt):
+        raise MotionError(f"sample spacing dt = {dt!r} s is too small for the span [{t0!r}, {t1!r}] s")
+
     def tol(t: float) -> float:
         return max(SNAP_RTOL * max(abs(t - t0), dt), SNAP_ATOL_S)
 
