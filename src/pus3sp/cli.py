@@ -109,7 +109,8 @@ def _add_case_study(sub: argparse._SubParsersAction) -> None:
         "--dt",
         type=_positive_float,
         default=None,
-        help="sample spacing [s]; must divide t_switch and t_end (default 1e-3, or the config's)",
+        help="sample spacing [s]: samples every dt from 0, plus t_switch and t_end exactly, none past t_end "
+        "(default 1e-3, or the config's)",
     )
     cs.add_argument(
         "--engine",
@@ -264,7 +265,10 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument(
-        "--dt", type=_positive_float, default=0.01, help="time step of the animation samples [s] (default 0.01)"
+        "--dt",
+        type=_positive_float,
+        default=0.01,
+        help="time step of the animation samples [s], plus t_switch and t_end (default 0.01)",
     )
     p.add_argument(
         "--host",
