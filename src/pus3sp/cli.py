@@ -227,6 +227,13 @@ def _add_mjcf(sub: argparse._SubParsersAction) -> None:
         help="least principal moment of inertia of a moving body (default: %(default)s kg m^2)",
     )
     mj.add_argument(
+        "--base",
+        choices=("fixed", "free"),
+        default="fixed",
+        help='free: the root link is the one top-level body, on a <freejoint name="root"> at the file\'s pose '
+        "(--urdf chains only) (default: %(default)s)",
+    )
+    mj.add_argument(
         "-o",
         "--output",
         default="-",

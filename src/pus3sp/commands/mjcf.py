@@ -78,8 +78,12 @@ def run_mjcf_command(args: argparse.Namespace) -> int:
                 "--configuration applies to the 3PUS-S(P) built from --config; a --urdf chain is exported as it is"
             )
         chain = load_closed_chain(Path(args.urdf), loops=getattr(args, "loops", None))
-        text = chain_to_mjcf(chain, min_mass=args.min_mass, min_inertia=args.min_inertia)
+        text = chain_to_mjcf(
+            chain, min_mass=args.min_mass, min_inertia=args.min_inertia, base=getattr(args, "base", "fixed")
+        )
     else:
+        if getattr(args, "base", "fixed") != "fixed":
+            raise InputError("--base free applies to a chain given by --urdf; the 3PUS-S(P) is exported on its base")
         mech = build_mechanism(run_config(args.config).mechanism)
         text = mechanism_mjcf(mech, args.configuration or 1, min_mass=args.min_mass, min_inertia=args.min_inertia)
     if args.output == "-":

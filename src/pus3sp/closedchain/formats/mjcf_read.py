@@ -32,8 +32,15 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.assembly import ClosureGap, check_assembled
-from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain, CutSide, LoopJoint
+from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain, CutSide, LoopJoint, check_inertias
 from pus3sp.closedchain.formats.mjcf_common import CONTACT_OF_EQUALITY, LOOP_TYPE_OF_CONTACT
+from pus3sp.closedchain.formats.mjcf_geom import (
+    default_classes,
+    element_pose,
+    floats_of,
+    resolved,
+    write_geom_inertias,
+)
 from pus3sp.closedchain.formats.sniff import parse_root, xml_root_tag
 from pus3sp.errors import ModelError
 
@@ -77,6 +84,9 @@ NUMERIC_ATTRIBUTES: dict[str, tuple[int, ...] | None] = {
     "scale": (3,),
     "boundmass": (1,),
     "boundinertia": (1,),
+    "settotalmass": (1,),
+    "inertiagrouprange": (2,),
+    "group": (1,),
 }
 
 
@@ -136,11 +146,6 @@ def _check_numbers(root: ET.Element, source: str) -> None:
                 )
 
 
-def _floats(e: ET.Element, attr: str, default: Sequence[float]) -> tuple[float, ...]:
-    value = e.get(attr)
-    return tuple(float(x) for x in value.split()) if value is not None else tuple(default)
-
-
 def _parse_root(text: str, source: str) -> ET.Element:
     return parse_root(text, "mujoco", ModelError, source)
 
@@ -180,11 +185,11 @@ def read_mjcf_equalities(text: str, source: str = "MJCF") -> tuple[MjcfEquality,
                 raise ModelError(f"{source}: {_element_label(e)}: needs site1 and site2, or body1")
             relpose = None
             if e.tag == "weld" and e.get("relpose") is not None:
-                rp = _floats(e, "relpose", ())
+                rp = floats_of(e, "relpose", ())
                 if any(x != 0.0 for x in rp[3:]):
                     relpose = rp
             body2 = e.get("body2")
-            anchor = _floats(e, "anchor", (0.0, 0.0, 0.0))
+            anchor = floats_of(e, "anchor", (0.0, 0.0, 0.0))
             out.append(
                 MjcfEquality(
                     name,
@@ -206,11 +211,13 @@ def read_mjcf_equalities(text: str, source: str = "MJCF") -> tuple[MjcfEquality,
 
 def _joint_lock(e: ET.Element, source: str) -> tuple[str, float]:
     """(joint, value) of a ``<joint>`` equality that holds one joint at a constant."""
-    poly = _floats(e, "polycoef", (0.0, 1.0, 0.0, 0.0, 0.0))
+    poly = floats_of(e, "polycoef", (0.0, 1.0, 0.0, 0.0, 0.0))
     if e.get("joint2") is not None or not e.get("joint1") or any(c != 0.0 for c in poly[1:]):
+        which = f"joint {e.get('joint1')!r}" + (f" to joint {e.get('joint2')!r}" if e.get("joint2") else "")
         raise ModelError(
-            f"{source}: {_element_label(e)} couples joints: only joint equalities that hold one joint at a constant "
-            '(joint1 only, polycoef="c 0 0 0 0") are supported'
+            f"{source}: {_element_label(e)} couples {which} (polycoef={e.get('polycoef', '0 1 0 0 0')!r}): joint "
+            "couplings are not supported; only joint equalities that hold one joint at a constant (joint1 only, "
+            'polycoef="c 0 0 0 0") are'
         )
     return str(e.get("joint1")), float(poly[0])
 
@@ -231,10 +238,16 @@ def mjcf_joint_locks(text: str, source: str = "MJCF") -> dict[str, float]:
 def read_mjcf_actuated_joints(text: str, source: str = "MJCF") -> tuple[str, ...]:
     """Names of the joints driven by an ``<actuator>`` element, in document order, each once.
 
+    A motor's ``gear`` g (its first number; MuJoCo uses no other for a joint) scales its force onto the
+    joint: MuJoCo's joint force is g times the actuator's force. pus3sp reports the joint's generalized
+    force [N or N m]; the actuator's own force is that divided by g.
+
     Raises:
-        ModelError: an actuator with a tendon, site or body transmission (not a joint).
+        ModelError: an actuator with a tendon, site or body transmission (not a joint), or a gear of 0
+            (the actuator drives nothing).
     """
     root = _parse_root(text, source)
+    classes = default_classes(root)
     names: list[str] = []
     for act in root.findall("actuator"):
         for e in act:
@@ -245,6 +258,12 @@ def read_mjcf_actuated_joints(text: str, source: str = "MJCF") -> tuple[str, ...
                 raise ModelError(
                     f"{source}: actuator {_element_label(e)} does not act on a joint (tendon, site and body "
                     "transmissions are not supported)"
+                )
+            gear = floats_of(resolved(e, "main", classes), "gear", (1.0,))
+            if gear[0] == 0.0:
+                raise ModelError(
+                    f"{source}: actuator {_element_label(e)} on joint {joint!r} has gear {gear[0]!r}: it drives "
+                    "nothing (give a nonzero gear, or leave the joint unactuated)"
                 )
             if joint not in names:
                 names.append(joint)
@@ -313,8 +332,41 @@ def _read_source(mjcf: str | Path) -> tuple[str, Path | None]:
 
 
 def _gravity(root: ET.Element) -> np.ndarray:
+    """``<option gravity>`` [m/s^2] in world axes (MuJoCo's default 0 0 -9.81), zero where
+    ``<option><flag gravity="disable"/>`` turns it off."""
     opt = root.find("option")
-    return np.array(_floats(opt, "gravity", (0.0, 0.0, -9.81)) if opt is not None else (0.0, 0.0, -9.81))
+    if opt is None:
+        return np.array((0.0, 0.0, -9.81))
+    flag = opt.find("flag")
+    if flag is not None and flag.get("gravity") == "disable":
+        return np.zeros(3)
+    return np.array(floats_of(opt, "gravity", (0.0, 0.0, -9.81)))
+
+
+def _check_masses(root: ET.Element, source: str) -> None:
+    """No negative mass, density or principal moment (Pinocchio's parser would take the absolute value or
+    0), and no compiler setting that rescales or bounds the inertias."""
+    for e in root.iter():
+        if e.tag not in ("inertial", "geom"):
+            continue
+        for attr in ("mass", "density", "diaginertia"):
+            if any(v < 0.0 for v in floats_of(e, attr, ())):
+                raise ModelError(
+                    f"{source}: {_element_label(e)} {attr}={e.get(attr)!r} is negative: a mass, density or "
+                    "principal moment of inertia must be >= 0"
+                )
+    comp = root.find("compiler")
+    if comp is None:
+        return
+    for attr in ("settotalmass", "boundmass", "boundinertia"):
+        value = floats_of(comp, attr, ())
+        if value and value[0] > 0.0:
+            raise ModelError(
+                f"{source}: <compiler {attr}={comp.get(attr)!r}> rescales or bounds the inertias: not supported "
+                "(write the inertias themselves)"
+            )
+    if comp.get("balanceinertia") == "true":
+        raise ModelError(f"{source}: <compiler balanceinertia='true'> changes the inertias: not supported")
 
 
 def _root_site_names(root: ET.Element) -> set[str]:
@@ -336,6 +388,7 @@ def _parse_with_pinocchio(
         for e in list(block):
             if e.get("name") not in keep:
                 block.remove(e)
+    write_geom_inertias(doc, source)
     if path is not None:
         comp = doc.find("compiler")
         if comp is None:
@@ -372,41 +425,8 @@ def _site_pose(root: ET.Element, site: str) -> pin.SE3 | None:
         return None
     for s in rb.findall("site"):
         if s.get("name") == site:
-            return _element_pose(s, root)
+            return element_pose(s, root.find("compiler"))
     return None
-
-
-def _element_pose(e: ET.Element, root: ET.Element) -> pin.SE3:
-    """pos and orientation (quat, axisangle, euler, xyaxes, zaxis) of an MJCF element."""
-    comp = root.find("compiler")
-    degrees = comp is None or comp.get("angle", "degree") != "radian"
-    scale = math.pi / 180.0 if degrees else 1.0
-    seq = (comp.get("eulerseq", "xyz") if comp is not None else "xyz") or "xyz"
-    p = np.array(_floats(e, "pos", (0.0, 0.0, 0.0)))
-    R = np.eye(3)
-    if e.get("quat") is not None:
-        w, x, y, z = _floats(e, "quat", ())
-        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-    elif e.get("axisangle") is not None:
-        ax = _floats(e, "axisangle", ())
-        axis = np.array(ax[:3]) / np.linalg.norm(ax[:3])
-        R = pin.AngleAxis(ax[3] * scale, axis).toRotationMatrix()
-    elif e.get("euler") is not None:
-        angles = _floats(e, "euler", ())
-        unit = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
-        for axis_name, angle in zip(seq, angles):
-            Ri = pin.AngleAxis(angle * scale, unit[axis_name.lower()]).toRotationMatrix()
-            R = R @ Ri if axis_name.islower() else Ri @ R
-    elif e.get("xyaxes") is not None:
-        xy = np.array(_floats(e, "xyaxes", ()))
-        xa = xy[:3] / np.linalg.norm(xy[:3])
-        ya = xy[3:] - xa * (xa @ xy[3:])
-        ya /= np.linalg.norm(ya)
-        R = np.column_stack([xa, ya, np.cross(xa, ya)])
-    elif e.get("zaxis") is not None:
-        za = np.array(_floats(e, "zaxis", ()))
-        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), za / np.linalg.norm(za)).toRotationMatrix()
-    return pin.SE3(R, p)
 
 
 def _cut_side(model: pin.Model, joint: int, placement: pin.SE3, link: str | None) -> CutSide:
@@ -508,12 +528,14 @@ def load_closed_chain_mjcf(
     _check_numbers(root, source)
     _check_parser_limits(root, source)
     _check_references(root, source)
+    _check_masses(root, source)
     equalities = read_mjcf_equalities(text, source)
     actuated = read_mjcf_actuated_joints(text, source)
     model, _, visual = _parse_with_pinocchio(root, path, source)
     model.gravity = pin.Motion(_gravity(root), np.zeros(3))
     if not model.check(model.createData()):
         raise ModelError(f"{source}: Pinocchio's model.check failed (joint order is not depth-first)")
+    check_inertias(model)
     for jn in actuated:
         if not model.existJointName(jn):
             raise ModelError(f"{source}: an actuator names joint {jn!r}, which is not in the model")
@@ -531,8 +553,6 @@ def load_closed_chain_mjcf(
     loops, constraints = [], []
     for eq in equalities:
         (j1, M1, body1), (j2, M2, body2) = _equality_frames(model, data0, root, eq, source)
-        if j1 == j2:
-            raise ModelError(f"{source}: <{eq.tag} name={eq.name!r}> joins two frames of the same body")
         cm = pin.RigidConstraintModel(CONTACT_OF_EQUALITY[eq.tag], model, j1, M1, j2, M2, LWA)
         cm.name = eq.name
         constraints.append(cm)

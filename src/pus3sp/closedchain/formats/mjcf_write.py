@@ -36,6 +36,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import pinocchio as pin
 
+from pus3sp.closedchain.base import ROOT, root_frame
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.formats.mjcf_common import EQUALITY_OF_CONTACT
 from pus3sp.errors import ModelError
@@ -161,6 +162,7 @@ class _Body:
     sites: list[str] = dataclasses.field(default_factory=list)
     geoms: list[str] = dataclasses.field(default_factory=list)
     inertia: pin.Inertia | None = None  # in the body's frame
+    free: bool = False  # carries MuJoCo's <freejoint> (a free base)
 
     def subtree_min_joint(self) -> float:
         own = [self.joint] if self.joint else []
@@ -284,11 +286,39 @@ def _qpos_mujoco(model: pin.Model, q: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def _geom_element(g: pin.GeometryObject, where: pin.SE3) -> str | None:
-    """A visual ``<geom>`` for a primitive shape (None for meshes and other shapes)."""
+_PRIMITIVES = ("Box", "Cylinder", "Capsule", "Sphere", "Ellipsoid")
+#: The mesh files MuJoCo reads (by extension); others (Collada .dae, ...) are left out of an export.
+MUJOCO_MESH_FORMATS = (".stl", ".obj", ".msh")
+
+
+def _mesh_asset(g: pin.GeometryObject, assets: dict[tuple[str, tuple[float, ...]], str]) -> str | None:
+    """The name of the ``<asset><mesh>`` of a mesh geometry (registered in ``assets`` by file and scale), or
+    None when it is no mesh file MuJoCo reads."""
+    path = str(g.meshPath or "")
+    if not path or not path.lower().endswith(MUJOCO_MESH_FORMATS):
+        return None
+    key = (path, tuple(float(x) for x in np.asarray(g.meshScale, dtype=float)))
+    if key not in assets:
+        stem = path.replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
+        taken = set(assets.values())
+        name, k = stem, 1
+        while name in taken:
+            name, k = f"{stem}_{k}", k + 1
+        assets[key] = name
+    return assets[key]
+
+
+def _geom_element(
+    g: pin.GeometryObject, where: pin.SE3, assets: dict[tuple[str, tuple[float, ...]], str] | None = None
+) -> str | None:
+    """A visual ``<geom>`` (contype and conaffinity 0) for a primitive shape or, with ``assets``, a mesh file
+    MuJoCo reads (None for other shapes)."""
     geo = g.geometry
     kind = type(geo).__name__
-    if kind == "Box":
+    mesh = _mesh_asset(g, assets) if assets is not None and kind not in _PRIMITIVES else None
+    if mesh is not None:
+        shape = f'type="mesh" mesh={quoteattr(mesh)}'
+    elif kind == "Box":
         shape = f'type="box" size="{_nums(np.asarray(geo.halfSide))}"'
     elif kind == "Cylinder":
         shape = f'type="cylinder" size="{_num(geo.radius)} {_num(geo.halfLength)}"'
@@ -330,6 +360,7 @@ def chain_to_mjcf(
     solref: tuple[float, float] | None = None,
     solimp: tuple[float, ...] | None = None,
     comment: str = "",
+    base: str = "fixed",
 ) -> str:
     """The chain as an MJCF document (see the module docstring for the mapping).
 
@@ -345,11 +376,18 @@ def chain_to_mjcf(
         timestep: ``<option timestep>`` [s] (default: MuJoCo's, 2 ms).
         solref, solimp: defaults of every equality's ``solref``/``solimp`` (default: MuJoCo's).
         comment: a line for the file's header.
+        base: ``"fixed"`` (the root link fixed to the world, as the chain has it) or ``"free"``: the root
+            link (:func:`~pus3sp.closedchain.base.root_frame`) becomes the one top-level body, with a
+            ``<freejoint name="root">`` at the file's pose and its inertia; the other links fixed to the
+            world ride on it (a massless ``world`` link is left out).
 
     Raises:
         ModelError: a joint MJCF cannot express, a locked/sprung/actuated joint that is not a
-            one-dof joint of the chain, a reference configuration of the wrong size.
+            one-dof joint of the chain, a reference configuration of the wrong size; with a free base, a
+            chain with a free base already or a loop cut to the world.
     """
+    if base not in ("fixed", "free"):
+        raise ModelError(f"base = {base!r}: choose 'fixed' or 'free'")
     chain_r, changed = regularise_inertias(chain, min_mass, min_inertia)
     model = chain_r.model
     data = model.createData()
@@ -392,7 +430,12 @@ def chain_to_mjcf(
     missing = [str(model.names[j]) for j in range(1, model.njoints) if j not in joint_body]
     if missing:
         raise ModelError(f"joints {missing} carry no link (no BODY frame): cannot write them as MJCF bodies")
-    if len(roots) == 1 and roots[0].joint == 0 and roots[0].placement.isIdentity(0.0):
+    root_link = _root_link(model, bodies)
+    if root_link is not None:  # the links fixed to the world: Pinocchio keeps their inertia on the universe
+        root_link.inertia = model.frames[root_link.frame].placement.actInv(model.inertias[0])
+    if base == "free":
+        roots = [_set_free(model, chain, bodies, root_link)]
+    if base == "free" or (len(roots) == 1 and roots[0].joint == 0 and roots[0].placement.isIdentity(0.0)):
         root = roots[0]
     else:  # Pinocchio's MJCF parser needs one jointless root body at the origin
         root = _Body(_unique("root", taken), None, None, pin.SE3.Identity())
@@ -400,6 +443,9 @@ def chain_to_mjcf(
             b.parent = root
         root.children = roots
     universe_bodies = {f: b for f, b in bodies.items() if model.frames[f].parentJoint == 0}
+
+    if base == "free":
+        universe_bodies = {root.frame: root} if root.frame is not None else {}
 
     def host(joint: int) -> _Body:
         """The body a frame on ``joint`` is written in: the joint's own body, whose centre of mass MuJoCo
@@ -449,15 +495,16 @@ def chain_to_mjcf(
             f'<joint name={quoteattr(jn + "_lock")} joint1={quoteattr(jn)} polycoef="{_num(value)} 0 0 0 0"/>'
         )
 
-    # Visual geometry (primitive shapes; meshes are left out).
+    # Visual geometry: primitive shapes, and meshes in the files MuJoCo reads (as <asset><mesh>).
     geom_names: set[str] = set()
-    skipped = 0
+    assets: dict[tuple[str, tuple[float, ...]], str] = {}
+    skipped: list[str] = []
     for g in chain.visual_model.geometryObjects:
         on_link = int(g.parentFrame) in bodies and model.frames[g.parentFrame].parentJoint == g.parentJoint
         b = bodies[int(g.parentFrame)] if on_link else host(int(g.parentJoint))
-        element = _geom_element(g, in_body(b, int(g.parentJoint), g.placement))
+        element = _geom_element(g, in_body(b, int(g.parentJoint), g.placement), assets)
         if element is None:
-            skipped += 1
+            skipped.append(str(g.name))
             continue
         b.geoms.append(element.replace("{name}", quoteattr(_unique(str(g.name), geom_names))))
 
@@ -478,7 +525,12 @@ def chain_to_mjcf(
             + "."
         )
     if skipped:
-        header.append(f"{skipped} visual mesh(es) left out (only primitive shapes are written).")
+        header.append(
+            f"{len(skipped)} visual(s) left out (MuJoCo reads primitive shapes and {', '.join(MUJOCO_MESH_FORMATS)} "
+            "meshes): " + ", ".join(skipped) + "."
+        )
+    if base == "free":
+        header.append("Free base: the root link carries a <freejoint> (MuJoCo's qpos starts with its 7 coordinates).")
     lines += ["  <!--", *(f"    {h.replace('--', '- -')}" for h in header), "  -->"]
     lines.append('  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>')
     g = np.asarray(model.gravity.linear, dtype=float)
@@ -493,6 +545,12 @@ def chain_to_mjcf(
         if solimp is not None:
             eq_default += f' solimp="{_nums(solimp)}"'
         lines.append(f"  <default>{eq_default}/></default>")
+    if assets:
+        lines.append("  <asset>")
+        for (mesh_file, scale), mesh in assets.items():
+            sc = f' scale="{_nums(scale)}"' if scale != (1.0, 1.0, 1.0) else ""
+            lines.append(f"    <mesh name={quoteattr(mesh)} file={quoteattr(mesh_file)}{sc}/>")
+        lines.append("  </asset>")
     lines.append("  <worldbody>")
     _write_body(lines, root, model, springs, depth=2)
     lines.append("  </worldbody>")
@@ -505,11 +563,56 @@ def chain_to_mjcf(
         lines.append("  </actuator>")
     lines += [
         "  <keyframe>",
-        f'    <key name="reference" qpos="{_nums(_qpos_mujoco(model, q_ref))}"/>',
+        f'    <key name="reference" qpos="{_nums(_free_qpos(root) + list(_qpos_mujoco(model, q_ref)))}"/>',
         "  </keyframe>",
         "</mujoco>",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _root_link(model: pin.Model, bodies: dict[int, _Body]) -> _Body | None:
+    """The body of the root link (the first link fixed to the world other than ``world``), or None."""
+    try:
+        f = root_frame(model)
+    except ModelError:
+        return None
+    return bodies.get(f)
+
+
+def _set_free(model: pin.Model, chain: ClosedChain, bodies: dict[int, _Body], root_link: _Body | None) -> _Body:
+    """Make the root link the one top-level body, on a free joint; the other links fixed to the world ride on it."""
+    if root_link is None or root_link.frame is None:
+        raise ModelError("--base free: the chain has no root link fixed to the world to set free")
+    if any(model.joints[j].shortname() == "JointModelFreeFlyer" for j in range(1, model.njoints)):
+        raise ModelError("--base free: the chain has a free-flyer joint already")
+    to_world = [lj.name for lj, cm in zip(chain.loops, chain.constraints) if 0 in (cm.joint1_id, cm.joint2_id)]
+    if to_world:
+        raise ModelError(
+            f"--base free: loops {to_world} are cut to the world (or a link fixed to it): with a free base they "
+            "would ride on the root link; export them with a fixed base"
+        )
+    oMr = model.frames[root_link.frame].placement
+    fixed = [b for f, b in bodies.items() if model.frames[f].parentJoint == 0]
+    for b in fixed:
+        if b.parent is not None:
+            b.parent.children.remove(b)
+    for b in fixed:
+        if b is root_link:
+            continue
+        assert b.frame is not None
+        b.placement = oMr.actInv(model.frames[b.frame].placement)
+        b.parent = root_link
+        if not (model.frames[b.frame].name == "world" and not b.children):
+            root_link.children.append(b)
+    root_link.parent, root_link.placement, root_link.free = None, oMr, True
+    return root_link
+
+
+def _free_qpos(root: _Body) -> list[float]:
+    """MuJoCo's qpos of a free root body at its placement (x, y, z, qw, qx, qy, qz), or nothing."""
+    if not root.free:
+        return []
+    return [*root.placement.translation, *_quat_wxyz(root.placement.rotation)]
 
 
 def _qpos_index(model: pin.Model, j: int) -> int:
@@ -521,6 +624,8 @@ def _write_body(lines: list[str], b: _Body, model: pin.Model, springs: Mapping[s
     pad = "  " * depth
     lines.append(f"{pad}<body name={quoteattr(b.name)}{_pose_attributes(b.placement)}>")
     inner = pad + "  "
+    if b.free:
+        lines.append(f"{inner}<freejoint name={quoteattr(ROOT)}/>")
     if b.joint:
         fr = model.frames[b.frame] if b.frame is not None else None
         body_in_joint = fr.placement if fr is not None else pin.SE3.Identity()

@@ -62,7 +62,7 @@ from pus3sp.closedchain.chain import (
 )
 from pus3sp.closedchain.formats.sdf import resolve_model_uri
 from pus3sp.closedchain.formats.sniff import parse_root
-from pus3sp.closedchain.formats.urdf import read_actuated_joints, read_text
+from pus3sp.closedchain.formats.urdf import check_no_mimic, check_urdf_numbers, read_actuated_joints, read_text
 from pus3sp.errors import InputError, ModelError
 
 #: The name of the YAML file :func:`sidecar_yaml` looks for beside a URDF.
@@ -500,6 +500,8 @@ def chain_from_urdf_and_yaml(
             "place (remove the <loop_joint> elements, or the YAML file)"
         )
     urdf_joints = {str(e.get("name")) for e in root.findall("joint")}
+    check_urdf_numbers(text, source)
+    check_no_mimic(text, source)
     try:
         tree = pin.buildModelFromXML(text)
     except (ValueError, RuntimeError) as exc:

@@ -176,6 +176,24 @@ def check_urdf_numbers(text: str, source: str = "URDF") -> None:
                     )
 
 
+def check_no_mimic(text: str, source: str = "URDF") -> None:
+    """Refuse a ``<mimic>`` joint: Pinocchio's URDF parser would make it an independent joint (the coupling
+    q = multiplier q_other + offset is not a closed-chain cut), so the coupling would be dropped.
+
+    Raises:
+        URDFError: naming the joint, the joint it mimics, the file and the line.
+    """
+    root, lines = parse_with_lines(text, source)
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            raise URDFError(
+                f"{source}, line {lines.get(id(mimic), '?')}: joint {joint.get('name')!r} mimics joint "
+                f"{mimic.get('joint')!r}: joint couplings (<mimic>) are not supported (pus3sp would treat the joint "
+                "as independent); model the coupling as a mechanism, or remove the <mimic> and drive both joints"
+            )
+
+
 def chain_from_urdf_text(
     text: str, *, reference_q: np.ndarray | None = None, tolerance: float = CLOSURE_TOLERANCE_M
 ) -> ClosedChain:
@@ -196,6 +214,7 @@ def chain_from_urdf_text(
     loops = read_loop_joints(text)
     actuated = read_actuated_joints(text)
     check_urdf_numbers(text)
+    check_no_mimic(text)
     try:
         model = pin.buildModelFromXML(text)
     except (ValueError, RuntimeError) as exc:
