@@ -463,7 +463,7 @@ GOOD = HANDWRITTEN.read_text(encoding="utf-8")
         (
             ("</equality>", '<joint joint1="crank_j" joint2="rocker_j"/></equality>'),
             r"couples joint .crank_j. to joint .rocker_j.",
-        ),  # noqa: E501
+        ),
         (('<motor name="crank_motor" joint="crank_j"/>', '<motor name="m" tendon="t"/>'), r"does not act on a joint"),
         (('site2="ground_pt"', 'site2="nowhere"'), r"site2='nowhere', which is not in the model"),  # crashes pin
         (('body2="rocker"', 'body2="nobody"'), r"body2='nobody', which is not in the model"),

@@ -12,7 +12,8 @@ its inertia about its centre (MuJoCo's formulas, half sizes ``a, b, c``, radius 
 m (3 r² + H²)/12 across and m r²/2 along its axis; capsule its cylinder plus two hemispheres (mass
 fraction 4 r / (4 r + 3 H)), each m_s (2 r²/5 + H²/4 + 3 H r/8) across and 2/5 m_s r² along. A geom
 with ``fromto`` lies along the segment (centre at its middle, half length half of it, z axis along it
-by the shortest rotation from z, MuJoCo's ``mjuu_z2quat``). The body's inertia is the sum of its geoms'
+by the shortest rotation from z, MuJoCo's ``mjuu_z2quat``; a box's or an ellipsoid's half sizes across it
+are both its first size). The body's inertia is the sum of its geoms'
 (those whose ``group`` is in ``inertiagrouprange``, default 0..5) about the body frame. Geoms of other
 types (mesh, height field, SDF, plane) and shell inertias are refused, naming the body and the geom.
 """
@@ -149,7 +150,10 @@ def _geom_inertia(g: dict[str, str], body: str, source: str) -> tuple[float, np.
         v = ft[3:] - ft[:3]
         half = 0.5 * float(np.linalg.norm(v))
         pose = pin.SE3(z_to(v), 0.5 * (ft[:3] + ft[3:]))
-        size[2 if kind in ("box", "ellipsoid") else 1] = half
+        if kind in ("box", "ellipsoid"):  # MuJoCo: size[0] is both half sizes across the segment
+            size[1], size[2] = size[0], half
+        else:
+            size[1] = half
     a, b, c = size[0], size[1], size[2]
     r, h = size[0], size[1]
     H = 2.0 * h

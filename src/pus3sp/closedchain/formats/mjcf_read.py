@@ -132,6 +132,8 @@ def _check_numbers(root: ET.Element, source: str) -> None:
                 continue
             if e.tag in ("texture", "hfield", "mesh", "skin", "flexcomp", "composite") and attr != "scale":
                 continue
+            if e.tag == "flag":  # <option><flag gravity="enable|disable"/>
+                continue
             tokens = value.split()
             try:
                 numbers = [float(t) for t in tokens]
