@@ -230,6 +230,10 @@ def load_config(path: str | Path) -> RunConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+    from pus3sp.closedchain.numbers import not_a_number, toml_underscored_numbers
+
+    for line, number in toml_underscored_numbers(text)[:1]:
+        raise ParameterError(f"{path}, line {line}: {not_a_number(number)}")
     return config_from_dict(data, source=str(path))
 
 

@@ -10,6 +10,7 @@ R_j), f_j = R_j^T f and n_j = t_f x f_j + R_j^T m, independent of the joint's wo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.numbers import not_a_number, toml_underscored_numbers
 from pus3sp.errors import InputError, ModelError
 
 
@@ -148,11 +150,14 @@ def read_loads(path: str | Path) -> tuple[LinkLoad, ...]:
 
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the loads file {str(path)!r}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{str(path)!r} is not valid TOML: {exc}") from None
+    for line, number in toml_underscored_numbers(text)[:1]:
+        raise InputError(f"{str(path)!r}, line {line}: {not_a_number(number)}")
     unknown = sorted(set(data) - {"load"})
     if unknown or not isinstance(data.get("load", []), list):
         raise InputError(f"{str(path)!r}: expected [[load]] tables only, found {unknown or ['load']}")
@@ -171,9 +176,9 @@ def read_loads(path: str | Path) -> tuple[LinkLoad, ...]:
             if not (
                 isinstance(value, list)
                 and len(value) == 3
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
             ):
-                raise InputError(f"{where}: {key} = {value!r}: expected three numbers")
+                raise InputError(f"{where}: {key} = {value!r}: expected three finite numbers")
             vectors[key] = (float(value[0]), float(value[1]), float(value[2]))
         frame = entry.get("frame", "world")
         if frame not in ("world", "link"):

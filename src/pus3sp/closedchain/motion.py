@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from pus3sp.closedchain.numbers import parse_number, plain_number
 from pus3sp.errors import InputError, MotionError, SingularityError
 
 JointLaw = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -82,7 +82,9 @@ class JointMotion:
                 )
             if not np.all(np.isfinite(x)):
                 n, j = np.argwhere(~np.isfinite(x))[0]
-                raise MotionError(f"{name} of joint {self.joints[j]!r} is not finite at sample {n} (t = {t[n]!r} s)")
+                raise MotionError(
+                    f"{name} of joint {self.joints[j]!r} is not finite at sample {int(n)} (t = {float(t[n])!r} s)"
+                )
             object.__setattr__(self, name, x)
 
     def __len__(self) -> int:
@@ -306,21 +308,11 @@ def _check_header(
 
 
 def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return plain_number(text) is not None
 
 
 def _finite(name: str, line: int, column: str, cell: str) -> float:
-    try:
-        x = float(cell)
-    except ValueError:
-        raise MotionError(f"motion file {name!r}, line {line}, column {column!r}: {cell!r} is not a number") from None
-    if not math.isfinite(x):
-        raise MotionError(f"motion file {name!r}, line {line}, column {column!r}: {cell!r} is not a finite number")
-    return x
+    return parse_number(cell, f"motion file {name!r}, line {line}, column {column!r}", MotionError)
 
 
 class DerivativeErrors(NamedTuple):

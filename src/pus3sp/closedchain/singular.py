@@ -263,7 +263,8 @@ def derivative_stencil(t: float, t_span: tuple[float, float], h: float) -> tuple
         if lo <= t + side * 4 * h <= hi:
             return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
     raise SingularityError(
-        f"cannot take the limit at the singular sample t = {t!r} s: the motion's span {t_span} s is too short "
+        f"cannot take the limit at the singular sample t = {float(t)!r} s: the motion's span "
+        f"({float(t_span[0])!r}, {float(t_span[1])!r}) s is too short "
         "for a finite difference"
     )
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pus3sp.closedchain.numbers import parse_number
 from pus3sp.commands.common import progress_bar
 from pus3sp.errors import InputError, SimulationError, StartStateError
 from pus3sp.model.mechanism import build_mechanism
@@ -45,10 +46,9 @@ def read_load_profile(path: Path) -> LoadProfile:
     data = np.empty((len(rows), len(LOAD_COLUMNS)))
     for k, row in enumerate(rows):
         for j, c in enumerate(LOAD_COLUMNS):
-            try:
-                data[k, j] = float(row[c])
-            except (TypeError, ValueError):
-                raise InputError(f"{path}: row {k + 2}, column {c}: {row[c]!r} is not a number") from None
+            if row[c] is None:
+                raise InputError(f"{path}: row {k + 2}, column {c}: no value")
+            data[k, j] = parse_number(row[c], f"{path}: row {k + 2}, column {c}")
     try:
         return LoadProfile(data[:, 0], data[:, 1:4], data[:, 4])
     except InputError as exc:

@@ -113,8 +113,8 @@ def derivative_stencil(
         if lo <= end <= hi and np.all(law(np.array([t + side * h, end])).config == config):
             return t + side * h * np.arange(5.0), side * np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
     raise SingularityError(
-        f"cannot take the limit at the singular sample t = {t!r} s: no side of it stays in "
-        f"configuration {config} within the motion's span {law.t_span} s for a finite difference"
+        f"cannot take the limit at the singular sample t = {float(t)!r} s: no side of it stays in "
+        f"configuration {int(config)} within the motion's span ({float(lo)!r}, {float(hi)!r}) s for a finite difference"
     )
 
 

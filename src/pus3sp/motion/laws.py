@@ -58,13 +58,14 @@ def grid(t0: float, t1: float, dt: float, *, must_include: tuple[float, ...] = (
             a sample: the grid would skip it.
     """
     if not (math.isfinite(dt) and dt > 0):
-        raise MotionError(f"sample spacing dt = {dt!r} s must be a positive finite number")
+        raise MotionError(f"sample spacing dt = {float(dt)!r} s must be a positive finite number")
     n = round((t1 - t0) / dt)
     for name, t in (("the end time", t1), *(("a switch time", x) for x in must_include)):
         k = (t - t0) / dt
         if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
             raise MotionError(
-                f"dt = {dt!r} s does not divide {t - t0!r} s: the samples would miss {name} t = {t!r} s "
+                f"dt = {float(dt)!r} s does not divide {float(t - t0)!r} s: the samples would miss {name} "
+                f"t = {float(t)!r} s "
                 f"(choose dt = {(t - t0) / max(1, math.ceil(k)):.6g} s or another divisor)"
             )
     return grid_points(t0, dt, 0, n + 1)

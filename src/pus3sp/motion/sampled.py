@@ -272,7 +272,7 @@ def read_platform_motion(path: str | Path, d0: float | None = None) -> SampledLa
     if frac.any():
         k = int(np.argmax(frac))
         raise MotionError(
-            f"motion file {name!r}, line {k + 2}, column 'config': {config[k]!r}; the configuration "
+            f"motion file {name!r}, line {k + 2}, column 'config': {float(config[k])!r}; the configuration "
             "must be 1 (slide locked) or 2 (slide free)"
         )
     rates = np.stack([cols[c] for c in RATE_COLUMNS], axis=1) if given else None

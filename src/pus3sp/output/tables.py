@@ -151,7 +151,8 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
         if bad.any():
             k = int(np.argmax(bad))
             raise Pus3spError(
-                f"internal error: column {name} has a non-finite value {values[k]!r} at t = {cols['t_s'][k]!r} s "
+                f"internal error: column {name} has a non-finite value {float(values[k])!r} at "
+                f"t = {float(cols['t_s'][k])!r} s "
                 "on a sample that is not flagged singular: refusing to write it"
             )
 

@@ -87,7 +87,9 @@ class LoadProfile:
         """(Fd (3,), F_ext) at time t [s]. Raises InputError outside the sampled span."""
         t0, t1 = self.span
         if not (t0 - 1e-12 <= t <= t1 + 1e-12):
-            raise InputError(f"load profile: t = {t!r} s is outside the sampled span [{t0}, {t1}] s")
+            raise InputError(
+                f"load profile: t = {float(t)!r} s is outside the sampled span [{float(t0)!r}, {float(t1)!r}] s"
+            )
         seg = 0
         for k, (s, _) in enumerate(self._segments):
             if t >= self.t[s]:

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from pus3sp.closedchain.numbers import PLAIN_NUMBER, plain_number
 from pus3sp.closedchain.singular import SingularKind
 from pus3sp.dynamics.batched import inverse_dynamics
 from pus3sp.errors import InputError, Pus3spError
@@ -90,9 +91,6 @@ def design_config(base: RunConfig, names: Sequence[str], values: Sequence[float]
     return RunConfig(mechanism=mech, case_study=cs)
 
 
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-
-
 @dataclass(frozen=True)
 class GridAxis:
     """One swept parameter: ``count`` values from ``start`` to ``stop`` (both included), evenly spaced.
@@ -132,9 +130,10 @@ def parse_axis(text: str, option: str = "--grid", need_count: bool = True) -> Gr
     nums = []
     for label, part in zip(("START", "STOP") if need_count else ("LO", "HI"), parts[:2]):
         part = part.strip()
-        if not re.fullmatch(_NUMBER, part) or not math.isfinite(float(part)):
-            raise InputError(f"{option} {text!r}: {label} {part!r} is not a finite number")
-        nums.append(float(part))
+        value = plain_number(part)
+        if value is None:
+            raise InputError(f"{option} {text!r}: {label} {part!r} is not a finite number ({PLAIN_NUMBER})")
+        nums.append(value)
     count: int | None = None
     if len(parts) == 3:
         c = parts[2].strip()

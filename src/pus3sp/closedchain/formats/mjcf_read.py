@@ -20,7 +20,6 @@ The writer is :mod:`pus3sp.closedchain.formats.mjcf_write`.
 from __future__ import annotations
 
 import copy
-import math
 import os
 import tempfile
 import xml.etree.ElementTree as ET
@@ -42,6 +41,7 @@ from pus3sp.closedchain.formats.mjcf_geom import (
     write_geom_inertias,
 )
 from pus3sp.closedchain.formats.sniff import parse_root, xml_root_tag
+from pus3sp.closedchain.numbers import PLAIN_NUMBER, plain_number
 from pus3sp.errors import ModelError
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -135,12 +135,11 @@ def _check_numbers(root: ET.Element, source: str) -> None:
             if e.tag == "flag":  # <option><flag gravity="enable|disable"/>
                 continue
             tokens = value.split()
-            try:
-                numbers = [float(t) for t in tokens]
-            except ValueError:
-                raise ModelError(f"{source}: {_element_label(e)} {attr}={value!r} is not a list of numbers") from None
-            if not all(math.isfinite(x) for x in numbers) or not numbers:
-                raise ModelError(f"{source}: {_element_label(e)} {attr}={value!r} must be finite numbers")
+            numbers = [plain_number(t) for t in tokens]
+            if not numbers or any(x is None for x in numbers):
+                raise ModelError(
+                    f"{source}: {_element_label(e)} {attr}={value!r} is not a list of numbers, each {PLAIN_NUMBER}"
+                )
             if counts is not None and len(numbers) not in counts:
                 raise ModelError(
                     f"{source}: {_element_label(e)} {attr}={value!r} has {len(numbers)} numbers, expected "

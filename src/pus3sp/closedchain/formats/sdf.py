@@ -78,6 +78,7 @@ import pinocchio as pin
 from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain, JointDynamics
 from pus3sp.closedchain.formats.sniff import parse_with_lines
 from pus3sp.closedchain.formats.urdf import chain_from_urdf_text
+from pus3sp.closedchain.numbers import PLAIN_NUMBER, plain_number
 from pus3sp.errors import ModelError
 
 #: The environment variable listing more folders to look for ``model://`` and ``package://`` meshes in.
@@ -95,7 +96,6 @@ WORLD = "world"
 MODEL_FRAME = "__model__"
 TEXT_SOURCE = "<SDF text>"
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _BOOLEANS = {"true": True, "1": True, "false": False, "0": False}
 _NOT_READ = ("model", "include")
 
@@ -217,13 +217,11 @@ class _Translator:
         """The numbers of an element's text: ``counts`` tells how many may be given."""
         text = (el.text or "").strip()
         tokens = text.split()
-        if len(tokens) not in counts or not all(_NUMBER.fullmatch(t) for t in tokens):
+        values = [plain_number(t) for t in tokens]
+        if len(tokens) not in counts or any(v is None for v in values):
             want = " or ".join(str(c) for c in counts)
-            raise self.fail(el, f"{text!r} is not {want} decimal number(s) separated by spaces", owner)
-        values = [float(t) for t in tokens]
-        if not all(math.isfinite(v) for v in values):
-            raise self.fail(el, f"{text!r}: a number is out of range", owner)
-        return values
+            raise self.fail(el, f"{text!r} is not {want} number(s) separated by spaces, each {PLAIN_NUMBER}", owner)
+        return [float(v) for v in values if v is not None]
 
     def number(self, parent: ET.Element | None, tag: str, default: float, owner: ET.Element) -> float:
         el = None if parent is None else parent.find(tag)

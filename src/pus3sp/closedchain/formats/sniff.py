@@ -45,10 +45,6 @@ def parse_root(text: str, expected: str, error: type[ModelError], where: str = "
     return root
 
 
-#: A plain decimal number as model files write them: no comma for the point, no "nan", "inf" or "1_0".
-NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-
-
 def parse_with_lines(text: str, source: str) -> tuple[ET.Element, dict[int, int]]:
     """The root element and each element's line in the text (by ``id``; the root keeps every element alive).
 

@@ -33,7 +33,8 @@ from pus3sp.closedchain.chain import (
     check_inertias,
     rigid_constraint,
 )
-from pus3sp.closedchain.formats.sniff import NUMBER, parse_root, parse_with_lines
+from pus3sp.closedchain.formats.sniff import parse_root, parse_with_lines
+from pus3sp.closedchain.numbers import PLAIN_NUMBER, parse_numbers, plain_number
 from pus3sp.errors import InputError, URDFError
 
 
@@ -53,13 +54,7 @@ def read_text(urdf: str | Path) -> str:
 
 
 def _triple(elem: ET.Element, attr: str, where: str) -> tuple[float, float, float]:
-    text = elem.get(attr, "0 0 0")
-    try:
-        vals = tuple(float(x) for x in text.split())
-    except ValueError:
-        raise URDFError(f"{where}: {attr}={text!r} is not three numbers") from None
-    if len(vals) != 3 or not np.all(np.isfinite(vals)):
-        raise URDFError(f"{where}: {attr}={text!r} must be three finite numbers")
+    vals = parse_numbers(elem.get(attr, "0 0 0"), f"{where}: {attr}", (3,), URDFError)
     return vals[0], vals[1], vals[2]
 
 
@@ -169,10 +164,10 @@ def check_urdf_numbers(text: str, source: str = "URDF") -> None:
                 if value is None:
                     continue
                 tokens = value.split()
-                if len(tokens) != count or not all(NUMBER.fullmatch(t) for t in tokens):
+                if len(tokens) != count or not all(plain_number(t) is not None for t in tokens):
                     raise URDFError(
                         f"{source}, line {lines.get(id(el), '?')}: <{el.tag} {attr}={value!r}> (in a <{owner}>): "
-                        f"expected {count} plain number(s) such as 0.6 (a point, not a comma; no nan or inf)"
+                        f"expected {count} number(s), each {PLAIN_NUMBER}"
                     )
 
 
