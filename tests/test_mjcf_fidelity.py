@@ -333,6 +333,56 @@ def test_cassie_exports_read_back_into_pus3sp(cassie, cassie_exports):
         assert len(chain.visual_model.geometryObjects) == len(cassie.visual_model.geometryObjects)
 
 
+def test_a_free_base_read_back_is_written_again_on_a_top_level_freejoint(cassie_exports, tmp_path):
+    """MuJoCo takes a <freejoint> on a top-level body only; the chain read back has a free-flyer root."""
+    again = tmp_path / "again.xml"
+    assert cli.main(["mjcf", "--model", str(cassie_exports["free"]), "--out", str(again)]) == 0
+    mujoco = _mujoco()
+    m0, m1 = (mujoco.MjModel.from_xml_path(str(p)) for p in (cassie_exports["free"], again))
+    assert m1.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE and m1.body_parentid[m1.jnt_bodyid[0]] == 0
+    assert (m1.nq, m1.nbody, m1.nmesh) == (m0.nq, m0.nbody, m0.nmesh)
+    np.testing.assert_allclose(m1.body_mass, m0.body_mass, rtol=1e-12, atol=0)
+
+
 def test_mjcf_base_free_is_refused_for_the_3pus(capsys):
     assert cli.main(["mjcf", "--base", "free"]) == 2
     assert "--base free applies to a chain given by --urdf" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------------
+# The documented rule: every link ending a branch carries mass (or a loop or an actuator holds it)
+# ---------------------------------------------------------------------------------------------------
+
+DANGLING = (
+    '<joint name="flag_joint" type="revolute"><parent link="rocker"/><child link="flag"/>'
+    '<origin xyz="0 0 0.3"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    '<link name="flag"/>'
+)
+
+
+def test_a_massless_link_ending_a_branch_that_nothing_holds_is_refused_naming_it(tmp_path, capsys):
+    text = FOUR_BAR.read_text(encoding="utf-8").replace("</robot>", DANGLING + "</robot>")
+    with pytest.raises(
+        ModelError, match=r"link 'flag' ends a branch \(moved by joint 'flag_joint'\) and carries no mass"
+    ):
+        load_closed_chain(text)
+    path = tmp_path / "dangling.urdf"
+    path.write_text(text, encoding="utf-8")
+    assert cli.main(["mjcf", "--urdf", str(path)]) == 2
+    assert "link 'flag' ends a branch" in capsys.readouterr().err
+
+
+def test_a_massless_branch_end_is_fine_when_it_has_mass_a_cut_or_an_actuator():
+    """The paper's rods are massless and end at a cut; a massless actuated leaf's torque is 0; with mass the
+    balance determines the joint."""
+    massive = DANGLING.replace(
+        '<link name="flag"/>',
+        '<link name="flag"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" '
+        'izz="1e-4"/></inertial></link>',
+    )
+    driven = DANGLING + '<transmission name="t"><joint name="flag_joint"/></transmission>'
+    for extra in (massive, driven):
+        chain = load_closed_chain(FOUR_BAR.read_text(encoding="utf-8").replace("</robot>", extra + "</robot>"))
+        assert chain.model.existJointName("flag_joint")
+    rods = build_mechanism(MechanismParams()).chain.model
+    assert all(rods.inertias[rods.getJointId(f"U{i}_b")].mass == 0.0 for i in (1, 2, 3))

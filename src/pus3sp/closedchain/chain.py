@@ -18,6 +18,7 @@ legacy ``RigidConstraintModel`` or the anchor constraints (``PointAnchorConstrai
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -228,3 +229,33 @@ def check_inertias(model: pin.Model) -> None:
                 f"the body moved by joint {name!r} has an inertia with a negative principal moment "
                 f"({eig.tolist()} kg m^2): no rigid body has it"
             )
+
+
+def check_branch_ends(
+    model: pin.Model, constraints: Sequence[pin.RigidConstraintModel], actuated: Sequence[str]
+) -> None:
+    """Check that every link ending a branch of the tree carries mass, or is held by a loop or an actuator.
+
+    A body that ends a branch (its joint has no child joint), has neither mass nor inertia, is on no
+    side of a cut and is not actuated is moved by nothing and moves nothing: its joint's motion is not
+    determined by the balance (the paper's massless rods end at a cut, and are fine).
+
+    Raises:
+        URDFError: such a body, named by its link (its first body frame) and its joint.
+    """
+    has_child = {int(model.parents[j]) for j in range(1, model.njoints)}
+    cut = {int(c.joint1_id) for c in constraints} | {int(c.joint2_id) for c in constraints}
+    for j in range(1, model.njoints):
+        name = str(model.names[j])
+        if j in has_child or j in cut or name in actuated:
+            continue
+        Y = model.inertias[j]
+        if float(Y.mass) > 0.0 or np.any(np.asarray(Y.inertia) != 0.0):
+            continue
+        links = [str(f.name) for f in model.frames if f.type == pin.FrameType.BODY and int(f.parentJoint) == j]
+        link = links[0] if links else name
+        raise URDFError(
+            f"link {link!r} ends a branch (moved by joint {name!r}) and carries no mass, no loop closes on it and "
+            "no actuator drives it: nothing determines its motion. Give it a mass, close a loop on it, actuate "
+            "the joint, or make the joint fixed"
+        )

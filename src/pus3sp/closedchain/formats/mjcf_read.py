@@ -31,7 +31,14 @@ import numpy as np
 import pinocchio as pin
 
 from pus3sp.closedchain.assembly import ClosureGap, check_assembled
-from pus3sp.closedchain.chain import CLOSURE_TOLERANCE_M, ClosedChain, CutSide, LoopJoint, check_inertias
+from pus3sp.closedchain.chain import (
+    CLOSURE_TOLERANCE_M,
+    ClosedChain,
+    CutSide,
+    LoopJoint,
+    check_branch_ends,
+    check_inertias,
+)
 from pus3sp.closedchain.formats.mjcf_common import CONTACT_OF_EQUALITY, LOOP_TYPE_OF_CONTACT
 from pus3sp.closedchain.formats.mjcf_geom import (
     default_classes,
@@ -575,6 +582,10 @@ def load_closed_chain_mjcf(
         )
 
     check_assembled(model, loops, constraints, q_ref, tolerance, describe=describe)
+    try:
+        check_branch_ends(model, constraints, actuated)
+    except ModelError as exc:
+        raise ModelError(f"{source}: {exc}") from None
     return ClosedChain(model, visual, tuple(loops), tuple(constraints), actuated, text)
 
 

@@ -11,7 +11,10 @@ sites placed on the two cut frames: a 3-D cut (CONTACT_3D, ``<loop_joint type="s
 MuJoCo needs no assembled reference pose. Actuated joints get a ``<motor>`` (gear 1: the control is
 the generalized force, N or N m). Locked joints (``locked``) get a ``<joint>`` equality holding them
 at the reference value, springs (``springs``) a joint ``stiffness``/``springref``. The reference
-(assembled) configuration is the keyframe ``reference``.
+(assembled) configuration is the keyframe ``reference``. The inertia of the links fixed to the world
+(Pinocchio's universe) goes on the root link's body; visual meshes in files MuJoCo reads
+(:data:`MUJOCO_MESH_FORMATS`) become ``<asset><mesh>`` with their scale and visual-only mesh geoms (others
+are named in the header); ``base="free"`` puts the root link on a ``<freejoint>``.
 
 **Massless bodies.** MuJoCo refuses a moving body with mass or a principal moment of inertia below
 1e-15 ("mass and inertia of moving bodies must be larger than mjMINVAL"), even with armature; the
@@ -435,7 +438,9 @@ def chain_to_mjcf(
         root_link.inertia = model.frames[root_link.frame].placement.actInv(model.inertias[0])
     if base == "free":
         roots = [_set_free(model, chain, bodies, root_link)]
-    if base == "free" or (len(roots) == 1 and roots[0].joint == 0 and roots[0].placement.isIdentity(0.0)):
+    # A free body already (a free-flyer root): MuJoCo takes a <freejoint> on a top-level body only.
+    free_root = len(roots) == 1 and roots[0].joint and model.joints[roots[0].joint].shortname() == "JointModelFreeFlyer"
+    if base == "free" or free_root or (len(roots) == 1 and roots[0].joint == 0 and roots[0].placement.isIdentity(0.0)):
         root = roots[0]
     else:  # Pinocchio's MJCF parser needs one jointless root body at the origin
         root = _Body(_unique("root", taken), None, None, pin.SE3.Identity())

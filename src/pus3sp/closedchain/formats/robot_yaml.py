@@ -57,6 +57,7 @@ from pus3sp.closedchain.chain import (
     ClosedChain,
     CutSide,
     LoopJoint,
+    check_branch_ends,
     check_inertias,
     rigid_constraint,
 )
@@ -532,6 +533,10 @@ def chain_from_urdf_and_yaml(
         raise InputError(f"reference_q has shape {q_ref.shape}, expected ({model.nq},)")
     check_assembled(model, loops, constraints, q_ref, tolerance, describe=_gap_describer(spec, loops))
     actuated = _actuated(model, spec, text, urdf_joints)
+    try:
+        check_branch_ends(model, constraints, actuated)
+    except ModelError as exc:
+        raise ModelError(f"{source}: {exc}") from None
     return ClosedChain(model, visual, loops, constraints, actuated, text, missing_meshes=tuple(missing))
 
 

@@ -30,6 +30,7 @@ from pus3sp.closedchain.chain import (
     ClosedChain,
     CutSide,
     LoopJoint,
+    check_branch_ends,
     check_inertias,
     rigid_constraint,
 )
@@ -234,4 +235,5 @@ def chain_from_urdf_text(
         jid = model.getJointId(name) if model.existJointName(name) else 0
         if jid == 0:  # a fixed joint: merged away by Pinocchio
             raise URDFError(f"<transmission> names joint {name!r}, which is fixed: an actuated joint must move")
+    check_branch_ends(model, constraints, actuated)
     return ClosedChain(model, visual, loops, tuple(constraints), actuated, text)
