@@ -12,7 +12,11 @@ bodies, a root body not at the origin (Pinocchio ignores its pose), a malformed 
 reads it as 0), equality types other than connect/weld/joint locks, actuators on anything but a
 joint. ``<joint>`` equalities that hold a joint at a constant are locks: a :class:`ClosedChain` has
 no place for them (pus3sp's dynamics lock a joint by its configuration), :func:`mjcf_joint_locks`
-lists them. Actuated joints are those named by an ``<actuator>`` element's ``joint``.
+lists them. Actuated joints are those named by an ``<actuator>`` element's ``joint`` (any nonzero
+``gear``: pus3sp reports the joint's generalized force). Bodies take their inertia from their geoms where
+MuJoCo does, computed as MuJoCo does (:mod:`pus3sp.closedchain.formats.mjcf_geom`, written into the copy
+Pinocchio reads); negative masses are refused; gravity is ``<option gravity>``, zero under
+``<flag gravity="disable">``.
 
 The writer is :mod:`pus3sp.closedchain.formats.mjcf_write`.
 """

@@ -166,6 +166,7 @@ class _Body:
     geoms: list[str] = dataclasses.field(default_factory=list)
     inertia: pin.Inertia | None = None  # in the body's frame
     free: bool = False  # carries MuJoCo's <freejoint> (a free base)
+    world: bool = False  # the world link riding on a free base: left out when nothing is on it
 
     def subtree_min_joint(self) -> float:
         own = [self.joint] if self.joint else []
@@ -606,9 +607,8 @@ def _set_free(model: pin.Model, chain: ClosedChain, bodies: dict[int, _Body], ro
             continue
         assert b.frame is not None
         b.placement = oMr.actInv(model.frames[b.frame].placement)
-        b.parent = root_link
-        if not (model.frames[b.frame].name == "world" and not b.children):
-            root_link.children.append(b)
+        b.parent, b.world = root_link, str(model.frames[b.frame].name) == "world"
+        root_link.children.append(b)
     root_link.parent, root_link.placement, root_link.free = None, oMr, True
     return root_link
 
@@ -647,5 +647,6 @@ def _write_body(lines: list[str], b: _Body, model: pin.Model, springs: Mapping[s
     lines += [f"{inner}{s}" for s in b.sites]
     lines += [f"{inner}{g}" for g in b.geoms]
     for child in sorted(b.children, key=lambda c: c.subtree_min_joint()):
-        _write_body(lines, child, model, springs, depth + 1)
+        if not (child.world and not (child.children or child.sites or child.geoms)):
+            _write_body(lines, child, model, springs, depth + 1)
     lines.append(f"{pad}</body>")
