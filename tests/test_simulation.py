@@ -212,7 +212,7 @@ def test_cli_bad_inputs_exit_nonzero(tmp_path, mech, capsys):
     loads.write_text("t_s,Fd1_N,Fd2_N,Fd3_N,F_ext_N\n1.9,1,2,3,0\n1.95,1,inf,3,0\n2.0,1,2,3,0\n")
     assert _cli(["simulate", "--out", str(tmp_path / "o1"), "--loads", str(loads), "--t1", "1.95"]) == 2
     err = capsys.readouterr().err
-    assert "Fd2_N = inf is not finite at sample 1 (t = 1.95 s)" in err
+    assert "loads.csv: row 3, column Fd2_N: 'inf' is not a finite number" in err  # the file's row, strictly read
     q, v = case_study_state(mech, CFG, 1.9)
     q[mech.i_mid[0]] += 0.01
     start = tmp_path / "start.json"
