@@ -121,6 +121,12 @@ def test_a_mesh_geom_giving_a_body_its_inertia_is_refused_naming_the_body():
         load_closed_chain(text)
 
 
+def test_a_frame_element_is_refused_rather_than_read_without_its_geoms():
+    text = _geom_mjcf().replace('<geom class="steel"/>', '<frame pos="0 0 1"><geom class="steel"/></frame>')
+    with pytest.raises(ModelError, match=r"<frame> in <worldbody> is not supported"):
+        load_closed_chain(text)
+
+
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [

@@ -292,6 +292,12 @@ def _check_parser_limits(root: ET.Element, source: str) -> None:
             f"{source}: <worldbody> holds {len(bodies)} bodies {names}: Pinocchio's parser needs exactly one root "
             "body (put them under one jointless body at the origin)"
         )
+    for e in wb.iter() if wb is not None else ():
+        if e.tag in ("frame", "replicate", "attach"):
+            raise ModelError(
+                f"{source}: {_element_label(e)} in <worldbody> is not supported (Pinocchio's parser and pus3sp's "
+                "inertias from geoms read bodies, joints, geoms and sites only): write its bodies out"
+            )
     rb = bodies[0]
     if rb.find("joint") is not None or rb.find("freejoint") is not None:
         return
