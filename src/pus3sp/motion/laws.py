@@ -118,12 +118,12 @@ def sample_times_of(t0: float, t1: float, dt: float, *, must_include: tuple[floa
             tolerance (they cannot be two samples).
     """
     if not (math.isfinite(dt) and dt > 0):
-        raise MotionError(f"sample spacing dt = {dt!r} s must be a positive finite number")
+        raise MotionError(f"sample spacing dt = {float(dt)!r} s must be a positive finite number")
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise MotionError(f"the sampled span [{t0!r}, {t1!r}] s must be finite with its end after its start")
+        raise MotionError(f"the sampled span [{float(t0)!r}, {float(t1)!r}] s must be finite with its end after its start")
 
     if not math.isfinite((t1 - t0) / dt):
-        raise MotionError(f"sample spacing dt = {dt!r} s is too small for the span [{t0!r}, {t1!r}] s")
+        raise MotionError(f"sample spacing dt = {float(dt)!r} s is too small for the span [{float(t0)!r}, {float(t1)!r}] s")
 
     def tol(t: float) -> float:
         return max(SNAP_RTOL * max(abs(t - t0), dt), SNAP_ATOL_S)

@@ -30,10 +30,12 @@ from pus3sp.closedchain.chain import (
     ClosedChain,
     CutSide,
     LoopJoint,
+    check_branch_ends,
     check_inertias,
     rigid_constraint,
 )
-from pus3sp.closedchain.formats.sniff import NUMBER, parse_root, parse_with_lines
+from pus3sp.closedchain.formats.sniff import parse_root, parse_with_lines
+from pus3sp.closedchain.numbers import PLAIN_NUMBER, parse_numbers, plain_number
 from pus3sp.errors import InputError, URDFError
 
 
@@ -53,13 +55,7 @@ def read_text(urdf: str | Path) -> str:
 
 
 def _triple(elem: ET.Element, attr: str, where: str) -> tuple[float, float, float]:
-    text = elem.get(attr, "0 0 0")
-    try:
-        vals = tuple(float(x) for x in text.split())
-    except ValueError:
-        raise URDFError(f"{where}: {attr}={text!r} is not three numbers") from None
-    if len(vals) != 3 or not np.all(np.isfinite(vals)):
-        raise URDFError(f"{where}: {attr}={text!r} must be three finite numbers")
+    vals = parse_numbers(elem.get(attr, "0 0 0"), f"{where}: {attr}", (3,), URDFError)
     return vals[0], vals[1], vals[2]
 
 
@@ -169,11 +165,29 @@ def check_urdf_numbers(text: str, source: str = "URDF") -> None:
                 if value is None:
                     continue
                 tokens = value.split()
-                if len(tokens) != count or not all(NUMBER.fullmatch(t) for t in tokens):
+                if len(tokens) != count or not all(plain_number(t) is not None for t in tokens):
                     raise URDFError(
                         f"{source}, line {lines.get(id(el), '?')}: <{el.tag} {attr}={value!r}> (in a <{owner}>): "
-                        f"expected {count} plain number(s) such as 0.6 (a point, not a comma; no nan or inf)"
+                        f"expected {count} number(s), each {PLAIN_NUMBER}"
                     )
+
+
+def check_no_mimic(text: str, source: str = "URDF") -> None:
+    """Refuse a ``<mimic>`` joint: Pinocchio's URDF parser would make it an independent joint (the coupling
+    q = multiplier q_other + offset is not a closed-chain cut), so the coupling would be dropped.
+
+    Raises:
+        URDFError: naming the joint, the joint it mimics, the file and the line.
+    """
+    root, lines = parse_with_lines(text, source)
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            raise URDFError(
+                f"{source}, line {lines.get(id(mimic), '?')}: joint {joint.get('name')!r} mimics joint "
+                f"{mimic.get('joint')!r}: joint couplings (<mimic>) are not supported (pus3sp would treat the joint "
+                "as independent); model the coupling as a mechanism, or remove the <mimic> and drive both joints"
+            )
 
 
 def chain_from_urdf_text(
@@ -196,6 +210,7 @@ def chain_from_urdf_text(
     loops = read_loop_joints(text)
     actuated = read_actuated_joints(text)
     check_urdf_numbers(text)
+    check_no_mimic(text)
     try:
         model = pin.buildModelFromXML(text)
     except (ValueError, RuntimeError) as exc:
@@ -220,4 +235,5 @@ def chain_from_urdf_text(
         jid = model.getJointId(name) if model.existJointName(name) else 0
         if jid == 0:  # a fixed joint: merged away by Pinocchio
             raise URDFError(f"<transmission> names joint {name!r}, which is fixed: an actuated joint must move")
+    check_branch_ends(model, constraints, actuated)
     return ClosedChain(model, visual, loops, tuple(constraints), actuated, text)
