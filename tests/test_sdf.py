@@ -396,12 +396,34 @@ def test_a_universal_tree_joint_is_refused_naming_it():
         chain_from_sdf_text(text)
 
 
-def test_a_revolute_joint_closing_a_loop_is_refused_naming_it():
+def test_a_revolute_joint_closing_a_loop_is_a_revolute_cut_with_the_library_crank_torque(library):
+    """An SDF revolute joint whose child is in the tree already is a ``<loop_joint type="revolute">``: 5 rows,
+    its axis the joint's (in the joint frame, link1's cut frame), the frames assembled at the file pose. Its
+    crank torque is the library's spherical cut's (the hinge's extra rows are redundant in the plane) to the
+    bound of the spherical SDF four-bar's test, 1e-9 N m."""
     text = fourbar_sdf().replace('<joint name="C" type="ball">', '<joint name="C" type="revolute">')
-    with pytest.raises(
-        ModelError, match=r"<joint name='C'>: a revolute joint closes a loop here: .* 5 constraint rows"
-    ):
-        chain_from_sdf_text(text)
+    chain = load_closed_chain(text)
+    chain.model.gravity = library.model.gravity
+    (lj,) = chain.loops
+    assert (lj.type, chain.nc) == ("revolute", 5)
+    turn = pin.rpy.rpyToMatrix(*JOINT_TURNS["C"])
+    assert np.allclose(lj.axis, turn.T @ np.array(AXIS), atol=1e-15)
+    t = np.linspace(0.0, 1.0, 51)
+    law = periodic_law(["crank"], [0.6], drift=[2 * math.pi])
+    ours = trajectory_inverse_dynamics(chain, motion(["crank"], t, law), unknown=["crank"])
+    theirs = trajectory_inverse_dynamics(library, motion(["crank"], t, law))
+    assert ours.is_valid() and theirs.is_valid()
+    assert np.max(np.abs(ours.u[:, 0] - theirs.u[:, 0])) <= 1e-9
+
+
+def test_a_prismatic_joint_closing_a_loop_is_a_prismatic_cut():
+    """A prismatic joint closing the loop is a ``<loop_joint type="prismatic">`` with the joint's axis."""
+    text = fourbar_sdf().replace('<joint name="C" type="ball">', '<joint name="C" type="prismatic">')
+    chain = load_closed_chain(text)
+    (lj,) = chain.loops
+    turn = pin.rpy.rpyToMatrix(*JOINT_TURNS["C"])
+    assert (lj.type, chain.nc) == ("prismatic", 5)
+    assert np.allclose(lj.axis, turn.T @ np.array(AXIS), atol=1e-15)
 
 
 def test_a_relative_to_naming_no_frame_is_refused():

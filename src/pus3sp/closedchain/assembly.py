@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.chain import LoopJoint
+from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, LoopJoint
 from pus3sp.errors import ModelError
 
 
@@ -24,9 +24,10 @@ class ClosureGap:
 
     Attributes:
         loop: the cut.
-        gap: position of side 1's frame minus side 2's, in world axes [m], shape (3,).
+        gap: position of side 1's frame minus side 2's, in world axes [m], shape (3,) (a prismatic cut's: its
+            part across the axis, the slide along it being free).
         turn: angle of the rotation between the two frames [rad]; 0.0 for a point (3-D) cut, whose
-            frames may turn freely.
+            frames may turn freely; for a revolute cut the angle between the two sides' axes.
     """
 
     loop: LoopJoint
@@ -44,8 +45,9 @@ def closure_gaps(
 ) -> tuple[ClosureGap, ...]:
     """The gap of every cut at configuration ``q`` (shape (nq,)), in loop order.
 
-    ``constraints[k]`` is the ``pin.RigidConstraintModel`` of ``loops[k]``; the turn is measured for
-    its CONTACT_6D constraints (welds) only.
+    ``constraints[k]`` is the ``pin.RigidConstraintModel`` of ``loops[k]`` (it carries the cut frames); the
+    turn is measured for welds and prismatic cuts (the frames' relative rotation) and revolute cuts (the
+    angle between the sides' axes; opposed axes are pi apart, though the hinge's rows vanish there too).
     """
     data = model.createData()
     pin.forwardKinematics(model, data, q)
@@ -53,12 +55,19 @@ def closure_gaps(
     for lj, cm in zip(loops, constraints):
         oM1 = data.oMi[cm.joint1_id] * cm.joint1_placement
         oM2 = data.oMi[cm.joint2_id] * cm.joint2_placement
-        turn = (
-            float(np.linalg.norm(pin.log3(oM1.rotation.T @ oM2.rotation)))
-            if cm.type == pin.ContactType.CONTACT_6D
-            else 0.0
-        )
-        out.append(ClosureGap(lj, np.asarray(oM1.translation - oM2.translation, dtype=float), turn))
+        gap = np.asarray(oM1.translation - oM2.translation, dtype=float)
+        turn = 0.0
+        if lj.type in ("fixed", "prismatic"):
+            turn = float(np.linalg.norm(pin.log3(oM1.rotation.T @ oM2.rotation)))
+        if lj.type in AXIAL_LOOP_TYPES:
+            a = np.asarray(lj.axis, dtype=float)
+            a = a / np.linalg.norm(a)
+            a1, a2 = oM1.rotation @ a, oM2.rotation @ a
+            if lj.type == "revolute":
+                turn = float(np.arctan2(np.linalg.norm(np.cross(a1, a2)), float(a1 @ a2)))
+            else:
+                gap = gap - a1 * float(a1 @ gap)
+        out.append(ClosureGap(lj, gap, turn))
     return tuple(out)
 
 

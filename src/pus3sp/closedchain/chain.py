@@ -26,9 +26,12 @@ import pinocchio as pin
 from pus3sp.errors import InputError, URDFError
 
 CLOSURE_TOLERANCE_M = 1e-9
-SUPPORTED_LOOP_TYPES = ("spherical", "fixed")
-#: Constraint rows of each supported cut type: a point (3) or a weld (6).
-LOOP_ROWS = {"spherical": 3, "fixed": 6}
+SUPPORTED_LOOP_TYPES = ("spherical", "fixed", "revolute", "prismatic")
+#: Constraint rows of each supported cut type: a point (3), a weld (6), a hinge (5: the point and the two
+#: rotations across its axis), a slider (5: the two translations across its axis and the rotation).
+LOOP_ROWS = {"spherical": 3, "fixed": 6, "revolute": 5, "prismatic": 5}
+#: The cut types whose rows are along an axis (``LoopJoint.axis``).
+AXIAL_LOOP_TYPES = ("revolute", "prismatic")
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,8 @@ class LoopJoint:
     type: str
     side1: CutSide
     side2: CutSide
+    #: a ``revolute`` or ``prismatic`` cut's axis (unit) in link1's cut frame, else None
+    axis: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -102,8 +107,8 @@ class ClosedChain:
 
     @property
     def nc(self) -> int:
-        """Number of constraint rows (3 per spherical cut, 6 per weld)."""
-        return sum(int(c.residualSize()) for c in self.constraints)
+        """Number of constraint rows (3 per spherical cut, 6 per weld, 5 per revolute or prismatic cut)."""
+        return sum(LOOP_ROWS[lj.type] for lj in self.loops)
 
     def joint_id(self, name: str) -> int:
         """Pinocchio joint id of a joint, with a clear error for an unknown name."""
@@ -161,7 +166,9 @@ def rigid_constraint(model: pin.Model, lj: LoopJoint, frame: pin.ReferenceFrame)
     """The legacy ``pin.RigidConstraintModel`` of one loop, named after it.
 
     CONTACT_6D for a ``fixed`` cut (a weld), CONTACT_3D otherwise; side 1 is ``lj.side1``, side 2
-    ``lj.side2``; ``frame`` is the rows' reference frame (the chain's own is LOCAL_WORLD_ALIGNED).
+    ``lj.side2``; ``frame`` is the rows' reference frame (the chain's own is LOCAL_WORLD_ALIGNED). Pinocchio
+    has no revolute or prismatic constraint: for those cuts the model only carries the two cut frames (its
+    CONTACT_3D rows are not the cut's); the engine's rows are :mod:`pus3sp.closedchain.cuts`'.
 
     Raises:
         URDFError: a side's link has no BODY frame in ``model`` (see :func:`cut_placement`).
@@ -187,9 +194,15 @@ def constraint_models(chain: ClosedChain, api: str = "legacy", frame: str = "loc
             closure and their multipliers are the opposite of the legacy ones.
 
     Raises:
-        ValueError: an unknown ``api`` or ``frame``.
+        ValueError: an unknown ``api`` or ``frame``, or a revolute or prismatic cut (Pinocchio has none).
     """
     model = chain.model
+    axial = [lj.name for lj in chain.loops if lj.type in AXIAL_LOOP_TYPES]
+    if axial:
+        raise InputError(
+            f"the cuts {axial} are revolute or prismatic: Pinocchio's constraints are points (CONTACT_3D) and "
+            "welds (CONTACT_6D) only; the engine's own rows (pus3sp.closedchain.cuts) hold them"
+        )
     if api == "legacy":
         frames = {"local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, "local": pin.ReferenceFrame.LOCAL}
         if frame not in frames:

@@ -235,9 +235,10 @@ class ClosureSolver:
     def worst_gap(self, phi: np.ndarray) -> str:
         """Which loop has the largest residual in phi (nc,), and how large it is."""
         L = self.L
-        k = int(np.argmax([np.abs(phi[L.lin_rows[i]]).max() for i in range(L.K)]))
+        k = int(np.argmax([np.abs(phi[L.loop_rows[i]]).max() for i in range(L.K)]))
         name = self.chain.loops[k].name
-        return f"loop {name!r} is {float(np.linalg.norm(phi[L.lin_rows[k]])):.3e} m open"
+        unit = "m" if L.types[k] == "spherical" else "m or rad"
+        return f"loop {name!r} is {float(np.linalg.norm(phi[L.loop_rows[k]])):.3e} {unit} open"
 
     def newton(
         self, x0: np.ndarray, v_ind: np.ndarray, where: str, accept: float = 0.0, max_iter: int = MAX_NEWTON
@@ -311,11 +312,14 @@ def polish(
         np.empty((N, L.nc)),
         np.empty((N, L.nc, L.nv)),
         np.empty((N, 6, L.nv)),
+        np.empty((N, L.axial_loops.size, 2, 3, 3)) if L.projected else None,
     )
 
     def store(where: np.ndarray, x: np.ndarray, k: CutKinematics, ok: np.ndarray | slice) -> None:
         X[where] = x[ok]
         kin.p[where], kin.phi[where], kin.J[where], kin.Jw[where] = k.p[ok], k.phi[ok], k.J[ok], k.Jw[ok]
+        if kin.axes is not None and k.axes is not None:
+            kin.axes[where] = k.axes[ok]
 
     done = np.zeros(N, dtype=bool)
     x = guess.copy()

@@ -19,8 +19,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
+from pus3sp.closedchain.cuts import wrench_bases
 from pus3sp.closedchain.layout import coordinate_indices
 from pus3sp.closedchain.linalg import complement
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
@@ -103,8 +104,10 @@ class ChainForces:
         return len(self.states)
 
     def loop_wrench(self, loop: str, on: str = "link2") -> np.ndarray:
-        """The wrench of one loop's cut, (N, 3) (spherical) or (N, 6) (weld: force then moment), in {world}
-        axes, acting ``on`` "link2" (from link1) or "link1" (from link2)."""
+        """The wrench of one loop's cut, (N, 3) (spherical) or (N, 6) (weld, revolute, prismatic: force [N] then
+        moment [N m] about the receiving link's cut point), in {world} axes, acting ``on`` "link2" (from
+        link1) or "link1" (from link2). A revolute cut's moment has no component along its axis, a prismatic
+        cut's force none along its axis."""
         chain = self.states.chain
         names = [lj.name for lj in chain.loops]
         if loop not in names:
@@ -113,11 +116,19 @@ class ChainForces:
             raise InputError(f"on={on!r}: expected 'link1' or 'link2'")
         L = chain_layout(chain)
         k = names.index(loop)
-        rows = list(L.lin_rows[k])
-        if L.six[k]:
-            rows += list(L.ang_rows[list(L.ang_loops).index(k)])
-        w = self.lam[:, rows]
-        return w if on == "link1" else -w
+        lam = self.lam[:, L.loop_rows[k]]
+        if chain.loops[k].type not in AXIAL_LOOP_TYPES:
+            return lam if on == "link1" else -lam
+        states = self.states
+        B1, B2 = wrench_bases(L, states.cut_points.reshape(len(states), 2 * L.K, 3), states.cut_axes)[k]
+        B = B1 if on == "link1" else -B2
+        unknown = np.isnan(lam)
+        w = np.einsum("nij,nj->ni", B, np.where(unknown, 0.0, lam))
+        # a component is undetermined where it takes an undetermined multiplier (B's unit vectors: 1e-9 is
+        # round-off of an axis, not a share; a prismatic cut's lever arm is in metres, against the scale)
+        reach = np.abs(B) > 1e-9 * np.array([1.0] * 3 + [1.0 + L.scale] * 3)[:, None]
+        w[np.einsum("nij,nj->ni", reach.astype(float), unknown.astype(float)) > 0] = np.nan
+        return w
 
     def take(self, idx: np.ndarray, motion: JointMotion | None) -> ChainForces:
         """The samples ``idx`` of these forces (the instants unchanged), carrying ``motion``."""
@@ -343,12 +354,15 @@ def undetermined_directions(systems: ForceSystems, n: int, tol: Tolerances) -> t
     chain = systems.states.chain
     L = chain_layout(chain)
     out = []
+    states = systems.states
+    bases = wrench_bases(L, states.cut_points[n : n + 1].reshape(1, 2 * L.K, 3), _axes_at(states, n))
     for k, lj in enumerate(chain.loops):
-        parts = [("force", L.lin_rows[k])]
-        if L.six[k]:
-            parts.append(("moment", L.ang_rows[list(L.ang_loops).index(k)]))
-        for part, rows in parts:
-            U, sv, _ = np.linalg.svd(null[:, rows].T, full_matrices=False)  # (3, r): this loop's share
+        share = bases[k][0][0] @ null[:, L.loop_rows[k]].T  # (6, r): link1's wrench along the null directions
+        parts = [("force", share[:3])]
+        if lj.type != "spherical":
+            parts.append(("moment", share[3:]))
+        for part, X in parts:
+            U, sv, _ = np.linalg.svd(X, full_matrices=False)  # (3, r): this loop's share
             for i in np.flatnonzero(sv > 0.1):
                 d = U[:, i] * np.sign(U[np.argmax(np.abs(U[:, i])), i])
                 out.append(UndeterminedDirection(lj.name, part, d, float(systems.states.t[n])))
@@ -410,6 +424,10 @@ def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[in
         floor = 1e-9 * (1.0 + chain_layout(systems.states.chain).scale)
         out[j] = (_reached(moved, floor), _reached(world, floor))
     return out
+
+
+def _axes_at(states: ChainStates, n: int) -> np.ndarray | None:
+    return None if states.cut_axes is None else states.cut_axes[n : n + 1]
 
 
 def _reached(moved: np.ndarray, floor: float) -> np.ndarray:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, LOOP_ROWS, ClosedChain, LoopJoint
 from pus3sp.closedchain.lie import (
     quaternion_of,
     retract_rotation,
@@ -49,10 +49,14 @@ class Layout:
     nv: int
     nc: int
     K: int
-    six: np.ndarray  # (K,) bool: weld loops
-    lin_rows: np.ndarray  # (K, 3) rows of the linear residual of each loop
-    ang_rows: np.ndarray  # (K6, 3) rows of the angular residual of each weld loop
-    ang_loops: np.ndarray  # (K6,) the weld loops
+    six: np.ndarray  # (K,) bool: loops with angular raw rows (welds, revolute and prismatic cuts)
+    # Raw rows (nraw of them; the final rows nc when no cut is revolute or prismatic): every loop's point
+    # coincidence p1 - p2 (3), then the relative rotation (3) of the loops in ang_loops; for a prismatic cut
+    # also link1's angular velocity rows (3, ang1_rows). :func:`pus3sp.closedchain.cuts.cut_kinematics` builds
+    # them and, for revolute and prismatic cuts, projects them onto the final rows ``loop_rows``.
+    lin_rows: np.ndarray  # (K, 3) raw rows of the linear residual of each loop
+    ang_rows: np.ndarray  # (K6, 3) raw rows of the angular residual of each loop in ang_loops
+    ang_loops: np.ndarray  # (K6,) the loops with angular raw rows
     read: tuple[int, int]  # the range of joint ids whose placements are read per sample
     side_slot: np.ndarray  # (2K,) slot of each side's joint in the placements read
     side_t: np.ndarray  # (2K, 3) cut point in its joint's frame [m]
@@ -73,11 +77,31 @@ class Layout:
     # balls and free bodies (pus3sp.closedchain.lie): the x columns (nr, 3) of each rotation vector and the q
     # indices (nr, 4) of its quaternion; each free body's position columns in x (nf, 3) and in q (nf, 3),
     # and the rows of rot_x holding its rotation
+    # cut types and final rows: types (K,) of the loops; loop_rows[k] the final rows of loop k, in the order
+    # spherical (f x 3), fixed (f x 3, m x 3), revolute (f x 3, m_b, m_c), prismatic (f_b, f_c, m_a, m_b, m_c)
+    types: tuple[str, ...] = ()
+    loop_rows: tuple[np.ndarray, ...] = ()
+    nraw: int = 0
+    # revolute and prismatic cuts (axial): the loops (Ka,), each one's axis frame (Ka, 3, 3) in its link1
+    # side's JOINT frame, columns (a, b, c) right-handed, a the axis; the slot of each in ang_loops
+    axial_loops: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    axial_frame: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3, 3)))  # [link1, link2] sides
+    axial_ang: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    ang1_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))  # (Ka, 3), -1 if revolute
+    pair_ang1_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    # raw rows copied unchanged to final rows (all but the projected ones)
+    copy_raw: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    copy_final: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     rot_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
     rot_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=int))
     pos_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
     pos_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
     pos_rot: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def projected(self) -> bool:
+        """Whether some cut is revolute or prismatic (its final rows are projections of the raw ones)."""
+        return bool(self.axial_loops.size)
 
     @property
     def lie(self) -> bool:
@@ -111,12 +135,23 @@ def build_layout(chain: ClosedChain) -> Layout:
         q_of_v[iv] = iq
         rub[iv] = model.nqs[j] == 2
     K = len(chain.constraints)
-    six = np.array([int(c.residualSize()) == 6 for c in chain.constraints], dtype=bool)
+    types = tuple(lj.type for lj in chain.loops)
+    six = np.array([t != "spherical" for t in types], dtype=bool)
     sizes = np.where(six, 6, 3)
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
     lin_rows = offsets[:, None] + np.arange(3)
     ang_loops = np.flatnonzero(six)
     ang_rows = offsets[ang_loops][:, None] + 3 + np.arange(3)
+    axial_loops = np.array([k for k, t in enumerate(types) if t in AXIAL_LOOP_TYPES], dtype=int)
+    prismatic = [int(k) for k in axial_loops if types[k] == "prismatic"]
+    ang1_rows = np.full((axial_loops.size, 3), -1, dtype=int)
+    nraw = int(sizes.sum())
+    for i, k in enumerate(axial_loops.tolist()):
+        if k in prismatic:
+            ang1_rows[i] = nraw + np.arange(3)
+            nraw += 3
+    final = np.cumsum([0] + [LOOP_ROWS[t] for t in types])
+    loop_rows = tuple(np.arange(final[k], final[k + 1]) for k in range(K))
     side_joint = np.empty(2 * K, dtype=int)
     side_M = np.empty((2 * K, 4, 4))
     for k, c in enumerate(chain.constraints):
@@ -133,6 +168,19 @@ def build_layout(chain: ClosedChain) -> Layout:
     pair_col = np.array([p[1] for p in pairs], dtype=int)
     ang_of_loop = np.full((K, 3), -1, dtype=int)
     ang_of_loop[ang_loops] = ang_rows
+    ang1_of_loop = np.full((K, 3), -1, dtype=int)
+    ang1_of_loop[axial_loops] = ang1_rows
+    link1_pair = (pair_side % 2 == 0)[:, None]
+    axial_frame = np.empty((axial_loops.size, 2, 3, 3))
+    for i, k in enumerate(axial_loops.tolist()):
+        for s in (0, 1):
+            axial_frame[i, s] = side_M[2 * k + s, :3, :3] @ axis_frame(chain.loops[k])
+    copy_raw, copy_final = [], []
+    for k, t in enumerate(types):
+        raw = [*lin_rows[k], *ang_of_loop[k]] if six[k] else list(lin_rows[k])
+        kept = {"revolute": raw[:3], "prismatic": []}.get(t, raw)
+        copy_raw += kept
+        copy_final += list(loop_rows[k][: len(kept)])
     seg = np.zeros((len(pairs), 2 * K))
     seg[np.arange(len(pairs)), pair_side] = 1.0
     data = model.createData()
@@ -141,7 +189,7 @@ def build_layout(chain: ClosedChain) -> Layout:
     return Layout(
         nq=model.nq,
         nv=model.nv,
-        nc=int(sizes.sum()),
+        nc=int(final[-1]),
         K=K,
         six=six,
         lin_rows=lin_rows,
@@ -166,7 +214,28 @@ def build_layout(chain: ClosedChain) -> Layout:
         pos_q=np.array(pos_q, dtype=int).reshape(-1, 3),
         pos_rot=np.array(pos_rot, dtype=int),
         scale=scale,
+        types=types,
+        loop_rows=loop_rows,
+        nraw=nraw,
+        axial_loops=axial_loops,
+        axial_frame=axial_frame,
+        axial_ang=np.searchsorted(ang_loops, axial_loops),
+        ang1_rows=ang1_rows,
+        pair_ang1_rows=np.where(link1_pair, ang1_of_loop[pair_side // 2], -1),
+        copy_raw=np.array(copy_raw, dtype=int),
+        copy_final=np.array(copy_final, dtype=int),
     )
+
+
+def axis_frame(lj: LoopJoint) -> np.ndarray:
+    """The axis frame (3, 3) of a revolute or prismatic cut in link1's cut frame: columns (a, b, c), a the unit
+    axis, b = the unit of e x a with e the cut frame's axis least aligned with a, c = a x b (right-handed)."""
+    a = np.asarray(lj.axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    e = np.eye(3)[int(np.argmin(np.abs(a)))]
+    b = np.cross(e, a)
+    b /= np.linalg.norm(b)
+    return np.column_stack([a, b, np.cross(a, b)])
 
 
 def to_q(L: Layout, x: np.ndarray) -> np.ndarray:
@@ -277,10 +346,9 @@ def dependent_blocks(L: Layout, dep: np.ndarray) -> Blocks | None:
         members.setdefault(root(k), []).append(k)
     if len(members) < 2 or L.nc != dep.size:
         return None
-    ang_of = {int(k): L.ang_rows[i] for i, k in enumerate(L.ang_loops)}
     by_size: dict[int, tuple[list[list[int]], list[list[int]]]] = {}
     for loops in members.values():
-        rows = sorted(int(r) for k in loops for r in (*L.lin_rows[k], *ang_of.get(k, ())))
+        rows = sorted(int(r) for k in loops for r in L.loop_rows[k])
         block_cols = sorted(set().union(*(loop_cols[k] for k in loops)))
         if len(rows) != len(block_cols):
             return None

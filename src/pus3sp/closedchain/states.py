@@ -85,6 +85,8 @@ class ChainStates:
             zero for an exactly redundant loop), or None. ``closure_residual`` is that of the other rows.
         free_motions: the motions the prescribed joints leave free and the states hold (a rod spinning
             between two balls), each named by the joints that carry it; empty when there is none.
+        cut_axes: (N, Ka, 2, 3, 3) the world axis frames (a, b, c) of the revolute and prismatic cuts as
+            carried by link1 and link2 (:class:`~pus3sp.closedchain.cuts.CutKinematics`), or None.
     """
 
     chain: ClosedChain
@@ -107,6 +109,7 @@ class ChainStates:
     redundant_rows: np.ndarray | None = field(default=None, repr=False, compare=False)
     closure_defect: np.ndarray | None = field(default=None, repr=False, compare=False)
     free_motions: tuple[FreeMotion, ...] = field(default=(), repr=False, compare=False)
+    cut_axes: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -133,6 +136,7 @@ class ChainStates:
             frame_drifts={f: d[idx] for f, d in self.frame_drifts.items()},
             phi=None if self.phi is None else self.phi[idx],
             redundant_rows=None if self.redundant_rows is None else self.redundant_rows[idx],
+            cut_axes=None if self.cut_axes is None else self.cut_axes[idx],
             closure_defect=None if self.closure_defect is None else self.closure_defect[idx],
             free_motions=self.free_motions,
         )
@@ -294,6 +298,7 @@ def complete_states(
         J=J,
         gamma=gamma,
         cut_points=kin.p.reshape(N, L.K, 2, 3),
+        cut_axes=kin.axes,
         closure_residual=res,
         motion=motion,
         placements={j: (rotations(Pw[:, j - lo]), Pw[:, j - lo, 9:]) for j in wanted},
@@ -365,6 +370,7 @@ def states_at(
         J=J,
         gamma=gamma,
         cut_points=kin.p.reshape(N, L.K, 2, 3),
+        cut_axes=kin.axes,
         closure_residual=res,
         placements={
             j: (rotations(Pw[:, j - plo]), Pw[:, j - plo, 9:]) for j in dict.fromkeys(int(j) for j in placements)

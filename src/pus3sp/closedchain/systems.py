@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pus3sp.closedchain.chain import ClosedChain
+from pus3sp.closedchain.cuts import wrench_bases
 from pus3sp.closedchain.linalg import complement, skew
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad, frame_loads, joint_external_forces, pinocchio_forces
 from pus3sp.closedchain.states import ChainStates
@@ -133,26 +134,33 @@ def cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
     C = np.zeros((N, 6, L.nc))
     col = int(chain.model.idx_vs[joint])
     p = states.cut_points.reshape(N, 2 * L.K, 3)
+    bases = wrench_bases(L, p, states.cut_axes)
     for k in range(L.K):
-        rows = L.lin_rows[k]
+        rows = L.loop_rows[k]
         for side, sign in ((2 * k, 1.0), (2 * k + 1, -1.0)):
             if L.side_mask[side, col] == 0.0:
                 continue
-            C[:, :3, rows] += sign * Rt
-            C[:, 3:, rows] += sign * Rt @ skew(p[:, side] - o)
-            if L.six[k]:
-                ang = L.ang_rows[list(L.ang_loops).index(k)]
-                C[:, 3:, ang] += sign * Rt
+            B = bases[k][side % 2]  # (N, 6, r): the side's wrench about its cut point, {world} axes
+            f, m = B[:, :3], B[:, 3:] + skew(p[:, side] - o) @ B[:, :3]  # about the joint's origin
+            C[:, :3, rows] += sign * Rt @ f
+            C[:, 3:, rows] += sign * Rt @ m
     return C
 
 
 def cut_component_names(chain: ClosedChain) -> list[str]:
+    """The name of each cut-force row, ``<loop>.<component>``: ``fx`` .. ``mz`` along {world}'s axes (a weld's
+    forces and moments, a revolute cut's forces), ``mb``, ``mc`` (a revolute cut's moments across its axis),
+    ``fb``, ``fc`` and ``ma``, ``mb``, ``mc`` (a prismatic cut's forces across its axis and moments) along
+    its axis frame (a, b, c) (:func:`~pus3sp.closedchain.layout.axis_frame`)."""
     L = chain_layout(chain)
     names = [""] * L.nc
+    comps = {
+        "spherical": ("fx", "fy", "fz"),
+        "fixed": ("fx", "fy", "fz", "mx", "my", "mz"),
+        "revolute": ("fx", "fy", "fz", "mb", "mc"),
+        "prismatic": ("fb", "fc", "ma", "mb", "mc"),
+    }
     for k, lj in enumerate(chain.loops):
-        for i, c in enumerate("xyz"):
-            names[L.lin_rows[k][i]] = f"{lj.name}.f{c}"
-        if L.six[k]:
-            for i, c in enumerate("xyz"):
-                names[L.ang_rows[list(L.ang_loops).index(k)][i]] = f"{lj.name}.m{c}"
+        for r, c in zip(L.loop_rows[k], comps[lj.type]):
+            names[int(r)] = f"{lj.name}.{c}"
     return names

@@ -22,8 +22,10 @@ The tree: the root is the link that is no joint's child, or the child of the one
 composed with the link's). Only fixed bases are read so far. The tree grows breadth-first from the
 root, each link's joints in file order; a joint whose child is in the tree already is a cut: ``ball``
 -> ``<loop_joint type="spherical">`` at the joint's origin (link1 its parent, link2 its child),
-``fixed`` -> ``<loop_joint type="fixed">`` (the joint frame on both links); a ``revolute`` or
-``prismatic`` cut is refused (it needs a 5-row cut, not supported yet).
+``fixed`` -> ``<loop_joint type="fixed">`` (the joint frame on both links), ``revolute`` and
+``continuous`` -> ``<loop_joint type="revolute">``, ``prismatic`` -> ``<loop_joint type="prismatic">`` (the
+joint frame on both links, ``<axis>`` the joint's axis in it; a cut's ``<limit>`` is not a constraint of the
+engine's: the loop's angle or slide is not bounded).
 
 Tree joints: ``revolute`` (without ``<limit>`` it has SDF's default limits, +-1e16, and stays a
 one-coordinate revolute), ``continuous`` (URDF ``continuous``: (cos, sin) in q), ``prismatic`` and
@@ -87,7 +89,13 @@ UNLIMITED = 1e16
 #: SDF joint types read as tree joints, and the URDF type of each.
 TREE_JOINT_TYPES = {"revolute": "revolute", "continuous": "continuous", "prismatic": "prismatic", "fixed": "fixed"}
 #: SDF joint types read as cuts, and the ``<loop_joint>`` type of each.
-CUT_JOINT_TYPES = {"ball": "spherical", "fixed": "fixed"}
+CUT_JOINT_TYPES = {
+    "ball": "spherical",
+    "fixed": "fixed",
+    "revolute": "revolute",
+    "continuous": "revolute",
+    "prismatic": "prismatic",
+}
 #: The oldest SDFormat version read (``use_parent_model_frame`` and the joint-frame axis start there).
 OLDEST_VERSION = (1, 5)
 #: The name given to the world in the URDF written (an SDF link may not have it).
@@ -536,12 +544,6 @@ class _Translator:
 
     def _cut(self, robot: ET.Element, joint: ET.Element) -> None:
         name, kind = str(joint.get("name")), joint.get("type") or ""
-        if kind in ("revolute", "prismatic", "continuous"):
-            raise self.fail(
-                joint,
-                f"a {kind} joint closes a loop here: a {kind} cut needs 5 constraint rows, which are not read yet "
-                "(close the loop at a ball or fixed joint)",
-            )
         if kind not in CUT_JOINT_TYPES:
             raise self.fail(joint, f"type={kind!r} closes a loop: cuts are {sorted(CUT_JOINT_TYPES)}")
         loop = ET.SubElement(robot, "loop_joint", {"name": name, "type": CUT_JOINT_TYPES[kind]})
@@ -551,6 +553,8 @@ class _Translator:
             cut = self.frame(link, joint, joint).actInv(X_joint)
             rpy = (0.0, 0.0, 0.0) if kind == "ball" else pin.rpy.matrixToRpy(np.asarray(cut.rotation))
             ET.SubElement(loop, tag, {"link": link, "xyz": _vec(np.asarray(cut.translation)), "rpy": _vec(rpy)})
+        if CUT_JOINT_TYPES[kind] in ("revolute", "prismatic"):  # both cut frames are the joint frame
+            ET.SubElement(loop, "axis", {"xyz": _vec(self._axis(joint, X_joint))})
 
     def _dynamics(self, joint: ET.Element) -> JointDynamics | None:
         axis = joint.find("axis")

@@ -8,8 +8,12 @@ Loop closures follow the ``<loop_joint>`` convention (Isaac Sim's URDF importer)
     </loop_joint>
 
 ``xyz``/``rpy`` place the cut point in the link's frame (URDF conventions: metres, fixed-axis
-roll-pitch-yaw). ``type`` is ``spherical`` (the two points coincide) or ``fixed`` (the two frames
-coincide: a weld). Actuated joints are those named by ``<transmission><joint name=.../>``.
+roll-pitch-yaw). ``type`` is ``spherical`` (the two points coincide), ``fixed`` (the two frames
+coincide: a weld), ``revolute`` (a hinge: the points coincide and the two frames may turn about the
+axis only) or ``prismatic`` (a slider: the frames keep their orientation and may move along the axis
+only); these two need ``<axis xyz="..."/>``, the axis in link1's cut frame (normalized on reading); at the
+reference configuration a hinge's two cut frames may differ by a turn about the axis, a slider's by a shift
+along it. Actuated joints are those named by ``<transmission><joint name=.../>``.
 Pinocchio and yourdfpy ignore both elements; :func:`read_loop_joints` and :func:`read_actuated_joints`
 read them with ``xml.etree``. :func:`chain_from_urdf_text` builds the :class:`ClosedChain`
 (:func:`pus3sp.closedchain.formats.load_closed_chain` is the entry point for a path or a text).
@@ -25,6 +29,7 @@ import pinocchio as pin
 
 from pus3sp.closedchain.assembly import ClosureGap, check_assembled
 from pus3sp.closedchain.chain import (
+    AXIAL_LOOP_TYPES,
     CLOSURE_TOLERANCE_M,
     SUPPORTED_LOOP_TYPES,
     ClosedChain,
@@ -86,8 +91,9 @@ def read_loop_joints(urdf_text: str) -> tuple[LoopJoint, ...]:
         if kind not in SUPPORTED_LOOP_TYPES:
             raise URDFError(
                 f"{where}: type={kind!r} is not supported; supported: {list(SUPPORTED_LOOP_TYPES)} (cut a loop at a "
-                "spherical joint, a planar loop's revolute joint as spherical, or a rigid body as fixed)"
+                "spherical joint, a revolute or prismatic joint as such with an <axis xyz>, or a rigid body as fixed)"
             )
+        axis = _loop_axis(elem, kind, where)
         sides = []
         for tag in ("link1", "link2"):
             side = elem.find(tag)
@@ -101,8 +107,25 @@ def read_loop_joints(urdf_text: str) -> tuple[LoopJoint, ...]:
             raise URDFError(f"{where}: link1 and link2 are the same link {sides[0].link!r}")
         if any(lj.name == name for lj in loops):
             raise URDFError(f"{where}: duplicated loop_joint name")
-        loops.append(LoopJoint(name, kind, sides[0], sides[1]))
+        loops.append(LoopJoint(name, kind, sides[0], sides[1], axis))
     return tuple(loops)
+
+
+def _loop_axis(elem: ET.Element, kind: str, where: str) -> tuple[float, float, float] | None:
+    """The unit axis of a revolute or prismatic ``<loop_joint>`` (its ``<axis xyz>``), None for the others."""
+    found = elem.find("axis")
+    if kind not in AXIAL_LOOP_TYPES:
+        if found is not None:
+            raise URDFError(f"{where}: type={kind!r} takes no <axis> (only revolute and prismatic cuts have one)")
+        return None
+    if found is None or found.get("xyz") is None:
+        raise URDFError(f"{where}: a {kind} cut needs <axis xyz='...'/>, its axis in link1's cut frame")
+    xyz = np.array(_triple(found, "xyz", where))
+    norm = float(np.linalg.norm(xyz))
+    if norm < 1e-9:
+        raise URDFError(f"{where}: <axis xyz={found.get('xyz')!r}> is not a direction (give a nonzero vector)")
+    a = xyz / norm
+    return float(a[0]), float(a[1]), float(a[2])
 
 
 def read_actuated_joints(urdf_text: str) -> tuple[str, ...]:
@@ -128,10 +151,17 @@ def _gap_message(gap: ClosureGap, tolerance: float) -> str:
             f"are {gap.distance:.3e} m apart at the reference configuration "
             f"(gap {gap.gap.tolist()} m in world axes, tolerance {tolerance:.1e} m)"
         )
+    if lj.type == "revolute":
+        return (
+            f"<loop_joint name={lj.name!r} type='revolute'>: the axes on {lj.side1.link!r} and {lj.side2.link!r} "
+            f"are {gap.turn:.3e} rad apart at the reference configuration (a hinge needs them aligned; "
+            f"tolerance {tolerance:.1e} rad)"
+        )
     return (
-        f"<loop_joint name={lj.name!r} type='fixed'>: the cut frames on {lj.side1.link!r} and "
+        f"<loop_joint name={lj.name!r} type={lj.type!r}>: the cut frames on {lj.side1.link!r} and "
         f"{lj.side2.link!r} are turned {gap.turn:.3e} rad from each other at the reference configuration "
-        f"(a weld needs the frames to coincide; tolerance {tolerance:.1e} rad)"
+        f"(a {'weld' if lj.type == 'fixed' else 'slider'} needs the frames to coincide in orientation; "
+        f"tolerance {tolerance:.1e} rad)"
     )
 
 
