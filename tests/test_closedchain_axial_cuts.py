@@ -255,3 +255,87 @@ def test_a_prismatic_cut_gives_the_slider_crank_the_crank_torque_by_virtual_work
     # about x and -z are the planar mechanism's redundant rows; fb (the slider's normal force in the plane)
     # and mc (about the plane's normal) are determined
     assert set(f.undetermined) == {"slide.fc", "slide.ma", "slide.mb"}
+
+
+# ------------------------------------------------------------------------------------------------
+# MJCF out
+# ------------------------------------------------------------------------------------------------
+
+
+def test_a_revolute_cut_is_written_to_mjcf_as_two_connects_along_its_axis(tmp_path):
+    """MuJoCo has no hinge equality: the cut at C is written as ``connect`` C at the cut point and C_axis
+    0.1 m along the axis. MuJoCo loads it with both equalities, and at the reference keyframe each
+    connect's two sites coincide, C_axis's 0.1 m from C's along the axis (world -y): placements composed
+    in floating point, 1e-12 m."""
+    mujoco = pytest.importorskip("mujoco", reason="MuJoCo (the `mujoco` package of the test extra) is not installed")
+    from pus3sp.closedchain.formats.mjcf_write import chain_to_mjcf
+
+    text = fourbar_urdf(P).replace('type="spherical">', 'type="revolute"><axis xyz="0 -1 0"/>')
+    xml = chain_to_mjcf(load_closed_chain(text))
+    assert xml.count("<connect ") == 2 and 'name="C_axis"' in xml
+    path = tmp_path / "hinge_cut.xml"
+    path.write_text(xml)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "reference"))
+    mujoco.mj_forward(m, d)
+    site = {
+        n: d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)]
+        for n in ("C_1", "C_2", "C_axis_1", "C_axis_2")
+    }
+    assert m.neq == 2
+    assert np.abs(site["C_1"] - site["C_2"]).max() <= 1e-12
+    assert np.abs(site["C_axis_1"] - site["C_axis_2"]).max() <= 1e-12
+    assert np.abs(site["C_axis_1"] - site["C_1"] - np.array([0.0, -0.1, 0.0])).max() <= 1e-12
+
+
+def test_a_prismatic_cut_is_refused_by_the_mjcf_writer_naming_it():
+    from pus3sp.closedchain.formats.mjcf_write import chain_to_mjcf
+    from pus3sp.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"loop 'slide': a prismatic cut has no MJCF equality"):
+        chain_to_mjcf(load_closed_chain(_slider_crank_urdf()))
+
+
+# ------------------------------------------------------------------------------------------------
+# The table
+# ------------------------------------------------------------------------------------------------
+
+
+def test_a_prismatic_cut_has_its_axis_frame_columns_in_the_table_and_its_dictionary(tmp_path):
+    """`pus3sp closed-chain` on the slider-crank: the cut's world columns (as a weld's) and, by addition, its
+    five transmitted components in its axis frame (a = x, b = -z, c = y), each described with its frame.
+    The determined ones agree with the world columns they project (fb = -fz, mc = my: the same
+    multipliers through the axis frame, round-off of unit vectors, 1e-12 of the force); the undetermined
+    ones (the planar mechanism's redundant rows) are empty cells, listed in the summary."""
+    import csv
+    import json
+
+    from pus3sp.cli import main
+
+    urdf = tmp_path / "slider_crank.urdf"
+    urdf.write_text(_slider_crank_urdf())
+    t = np.linspace(0.0, 0.5, 26)
+    q, v, a = 0.3 * np.sin(2 * np.pi * t), 0.6 * np.pi * np.cos(2 * np.pi * t), -1.2 * np.pi**2 * np.sin(2 * np.pi * t)
+    rows = ["t_s,q_crank,v_crank,a_crank"] + [",".join(repr(float(x)) for x in r) for r in zip(t, q, v, a)]
+    (tmp_path / "m.csv").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "out"
+    assert main(["closed-chain", "--urdf", str(urdf), "--motion", str(tmp_path / "m.csv"), "--out", str(out)]) == 0
+    with open(out / "inverse_dynamics.csv", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        cells = list(reader)
+    cols = {h: np.array([float(r[i]) if r[i] else np.nan for r in cells]) for i, h in enumerate(header)}
+    world = [f"slide_{c}" for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")]
+    axial = [f"slide_{c}" for c in ("fb_N", "fc_N", "ma_Nm", "mb_Nm", "mc_Nm")]
+    assert [h for h in header if h.startswith("slide_")] == world + axial
+    columns = json.loads((out / "inverse_dynamics_columns.json").read_text())
+    assert all(columns[c]["frame"] == "axis frame of cut slide" for c in axial)
+    assert columns["slide_fb_N"]["unit"] == "N" and "on link2's body from link1's" in columns["slide_fb_N"]["meaning"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert sorted(summary["undetermined_cut_forces"]) == ["slide_fc_N", "slide_ma_Nm", "slide_mb_Nm"]
+    assert np.all(np.isnan(cols["slide_fc_N"])) and np.all(np.isfinite(cols["slide_fb_N"]))
+    size = np.abs(cols["slide_fb_N"]).max()
+    assert size > 1.0
+    assert np.abs(cols["slide_fb_N"] + cols["slide_fz_N"]).max() <= 1e-12 * size
+    assert np.abs(cols["slide_mc_Nm"] - cols["slide_my_Nm"]).max() <= 1e-12 * (1.0 + np.abs(cols["slide_my_Nm"]).max())

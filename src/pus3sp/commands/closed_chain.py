@@ -68,6 +68,12 @@ def table_columns(forces, tau_passive: np.ndarray | None = None) -> dict[str, np
         if w.shape[1] == 6:
             for i, c in enumerate("xyz"):
                 cols[f"{lj.name}_m{c}_Nm"] = w[:, 3 + i]
+        if lj.type in ("revolute", "prismatic"):  # what the cut transmits, in its axis frame (its own rows)
+            L = chain_layout(chain)
+            rows = L.loop_rows[chain.loops.index(lj)]
+            parts = ("mb", "mc") if lj.type == "revolute" else ("fb", "fc", "ma", "mb", "mc")
+            for r, c in zip(rows[-len(parts) :], parts):
+                cols[f"{lj.name}_{c}_{'N' if c[0] == 'f' else 'Nm'}"] = -forces.lam[:, r]
     if tau_passive is not None:  # the springs', dampers' and friction's generalized force on each joint
         from pus3sp.closedchain.passive import passive_elements
 
@@ -134,20 +140,40 @@ def column_dictionary(cols: dict[str, np.ndarray]) -> dict[str, dict[str, str]]:
                 f"{'force' if c[0] == 'f' else 'moment about the joint origin'} ({comp[c]}) the parent body "
                 f"exerts on the child through joint {name[6:].rsplit('_', 2)[0]}",
             )
+        elif name.rsplit("_", 2)[1] in AXIS_FRAME_COMPONENTS:
+            loop, c, _unit = name.rsplit("_", 2)
+            entry = (
+                "N" if c[0] == "f" else "N m",
+                f"axis frame of cut {loop}",
+                f"{'force' if c[0] == 'f' else 'moment'} along {c[1]} on link2's body from link1's at cut {loop}, "
+                f"{AXIS_FRAME_COMPONENTS[c]} (a: the cut's axis; b, c across it, right-handed, as link1 carries "
+                "them; the component along the free direction is zero and has no column)",
+            )
         else:
             loop, c, _unit = name.rsplit("_", 2)
             entry = (
                 "N" if c[0] == "f" else "N m",
                 "world",
-                f"{'force' if c[0] == 'f' else 'moment about the cut point'} ({comp.get(c, c)}) on link2's body "
-                f"from link1's at cut {loop}",
+                f"{'force' if c[0] == 'f' else 'moment about the cut point (on link2)'} ({comp.get(c, c)}) on "
+                f"link2's body from link1's at cut {loop}",
             )
         out[name] = {"unit": entry[0], "frame": entry[1], "meaning": entry[2]}
     return out
 
 
+#: The cut-force components written in a revolute or prismatic cut's axis frame (a, b, c), and what each is.
+AXIS_FRAME_COMPONENTS = {
+    "fb": "across the slider's axis",
+    "fc": "across the slider's axis",
+    "ma": "about the slider's axis",
+    "mb": "across the axis (a hinge's or slider's bending moment)",
+    "mc": "across the axis (a hinge's or slider's bending moment)",
+}
+
+
 def _cut_column(component: str) -> str:
-    """The CSV column of a cut-wrench component ``"<loop>.f<x|y|z>"`` or ``"<loop>.m<x|y|z>"``."""
+    """The CSV column of a cut-wrench component ``"<loop>.f<x|y|z>"``, ``"<loop>.m<x|y|z>"`` (world axes), or of
+    a revolute or prismatic cut's ``"<loop>.<f|m><a|b|c>"`` (its axis frame)."""
     loop, comp = component.rsplit(".", 1)
     return f"{loop}_{comp}_{'N' if comp[0] == 'f' else 'Nm'}"
 

@@ -424,25 +424,44 @@ def chain_to_mjcf(
     # Cut sites (never on the root body: Pinocchio 4.1's parser drops those).
     site_names: set[str] = set()
     equalities: list[str] = []
+    # A revolute cut (MuJoCo has no hinge equality) is two connects: <name> at the cut point and <name>_axis
+    # span = 0.1 m along its axis. Their 6 rows hold the hinge's 5, one redundant (the second point's slide
+    # along the axis): MuJoCo's split of the axial force between them is its regulariser's, not the
+    # mechanism's; their moment about the cut point is the hinge's. A prismatic cut has no MJCF equality.
+    span = 0.1
     for k, (lj, cm) in enumerate(zip(chain.loops, chain.constraints)):
+        if lj.type == "prismatic":
+            raise ModelError(
+                f"loop {lj.name!r}: a prismatic cut has no MJCF equality (MuJoCo's are connect, weld, joint, tendon "
+                "and distance); cut the loop at another joint (a ball, a hinge or a weld) to export it"
+            )
         if cm.type not in EQUALITY_OF_CONTACT:
             raise ModelError(f"loop {lj.name!r}: constraint type {cm.type} has no MJCF equality")
-        pair = []
-        for side, jid, Mj in ((1, int(cm.joint1_id), cm.joint1_placement), (2, int(cm.joint2_id), cm.joint2_placement)):
-            site = _unique(f"{lj.name or f'loop{k}'}_{side}", site_names)
-            b = host(jid)
-            if b is root:
-                extra = _Body(_unique(f"{site}_frame", taken), None, root, in_body(root, jid, Mj))
-                root.children.append(extra)
-                b, where = extra, pin.SE3.Identity()
-            else:
-                where = in_body(b, jid, Mj)
-            b.sites.append(f'<site name={quoteattr(site)}{_pose_attributes(where)} size="0.005"/>')
-            pair.append(site)
-        tag = EQUALITY_OF_CONTACT[cm.type]
-        equalities.append(
-            f"<{tag} name={quoteattr(lj.name or f'loop{k}')} site1={quoteattr(pair[0])} site2={quoteattr(pair[1])}/>"
-        )
+        label = lj.name or f"loop{k}"
+        offsets = [("", pin.SE3.Identity())]
+        if lj.type == "revolute":
+            axis = np.asarray(lj.axis, dtype=float)
+            offsets.append(("_axis", pin.SE3(np.eye(3), span * axis / np.linalg.norm(axis))))
+        for suffix, offset in offsets:
+            pair = []
+            for side, jid, Mj in (
+                (1, int(cm.joint1_id), cm.joint1_placement),
+                (2, int(cm.joint2_id), cm.joint2_placement),
+            ):
+                site = _unique(f"{label}{suffix}_{side}", site_names)
+                b = host(jid)
+                if b is root:
+                    extra = _Body(_unique(f"{site}_frame", taken), None, root, in_body(root, jid, Mj * offset))
+                    root.children.append(extra)
+                    b, where = extra, pin.SE3.Identity()
+                else:
+                    where = in_body(b, jid, Mj * offset)
+                b.sites.append(f'<site name={quoteattr(site)}{_pose_attributes(where)} size="0.005"/>')
+                pair.append(site)
+            tag = EQUALITY_OF_CONTACT[cm.type]
+            equalities.append(
+                f"<{tag} name={quoteattr(label + suffix)} site1={quoteattr(pair[0])} site2={quoteattr(pair[1])}/>"
+            )
     for jn in locked:  # MuJoCo holds qpos - qpos0 = polycoef[0]; qpos0 = 0 here (no joint ref)
         value = _qpos_mujoco(model, q_ref)[_qpos_index(model, model.getJointId(jn))]
         equalities.append(
