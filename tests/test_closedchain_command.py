@@ -204,8 +204,12 @@ def test_singular_instants_are_listed_in_the_summary(tmp_path):
             "names joint 'crank', not in the URDF",
         ),
         (
+            lambda s: s.replace('<loop_joint name="C" type="spherical">', '<loop_joint name="C" type="universal">'),
+            "type='universal' is not supported",
+        ),
+        (
             lambda s: s.replace('<loop_joint name="C" type="spherical">', '<loop_joint name="C" type="revolute">'),
-            "type='revolute' is not supported",
+            "a revolute cut needs <axis xyz='...'/>",
         ),
     ],
 )
