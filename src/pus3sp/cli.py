@@ -546,9 +546,10 @@ def _add_optimize(sub: argparse._SubParsersAction) -> None:
 CLOSED_CHAIN_DESCRIPTION = """Inverse dynamics of any closed chain (docs/closedchain.md).
 
 The model (--model) is a URDF tree whose loops are cut by <loop_joint> elements (type spherical,
-fixed for a weld, revolute or prismatic with an <axis>) and whose actuated joints are named by <transmission> elements, an MJCF with
-<equality> connect/weld, or an SDF; its zero configuration must be assembled. The number of
-independent joints and of actuators must equal the chain's mobility (checked; exit 2 otherwise).
+fixed for a weld, revolute or prismatic with an <axis>) and whose actuated joints are named by
+<transmission> elements, an MJCF with <equality> connect/weld, or an SDF; its zero configuration
+must be assembled. The number of independent joints and of actuators must equal the chain's
+mobility (checked; exit 2 otherwise).
 The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
