@@ -240,7 +240,8 @@ def _virtual_work_torque(theta, w, al):
 def test_a_prismatic_cut_gives_the_slider_crank_the_crank_torque_by_virtual_work():
     """The slider held by a prismatic cut to the ground (5 rows, rank 2 in the plane): the crank torque along
     a full turn equals the virtual-work formula to 100 cond eps times the largest term; the slider's force
-    across the axis in the plane (z) is determined, the moment about the plane's normal too."""
+    across the axis in the plane (z) is determined, the moment about the plane's normal too, and they hold
+    the slider in balance."""
     # (the cut's force components are named in its axis frame: pus3sp.closedchain.systems.cut_component_names)
     chain = load_closed_chain(_slider_crank_urdf())
     law = periodic_law(["crank"], [0.5], drift=[2 * math.pi])
@@ -251,6 +252,22 @@ def test_a_prismatic_cut_gives_the_slider_crank_the_crank_torque_by_virtual_work
     assert np.abs(Tw).max() > 0.5
     bound = 100 * f.cond.max() * EPS * (1.0 + np.abs(Tw).max())
     assert np.abs(f.u[:, 0] - Tw).max() <= bound
+    # the slider's Newton-Euler equations with the hand formula's acceleration: the cut wrench on it (link1, about
+    # its point) plus the rod's through the pin joint plus its weight give m3 a; no moment about the plane's
+    # normal (the pin and the slider's centre of mass are at its point): 100 cond eps of the forces
+    r, rod = R_CRANK, L_ROD
+    w, al = f.states.v[:, 0], f.states.a[:, 0]
+    sp = -r * np.sin(theta) / rod
+    cp = np.sqrt(1 - sp**2)
+    k = -r * np.cos(theta) / (rod * cp)
+    dk = r * np.sin(theta) / (rod * cp) - r * np.cos(theta) * sp * k / (rod * cp**2)
+    ax = (-r * np.sin(theta) - rod * sp * k) * al + (-r * np.cos(theta) - rod * (cp * k**2 + sp * dk)) * w**2
+    cut = f.loop_wrench("slide", on="link1")
+    pin_ = f.joint_wrench_world["pin"]
+    scale = 1.0 + np.abs(cut[:, 2]).max()
+    assert np.abs(cut[:, 0] + pin_[:, 0] - M[2] * ax).max() <= 100 * f.cond.max() * EPS * scale
+    assert np.abs(cut[:, 2] + pin_[:, 2] - M[2] * G).max() <= 100 * f.cond.max() * EPS * scale
+    assert np.abs(cut[:, 4]).max() <= 100 * f.cond.max() * EPS * scale
     # the axis frame of a = x is (x, b = -z, c = y): the force along the plane's normal c and the moments
     # about x and -z are the planar mechanism's redundant rows; fb (the slider's normal force in the plane)
     # and mc (about the plane's normal) are determined
