@@ -356,3 +356,58 @@ def test_a_prismatic_cut_has_its_axis_frame_columns_in_the_table_and_its_diction
     assert size > 1.0
     assert np.abs(cols["slide_fb_N"] + cols["slide_fz_N"]).max() <= 1e-12 * size
     assert np.abs(cols["slide_mc_Nm"] - cols["slide_my_Nm"]).max() <= 1e-12 * (1.0 + np.abs(cols["slide_my_Nm"]).max())
+
+
+# ------------------------------------------------------------------------------------------------
+# A contact as a cut to the world on a free base
+# ------------------------------------------------------------------------------------------------
+
+
+def test_a_weld_to_the_world_holds_a_free_base_with_the_wrench_of_newtons_law():
+    """The four-bar's ground link set free (with_free_base) and welded to the URDF's world link by a cut (a
+    foot held on the ground): 9 coordinates, 9 rows of rank 8 (the planar loop's redundant row), so the
+    crank alone drives it. Its torque is the fixed four-bar's (100 cond eps of it); the weld's wrench on
+    the ground link is what the world must apply to the whole mechanism: force m (a_G - g), moment about
+    the origin dh_G + c x m (a_G - g), from Pinocchio's centre of mass and centroidal momentum rate (not
+    the engine), to 100 cond eps of the forces times the mechanism's size."""
+    import pinocchio as pin
+
+    from pus3sp.closedchain.base import with_free_base
+    from pus3sp.library import build_fourbar
+
+    text = fourbar_urdf(P).replace(
+        '<link name="ground"',
+        '<link name="world"/><joint name="anchor" type="fixed"><parent link="world"/><child link="ground"/>'
+        '<origin xyz="0 0 0" rpy="0 0 0"/></joint><link name="ground"',
+        1,
+    )
+    i = text.index("<transmission")
+    foot = (
+        '<loop_joint name="foot" type="fixed"><link1 link="ground" xyz="0.2 0 0" rpy="0 0 0"/>'
+        '<link2 link="world" xyz="0.2 0 0" rpy="0 0 0"/></loop_joint>'
+    )
+    fixed = build_fourbar(P)
+    chain = load_closed_chain(text[:i] + foot + text[i:], gravity=fixed.model.gravity.linear)
+    free = with_free_base(chain)
+    assert (free.chain.model.nv, free.chain.nc) == (9, 9)
+    law = periodic_law(["crank"], [0.6], drift=[2 * math.pi])
+    f = trajectory_inverse_dynamics(free.chain, motion(["crank"], T[::5], law))
+    ref_fixed = trajectory_inverse_dynamics(fixed, motion(["crank"], T[::5], law))
+    assert f.is_valid() and f.undetermined == ("C.fy",)
+    assert np.abs(f.u[:, 0] - ref_fixed.u[:, 0]).max() <= 100 * f.cond.max() * EPS * np.abs(ref_fixed.u).max()
+    model = free.chain.model
+    data = model.createData()
+    mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
+    w = f.loop_wrench("foot", on="link1")  # on the ground link from the world, about (0.2, 0, 0)
+    moment = w[:, 3:] + np.cross(np.array([0.2, 0.0, 0.0]), w[:, :3])
+    st = f.states
+    size = 1.0 + np.abs(w[:, :3]).max()
+    for n in range(len(st)):
+        pin.centerOfMass(model, data, st.q[n], st.v[n], st.a[n])
+        pin.computeCentroidalMomentumTimeVariation(model, data, st.q[n], st.v[n], st.a[n])
+        force = mass * (data.acom[0] - model.gravity.linear)
+        expected = np.asarray(data.dhg.angular) + np.cross(data.com[0], force)
+        assert np.abs(w[n, :3] - force).max() <= 100 * f.cond.max() * EPS * size
+        assert np.abs(moment[n] - expected).max() <= 100 * f.cond.max() * EPS * size * (
+            1.0 + chain_layout(free.chain).scale
+        )

@@ -6,6 +6,8 @@ base's motion enters the dynamics and its generalized force is the wrench the wo
 link: ``root_fx .. root_mz`` [N, N m], in the root link's frame about its origin (Pinocchio's free-flyer
 generalized force is that spatial force). The joint sits at the root link's frame, so the file's pose is the
 free-flyer configuration :func:`file_pose` returns (the root link's world placement), not Pinocchio's neutral.
+A link named ``world`` (a URDF's world link) stays fixed to the world: a cut to it (a foot held on the ground)
+is a closure of the free chain.
 """
 
 from __future__ import annotations
@@ -86,6 +88,9 @@ def with_free_base(chain: ClosedChain) -> FreeBase:
         if frame.type != pin.FrameType.BODY:
             continue
         j = int(frame.parentJoint)
+        if j == 0 and str(frame.name) == "world":  # the world link stays the world's (a cut to it: a contact)
+            model.addBodyFrame("world", 0, frame.placement, 0)
+            continue
         placement = inv * frame.placement if j == 0 else frame.placement
         model.addBodyFrame(str(frame.name), ids[j], placement, 0)
     visual = pin.GeometryModel()
