@@ -139,7 +139,17 @@ class ClosedChain:
         return np.array([self.v_index(n) for n in names], dtype=int)
 
     def constraint_list(self) -> list[pin.RigidConstraintModel]:
-        """The constraints as the list Pinocchio's algorithms accept."""
+        """The constraints as the list Pinocchio's algorithms accept.
+
+        Raises:
+            InputError: a revolute or prismatic cut (Pinocchio has no such constraint: :func:`constraint_models`).
+        """
+        axial = [lj.name for lj in self.loops if lj.type in AXIAL_LOOP_TYPES]
+        if axial:
+            raise InputError(
+                f"the cuts {axial} are revolute or prismatic: Pinocchio's constraint algorithms hold points and "
+                "welds only"
+            )
         return list(self.constraints)
 
     def create_constraint_datas(self) -> list[pin.RigidConstraintData]:

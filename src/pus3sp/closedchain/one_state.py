@@ -310,8 +310,9 @@ class InverseDynamicsSolution:
 
     Attributes:
         u: generalized forces of the unknown coordinates, shape (na,) [N or N m].
-        lam: cut wrenches on link1's body in {world} axes, shape (nc,) [N, N m]; where the motion does not
-            determine a component (``unique`` False) the minimum-norm value.
+        lam: cut wrenches on link1's body in {world} axes, shape (nc,) [N, N m] (a revolute or prismatic
+            cut's: its rows' multipliers, the wrench :func:`~pus3sp.closedchain.cuts.wrench_bases` gives);
+            where the motion does not determine a component (``unique`` False) the minimum-norm value.
         tau_tree: RNEA(q, v, a, f_ext), shape (nv,).
         singular_values: of A = [S^T J^T], descending, shape (min(nv, na + nc),).
         rank: numerical rank of A at ``rcond``.

@@ -7,9 +7,11 @@ generalized force, in v's space, enters the balance as a known force (``tau_know
 * a one-dof tree joint: tau = -k (x - x_ref) - c v - f sign(v) [N m or N], with x the joint value, v its
   rate; at v = 0 exactly the friction force is taken as 0 (static friction is then anything in [-f, f]:
   no motion determines it);
-* a cut joint (an SDF ``ball`` closing a loop): its damping acts on the relative angular velocity of the two
-  bodies, -c (omega1 - omega2) on link1's body and the opposite on link2's: the generalized force
-  -c (J_w1 - J_w2)^T (omega1 - omega2), J_wk the angular Jacobian of side k's body ({world} axes).
+* a cut joint (an SDF ``ball`` closing a loop, or a ``revolute`` one: on the closure omega1 - omega2 is along
+  its axis): its damping acts on the relative angular velocity of the two bodies, -c (omega1 - omega2) on
+  link1's body and the opposite on link2's: the generalized force -c (J_w1 - J_w2)^T (omega1 - omega2), J_wk
+  the angular Jacobian of side k's body ({world} axes). A prismatic cut's elements are not applied (its
+  damper acts on the slide, which this rule does not see).
 
 Elements of multi-dof tree joints, and a cut's spring or friction, are not applied: :func:`passive_elements`
 lists them as such, and the command reports them.
@@ -60,6 +62,9 @@ def passive_elements(chain: ClosedChain) -> PassiveElements:
         if not (d.damping or d.friction or d.spring_stiffness):
             continue
         if d.joint in loops:
+            if chain.loops[loops.index(d.joint)].type == "prismatic":  # a slider's damper acts on its slide
+                not_applied.append(d.joint)
+                continue
             if d.damping:
                 cuts.append((loops.index(d.joint), float(d.damping)))
                 applied.append(d.joint)
