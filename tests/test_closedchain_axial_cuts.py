@@ -209,9 +209,10 @@ def _slider_crank_urdf() -> str:
 
 
 def _virtual_work_torque(theta, w, al):
-    """The crank torque [N m] by virtual work: T = sum_i m_i (a_Gi - g) . dG_i/dtheta + I alpha_i dphi_i/dtheta
-    over the crank, the rod (angle psi, sin psi = -r sin theta / l) and the slider (x_s = r cos theta +
-    l cos psi; it does not turn), with the closed-form velocity coefficients and their derivatives."""
+    """The crank torque [N m], and the sum of its terms' sizes, by virtual work:
+    T = sum_i m_i (a_Gi - g) . dG_i/dtheta + I alpha_i dphi_i/dtheta over the crank, the rod (angle psi,
+    sin psi = -r sin theta / l) and the slider (x_s = r cos theta + l cos psi; it does not turn), with the
+    closed-form velocity coefficients and their derivatives."""
     r, rod = R_CRANK, L_ROD
     s, c = np.sin(theta), np.cos(theta)
     sp = -r * s / rod
@@ -228,18 +229,21 @@ def _virtual_work_torque(theta, w, al):
     ddxs = -r * c - rod * (cp * k**2 + sp * dk)
     d1[2] = np.stack([dxs, 0 * dxs], -1)
     dd1[2] = np.stack([ddxs, 0 * dxs], -1)
-    torque = np.zeros_like(theta)
+    terms = []
     for m, d, dd in zip(M, d1, dd1):
         a = dd * (w**2)[:, None] + d * al[:, None]
-        torque += m * np.einsum("ni,ni->n", a - g, d)
-    torque += IYY * al  # the crank
-    torque += IYY * (k * al + dk * w**2) * k  # the rod; the slider does not turn
-    return torque
+        terms += [m * np.einsum("ni,ni->n", a, d), -m * np.einsum("i,ni->n", g, d)]
+    terms.append(IYY * al)  # the crank
+    terms.append(IYY * (k * al + dk * w**2) * k)  # the rod; the slider does not turn
+    torque = np.sum(terms, axis=0)
+    size = np.sum(np.abs(terms), axis=0)
+    return torque, size
 
 
 def test_a_prismatic_cut_gives_the_slider_crank_the_crank_torque_by_virtual_work():
     """The slider held by a prismatic cut to the ground (5 rows, rank 2 in the plane): the crank torque along
-    a full turn equals the virtual-work formula to 100 cond eps times the largest term; the slider's force
+    a full turn equals the virtual-work formula to (100 cond eps + cond |phi| / r) times the sum of the
+    formula's terms' sizes (round-off, and the closure residual phi the states are completed to); the slider's force
     across the axis in the plane (z) is determined, the moment about the plane's normal too, and they hold
     the slider in balance."""
     # (the cut's force components are named in its axis frame: pus3sp.closedchain.systems.cut_component_names)
@@ -248,9 +252,12 @@ def test_a_prismatic_cut_gives_the_slider_crank_the_crank_torque_by_virtual_work
     f = trajectory_inverse_dynamics(chain, motion(["crank"], T, law))
     assert f.is_valid() and not f.singularities
     theta = THETA0 + f.states.x[:, 0]
-    Tw = _virtual_work_torque(theta, f.states.v[:, 0], f.states.a[:, 0])
+    Tw, size = _virtual_work_torque(theta, f.states.v[:, 0], f.states.a[:, 0])
     assert np.abs(Tw).max() > 0.5
-    bound = 100 * f.cond.max() * EPS * (1.0 + np.abs(Tw).max())
+    # round-off of the solve, and the closure's own residual phi (Newton stops at ~1e-13 m): it moves the
+    # configuration by up to cond |phi| / r (r = 0.1 m, the shortest link) and the torque by size times that
+    closure = f.cond.max() * f.states.closure_residual[:, 0].max() / R_CRANK
+    bound = (100 * f.cond.max() * EPS + closure) * size.max()
     assert np.abs(f.u[:, 0] - Tw).max() <= bound
     # the slider's Newton-Euler equations with the hand formula's acceleration: the cut wrench on it (link1, about
     # its point) plus the rod's through the pin joint plus its weight give m3 a; no moment about the plane's
@@ -366,7 +373,8 @@ def test_a_prismatic_cut_has_its_axis_frame_columns_in_the_table_and_its_diction
 def test_a_weld_to_the_world_holds_a_free_base_with_the_wrench_of_newtons_law():
     """The four-bar's ground link set free (with_free_base) and welded to the URDF's world link by a cut (a
     foot held on the ground): 9 coordinates, 9 rows of rank 8 (the planar loop's redundant row), so the
-    crank alone drives it. Its torque is the fixed four-bar's (100 cond eps of it); the weld's wrench on
+    crank alone drives it. Its torque is the fixed four-bar's (to round-off and the closure residual's effect);
+    the weld's wrench on
     the ground link is what the world must apply to the whole mechanism: force m (a_G - g), moment about
     the origin dh_G + c x m (a_G - g), from Pinocchio's centre of mass and centroidal momentum rate (not
     the engine), to 100 cond eps of the forces times the mechanism's size."""
@@ -394,7 +402,12 @@ def test_a_weld_to_the_world_holds_a_free_base_with_the_wrench_of_newtons_law():
     f = trajectory_inverse_dynamics(free.chain, motion(["crank"], T[::5], law))
     ref_fixed = trajectory_inverse_dynamics(fixed, motion(["crank"], T[::5], law))
     assert f.is_valid() and f.undetermined == ("C.fy",)
-    assert np.abs(f.u[:, 0] - ref_fixed.u[:, 0]).max() <= 100 * f.cond.max() * EPS * np.abs(ref_fixed.u).max()
+    # round-off, and each solve's closure residual phi moving its configuration by cond |phi| / (the crank's length)
+    phi = max(f.states.closure_residual[:, 0].max(), ref_fixed.states.closure_residual[:, 0].max())
+    closure = f.cond.max() * phi / P.crank.length
+    assert (
+        np.abs(f.u[:, 0] - ref_fixed.u[:, 0]).max() <= (100 * f.cond.max() * EPS + closure) * np.abs(ref_fixed.u).max()
+    )
     model = free.chain.model
     data = model.createData()
     mass = sum(model.inertias[j].mass for j in range(1, model.njoints))
