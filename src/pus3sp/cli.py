@@ -74,8 +74,8 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _add_output_formats(p: argparse.ArgumentParser) -> None:
-    """--format (tables), --figure-format and --dpi (figures)."""
+def _add_table_format(p: argparse.ArgumentParser) -> None:
+    """--format (tables)."""
     p.add_argument(
         "--format",
         choices=("csv", "parquet"),
@@ -83,6 +83,11 @@ def _add_output_formats(p: argparse.ArgumentParser) -> None:
         help="format of the tables: csv (text, the default) or parquet (binary columns through pyarrow, "
         "with each column's unit, frame and meaning in the file's metadata; much faster for long runs)",
     )
+
+
+def _add_output_formats(p: argparse.ArgumentParser) -> None:
+    """--format (tables), --figure-format and --dpi (figures)."""
+    _add_table_format(p)
     p.add_argument(
         "--figure-format",
         choices=("png", "svg", "pdf"),
@@ -553,8 +558,10 @@ The motion CSV has t_s [s] and, for each independent joint J (the actuated ones,
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
 singular, loop_residual_m, <loop>_fx_N, _fy_N, _fz_N: the force on link2's body from link1's in
-world axes; empty cells where no number is determined) and DIR/summary.json (singular instants,
-undetermined cut forces, residuals).
+world axes; empty cells where no number is determined; inverse_dynamics.parquet with --format
+parquet), its column dictionary, DIR/summary.json (singular instants, undetermined cut forces,
+residuals, sizing) and three figures, and prints the ranges of the forces, the singular instants
+and the sizing.
 """
 
 
@@ -631,6 +638,7 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         default=[0.0, 0.0, -9.81],
         help="gravity in world axes [m/s^2] (default: 0 0 -9.81)",
     )
+    _add_table_format(p)
     p.set_defaults(func=_handler("pus3sp.commands.closed_chain:run_closed_chain"))
 
 

@@ -71,3 +71,46 @@ def actuator_sizing(forces: Any, tol: Tolerances = DEFAULT_TOLERANCES) -> dict[s
             "well_conditioned": _stats(t, u, power, calm, unit, parallel),
         }
     return out
+
+
+def sizing_cell(entry: dict[str, Any], key: str, unit: str, at: str | None = None, digits: int = 4) -> str:
+    """One printed cell of a sizing table: ``entry[key]`` with ``digits`` significant digits and its unit, and
+    the time ``entry[at]`` it occurs at; ``n/a`` where the entry has no sample or no such value."""
+    if entry.get("samples", 0) == 0 or entry.get(key) is None:
+        return "n/a"
+    text = f"{entry[key]:.{digits}g} {unit}"
+    if at is not None:
+        text += f" @ {entry[at]:.{digits}g} s"
+    return text
+
+
+def _nearest_cell(entry: dict[str, Any], digits: int) -> str:
+    """The time from the peak to the nearest parallel instant, or that the motion has none."""
+    key = "time_to_nearest_parallel_instant_s"
+    if entry.get("samples", 0) and entry.get(key) is None:
+        return "no parallel instant"
+    return sizing_cell(entry, key, "s", digits=digits)
+
+
+def sizing_rows(sizing: dict[str, Any], digits: int = 6) -> list[tuple[str, str, str]]:
+    """The sizing of :func:`actuator_sizing` as printable rows (quantity, all samples with forces,
+    well-conditioned samples), per actuator: peak |u| and its time, RMS, peak power and its time, positive
+    and net work, and the time from the peak to the nearest parallel instant."""
+    rows: list[tuple[str, str, str]] = []
+    for name, entry in sizing.items():
+        if not isinstance(entry, dict) or "all" not in entry:
+            continue
+        every, calm = entry["all"], entry["well_conditioned"]
+        unit = "N" if any(k == "peak_abs_N" for k in (*every, *calm)) else "Nm"
+        shown = "N" if unit == "N" else "N m"
+
+        for label, key, u, at in (
+            (f"peak |tau_{name}|", f"peak_abs_{unit}", shown, "t_peak_s"),
+            (f"RMS tau_{name}", f"rms_{unit}", shown, None),
+            (f"peak power {name}", "peak_power_W", "W", "t_peak_power_s"),
+            (f"positive work {name}", "positive_work_J", "J", None),
+            (f"net work {name}", "net_work_J", "J", None),
+        ):
+            rows.append((label, sizing_cell(every, key, u, at, digits), sizing_cell(calm, key, u, at, digits)))
+        rows.append((f"peak to parallel instant {name}", _nearest_cell(every, digits), _nearest_cell(calm, digits)))
+    return rows

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,9 @@ from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.errors import ModelError, MotionError
 
 CSV, SUMMARY, COLUMNS = "inverse_dynamics.csv", "summary.json", "inverse_dynamics_columns.json"
+PARQUET = "inverse_dynamics.parquet"
+#: The table's file name in each ``--format``.
+TABLES = {"csv": CSV, "parquet": PARQUET}
 
 
 def _parse_gravity(values: list[float]) -> np.ndarray:
@@ -354,8 +358,8 @@ def run_closed_chain(args: argparse.Namespace) -> int:
 
     from pus3sp.closedchain.forces import trajectory_inverse_dynamics
     from pus3sp.closedchain.formats import load_closed_chain
-    from pus3sp.output.atomic import OutputFolder
-    from pus3sp.output.tables import csv_text
+    from pus3sp.output.atomic import OutputFolder, write_files
+    from pus3sp.output.tables import table_bytes
 
     urdf = Path(args.urdf)
     if not urdf.is_file():
@@ -387,7 +391,10 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         q0 = configuration_of(chain, read_joint_values(args.initial))
     from pus3sp.output.chain_figures import CHAIN_FIGURES, chain_figures
 
-    folder = OutputFolder(args.out, (CSV, SUMMARY, COLUMNS, *CHAIN_FIGURES))
+    fmt = getattr(args, "format", "csv")
+    names = (TABLES[fmt], COLUMNS, SUMMARY, *CHAIN_FIGURES)
+    folder = OutputFolder(args.out, (*TABLES.values(), COLUMNS, SUMMARY, *CHAIN_FIGURES))
+    started = time.perf_counter()
     with folder as stage:
         passive = None if getattr(args, "no_passive", False) else passive_elements(chain)
         known = (
@@ -431,23 +438,19 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             "not_applied": [] if passive is None else list(passive.not_applied),
             "off": passive is None,
         }
-        (stage / CSV).write_text(csv_text(cols), encoding="utf-8")
-        (stage / COLUMNS).write_text(json.dumps(column_dictionary(cols), indent=2) + "\n", encoding="utf-8")
-        for name, data in chain_figures(forces).items():
-            (stage / name).write_bytes(data)
-        (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    kinds: dict[str, int] = {}
-    for s in forces.singularities:
-        kinds[s.kind.value] = kinds.get(s.kind.value, 0) + 1
-    actuators = [n for n in forces.unknown if base is None or n not in base.coordinates]
-    print(
-        f"pus3sp closed-chain: {len(forces)} samples, actuators {actuators}"
-        + (", base free" if base is not None else "")
-        + f", singular instants {kinds or 'none'}"
-        + (f", undetermined {[_cut_column(c) for c in forces.undetermined]}" if forces.undetermined else "")
-    )
-    for joints, force in forces.held_free_motions:
-        print(f"  held free motion of {list(joints)} (idle: it needs at most {force:.2e} to hold)")
-    for name in (CSV, COLUMNS, SUMMARY, *CHAIN_FIGURES):
-        print(f"  {Path(args.out) / name}")
+        summary["table_format"] = fmt
+        dictionary = column_dictionary(cols)
+        meta = {n: (e["unit"], e["frame"], e["meaning"]) for n, e in dictionary.items()}
+        write_files(
+            stage,
+            {
+                TABLES[fmt]: table_bytes(cols, fmt, meta),
+                COLUMNS: json.dumps(dictionary, indent=2) + "\n",
+                **chain_figures(forces),
+                SUMMARY: json.dumps(summary, indent=2, allow_nan=False) + "\n",
+            },
+        )
+    from pus3sp.output.chain_report import print_chain_report
+
+    print_chain_report(cols, summary, [Path(args.out) / name for name in names], time.perf_counter() - started)
     return 0

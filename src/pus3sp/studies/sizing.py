@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from pus3sp.closedchain.singular import SingularKind
+from pus3sp.closedchain.sizing import sizing_cell
 from pus3sp.dynamics.kinematics import leg_kinematics, platform_kinematics
 from pus3sp.dynamics.results import ForceTrajectory
 from pus3sp.model.mechanism import Mechanism
@@ -120,15 +121,7 @@ def actuator_sizing(
 
 def sizing_rows(sizing: dict[str, Any]) -> list[tuple[str, str, str]]:
     """The sizing table as printable rows (quantity, all samples, well-conditioned samples)."""
-
-    def fmt(entry: dict[str, Any], key: str, unit: str, at: str | None = None) -> str:
-        if entry.get("samples", 0) == 0 or entry.get(key) is None:
-            return "n/a"
-        text = f"{entry[key]:.4g} {unit}"
-        if at is not None:
-            text += f" @ {entry[at]:.4g} s"
-        return text
-
+    fmt = sizing_cell
     rows = []
     for i in (1, 2, 3):
         a, c = sizing[f"Fd{i}"]["all"], sizing[f"Fd{i}"]["well_conditioned"]

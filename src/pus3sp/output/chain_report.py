@@ -1,0 +1,125 @@
+"""The printed summary of a ``pus3sp closed-chain`` run, laid out as the case study's
+(:mod:`pus3sp.output.report`): the range of every actuator force and cut force over the regular samples, the
+singular instants with their times and kinds, the residuals, the sizing of every actuator
+(:func:`pus3sp.closedchain.sizing.sizing_rows`) and the files written."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pus3sp.closedchain.sizing import sizing_rows
+
+#: Significant digits of the printed numbers.
+DIGITS = 6
+
+
+def force_columns(cols: Mapping[str, np.ndarray], loops: Sequence[str]) -> list[tuple[str, str]]:
+    """(column, unit) of every actuator force (``tau_<J>``; ``base_*`` with a free base) and every cut-force
+    component (``<L>_fx_N`` .. ``<L>_mz_Nm``) of the table, in the table's order."""
+    cut = {f"{loop}_{c}{x}_{u}" for loop in loops for c, u in (("f", "N"), ("m", "Nm")) for x in "xyz"}
+    out = []
+    for name in cols:
+        if name.startswith("tau_passive_"):
+            continue
+        if name.startswith("tau_"):
+            out.append((name, "N m or N"))
+        elif name.startswith("base_") or name in cut:
+            out.append((name, "N" if name.endswith("_N") else "N m"))
+    return out
+
+
+def force_ranges(cols: Mapping[str, np.ndarray], loops: Sequence[str]) -> dict[str, tuple[float, float] | None]:
+    """(min, max) of every force column of :func:`force_columns` over the regular samples (``singular`` empty)
+    that carry a number; ``None`` where none does (a component no motion determines, or no regular sample)."""
+    regular = np.asarray(cols["singular"]) == ""
+    out: dict[str, tuple[float, float] | None] = {}
+    for name, _unit in force_columns(cols, loops):
+        v = np.asarray(cols[name], dtype=float)[regular]
+        v = v[np.isfinite(v)]
+        out[name] = (float(v.min()), float(v.max())) if v.size else None
+    return out
+
+
+def _unit_of(name: str, unit: str, sizing: Mapping[str, Any]) -> str:
+    """The unit of a ``tau_<J>`` column, N m or N, as the sizing tells (a prismatic joint carries a force)."""
+    entry = sizing.get(name[4:]) if name.startswith("tau_") else None
+    if isinstance(entry, dict):
+        keys = {*entry.get("all", {}), *entry.get("well_conditioned", {})}
+        return "N" if "peak_abs_N" in keys else "N m" if "peak_abs_Nm" in keys else unit
+    return unit
+
+
+def chain_report(
+    cols: Mapping[str, np.ndarray], summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
+) -> str:
+    """The report's text (what :func:`print_chain_report` prints)."""
+    t = np.asarray(cols["t_s"])
+    loops = [lp["name"] for lp in summary["loops"]]
+    sizing = summary.get("sizing", {})
+    actuators = [n[4:] for n, _ in force_columns(cols, loops) if n.startswith("tau_")]
+    lines = [
+        f"pus3sp closed-chain: {t.size} samples, t = {t[0]:g}..{t[-1]:g} s, actuators {actuators}, "
+        f"{summary['base']} base (computed in {elapsed_s:.1f} s)",
+        "",
+    ]
+    regular = int(np.count_nonzero(np.asarray(cols["singular"]) == ""))
+    lines.append(f"{'quantity':<28} {'unit':<5} {'min':>14} {'max':>14}")
+    for (name, unit), (_, span) in zip(force_columns(cols, loops), force_ranges(cols, loops).items()):
+        shown = _unit_of(name, unit, sizing)
+        if span is None:
+            if not regular:
+                lines.append(f"{name:<28} {shown:<5} {'no regular sample':>29}")
+                continue
+            lines.append(f"{name:<28} {shown:<5} {'undetermined':>14} {'undetermined':>14}")
+        else:
+            lines.append(f"{name:<28} {shown:<5} {span[0]:>14.{DIGITS}g} {span[1]:>14.{DIGITS}g}")
+    lines.append(
+        f"(ranges over the {regular} regular samples of {t.size}, those the singular column leaves empty; cut "
+        "forces on link2's body from link1's, world axes; 'undetermined': no motion determines the component)"
+    )
+    lines.append("")
+    lines.append("singular instants:" + ("" if summary["singularities"] else " none"))
+    for s in summary["singularities"]:
+        band = f" (flagged band {s['band_s'][0]:.6g}-{s['band_s'][1]:.6g} s)" if "band_s" in s else ""
+        lines.append(f"  t = {s['t_s']:.9f} s  {s['kind']}{band}")
+    if summary.get("unbalanced_samples"):
+        lines.append(f"  {summary['unbalanced_samples']} samples unbalanced (the actuators cannot balance them)")
+    lines.append("")
+    res = summary["max_residuals"]
+    dynamics = "n/a" if res["dynamics"] is None else f"{res['dynamics']:.2e}"
+    lines.append(
+        f"max residuals: dynamics {dynamics} (N m or N), loop {res['loop_position']:.2e} m; "
+        f"valid: {'yes' if summary['valid'] else 'no'}"
+    )
+    for key, what in (
+        ("undetermined_cut_forces", "undetermined cut forces"),
+        ("undetermined_joint_wrench_components", "undetermined joint wrench components"),
+    ):
+        if summary.get(key):
+            lines.append(f"{what}: {', '.join(summary[key])}")
+    for free in summary.get("free_motions", []):
+        lines.append(
+            f"held free motion of {free['joints']} (idle: it needs at most {free['max_holding_force']:.2e} to hold)"
+        )
+    rows = sizing_rows(sizing, DIGITS)
+    if rows:
+        lines.append(
+            "actuator sizing (all samples with forces | well-conditioned samples, cond < "
+            f"{sizing['well_conditioned_cond_threshold']:g}):"
+        )
+        lines.extend(f"  {name:<36} {every:>28} {calm:>28}" for name, every, calm in rows)
+    lines.append("")
+    lines.append("files:")
+    lines.extend(f"  {p}" for p in files)
+    return "\n".join(lines) + "\n"
+
+
+def print_chain_report(
+    cols: Mapping[str, np.ndarray], summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
+) -> None:
+    """Print the run's summary (module docstring) to standard output."""
+    print(chain_report(cols, summary, files, elapsed_s), end="")
