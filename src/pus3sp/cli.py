@@ -257,7 +257,9 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         help="show the case-study motion in meshcat (browser) or export it to HTML",
         description="Animate the case study in meshcat: both configurations, force arrows, cut joints, "
         "an on-screen legend and time. Without --html: serve on 127.0.0.1 until Ctrl-C (the viewer has "
-        "no authentication: another host needs --allow-remote). With --html: write an offline page.",
+        "no authentication: another host needs --allow-remote). With --html: write an offline page. "
+        "With --model FILE (or --urdf FILE) and --motion FILE: any closed chain instead (docs/closedchain.md), "
+        "a model without <visual> drawn as a skeleton.",
     )
     p.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained HTML page and exit")
     p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration (default: the paper's values)")

@@ -8,7 +8,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from pus3sp.commands.common import run_config
 
@@ -76,6 +76,23 @@ def engine_from_args(args: argparse.Namespace) -> Iterator[Engine]:
         yield engine
 
 
+def best_design_line(summary: dict[str, Any]) -> str:
+    """The printed best design of a sweep's ``summary.json``: the singularity-free design of lowest peak
+    |Fd|, or that no design is free of parallel singularities (the lowest peak of a design that crosses one
+    is made next to a pole and sizes nothing; ``best`` in summary.json keeps it)."""
+    free = summary["best_singularity_free"]["peak_Fd_N"]
+    if free is None:
+        crossing = summary["best"]["peak_Fd_N"]
+        return "no design is free of parallel singularities along the motion" + (
+            "" if crossing is None else f" (the lowest peak |Fd| of one that crosses them: design {crossing['design']})"
+        )
+    params = ", ".join(f"{k} = {v:.6g}" for k, v in free["parameters"].items())
+    return (
+        f"best singularity-free design: {free['design']} ({params}), peak |Fd| {free['value']:.4f} N "
+        f"over the well-conditioned samples"
+    )
+
+
 def run_sweep_command(args: argparse.Namespace) -> int:
     from pus3sp.output.sweep_dataset import check_folder, run_sweep
     from pus3sp.studies.sweep import SweepSpec, parse_axis
@@ -103,10 +120,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         f"  feasible {s['feasible']}, infeasible {s['infeasible']}, "
         f"free of parallel singularities {s['singularity_free']}"
     )
-    best = s["best"]["peak_Fd_N"]
-    if best is not None:
-        params = ", ".join(f"{k} = {v:.6g}" for k, v in best["parameters"].items())
-        print(f"  lowest peak |Fd| {best['value']:.4f} N at design {best['design']} ({params})")
+    print(f"  {best_design_line(s)}")
     print(f"  {out / 'sweep.parquet'}  (one row per design)")
     for f in outcome.files:
         print(f"  {f}")

@@ -70,18 +70,32 @@ def pareto_front(peak: np.ndarray, margin: np.ndarray) -> np.ndarray:
     return np.array(front[::-1], dtype=int)
 
 
-def render_sweep_figures(
+def axis_label(name: str) -> str:
+    """The label of a swept parameter's axis: its name and its SI unit, e.g. ``l1 [m]``."""
+    from pus3sp.studies.sweep import parameter_unit
+
+    return f"{name} [{parameter_unit(name)}]"
+
+
+def sweep_figures(
     table: pa.Table, names: Sequence[str], axes: tuple[str, str] | None = None, *, grid: bool = True
-) -> dict[str, bytes]:
+) -> dict[str, Figure]:
     """The three sweep figures by file name; ``table`` has the parameters, ``feasible``, ``peak_Fd_N``,
     ``n_parallel`` and ``min_dist_parallel_s``. ``axes``: the two parameters drawn (default the first two)."""
     names = list(names)
     x_name, y_name = axes if axes is not None else (names[0], names[1] if len(names) > 1 else None)
     return {
-        SWEEP_FIGURES[0]: _png(_peak_figure(table, x_name, y_name, grid, len(names))),
-        SWEEP_FIGURES[1]: _png(_region_figure(table, x_name, y_name)),
-        SWEEP_FIGURES[2]: _png(_pareto_figure(table)),
+        SWEEP_FIGURES[0]: _peak_figure(table, x_name, y_name, grid, len(names)),
+        SWEEP_FIGURES[1]: _region_figure(table, x_name, y_name),
+        SWEEP_FIGURES[2]: _pareto_figure(table),
     }
+
+
+def render_sweep_figures(
+    table: pa.Table, names: Sequence[str], axes: tuple[str, str] | None = None, *, grid: bool = True
+) -> dict[str, bytes]:
+    """:func:`sweep_figures` as PNG bytes."""
+    return {name: _png(fig) for name, fig in sweep_figures(table, names, axes, grid=grid).items()}
 
 
 def _peak_figure(table: pa.Table, x_name: str, y_name: str | None, grid: bool, n_params: int) -> Figure:
@@ -98,7 +112,7 @@ def _peak_figure(table: pa.Table, x_name: str, y_name: str | None, grid: bool, n
             idx, note = _subset(x.size)
             ax.scatter(x[idx], peak[idx], s=4, rasterized=True)
             how += note
-        ax.set_xlabel(x_name)
+        ax.set_xlabel(axis_label(x_name))
         ax.set_ylabel("peak |Fd| over the well-conditioned samples [N]")
     else:
         y = _col(table, y_name)
@@ -115,8 +129,8 @@ def _peak_figure(table: pa.Table, x_name: str, y_name: str | None, grid: bool, n
             mesh = ax.scatter(x[idx], y[idx], c=peak[idx], s=8, cmap="viridis", rasterized=True)
             how += note
         fig.colorbar(mesh, ax=ax, label="peak |Fd| [N]")
-        ax.set_xlabel(x_name)
-        ax.set_ylabel(y_name)
+        ax.set_xlabel(axis_label(x_name))
+        ax.set_ylabel(axis_label(y_name))
     ax.set_title("Peak driving force (well-conditioned samples)" + (f"\n{how}" if how else ""), fontsize=10)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
@@ -141,9 +155,9 @@ def _region_figure(table: pa.Table, x_name: str, y_name: str | None) -> Figure:
         ax.scatter(
             x[idx][m], y[idx][m], s=14, c=colour, marker=marker, label=f"{label} ({int(mask.sum())})", rasterized=True
         )
-    ax.set_xlabel(x_name)
+    ax.set_xlabel(axis_label(x_name))
     if y_name:
-        ax.set_ylabel(y_name)
+        ax.set_ylabel(axis_label(y_name))
     else:
         ax.set_yticks([])
     ax.set_title("Singularity-free region" + note, fontsize=10)

@@ -30,7 +30,7 @@ from pus3sp.closedchain.singular import SingularKind
 from pus3sp.dynamics.batched import inverse_dynamics
 from pus3sp.errors import InputError, Pus3spError
 from pus3sp.motion.laws import CaseStudyLaw, MotionLaw
-from pus3sp.params import CaseStudy, MechanismParams, RunConfig
+from pus3sp.params import LIMITS, CaseStudy, MechanismParams, RunConfig
 from pus3sp.studies.cluster import Engine
 from pus3sp.studies.long_run import cached_mechanism
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -57,6 +57,17 @@ def sweepable_parameters() -> dict[str, tuple[str, str]]:
                 out.setdefault(f.name, (section, f.name))
                 out[f"{section}.{f.name}"] = (section, f.name)
     return out
+
+
+#: The unit of every float field of :class:`~pus3sp.params.CaseStudy` (the mechanism's are in
+#: :data:`pus3sp.params.LIMITS`).
+CASE_STUDY_UNITS = {"A1": "rad", "A2": "rad", "A3": "rad", "t_switch": "s", "t_end": "s", "depth": "m", "dt": "s"}
+
+
+def parameter_unit(name: str) -> str:
+    """The SI unit of a sweepable parameter (``"m"``, ``"kg"``, ``"rad"``, ...)."""
+    section, name = resolve_parameter(name)
+    return LIMITS[name][1] if section == "mechanism" else CASE_STUDY_UNITS[name]
 
 
 def _valid_names() -> str:

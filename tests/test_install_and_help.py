@@ -1,0 +1,36 @@
+"""What a new user reads first: the install extras and the commands' help."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from pus3sp.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+def test_mujoco_installs_with_an_extra_of_its_own_as_the_readme_says():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    extra = project["optional-dependencies"]["mujoco"]
+    assert [re.split(r"[<>=!~; ]", r, maxsplit=1)[0] for r in extra] == ["mujoco"]
+    assert not any(r.startswith("mujoco") for r in project["dependencies"])  # not needed to write MJCF
+    assert 'pip install "pus3sp[mujoco]"' in (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_view_help_says_it_animates_any_chain_given_by_model_or_urdf(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["view", "--help"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    description = text.split("options:", 1)[0]
+    assert all(option in description for option in ("--model", "--urdf", "--motion"))
+    assert "--model FILE, --urdf FILE" in text
