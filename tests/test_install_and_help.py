@@ -34,3 +34,23 @@ def test_view_help_says_it_animates_any_chain_given_by_model_or_urdf(capsys):
     description = text.split("options:", 1)[0]
     assert all(option in description for option in ("--model", "--urdf", "--motion"))
     assert "--model FILE, --urdf FILE" in text
+
+
+def test_the_readme_introduces_platform_motion_with_every_field_in_order():
+    """Where the README first names PlatformMotion it spells out its constructor, field by field."""
+    import dataclasses
+
+    import pus3sp
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    first = text.index("PlatformMotion")
+    signature = re.search(r"`PlatformMotion\(([^)]*)\)`", text)
+    assert signature is not None and signature.start() - first < 400  # in the paragraph that introduces it
+    fields = [f.name for f in dataclasses.fields(pus3sp.PlatformMotion)]
+    assert [s.strip() for s in signature.group(1).split(",")] == fields
+
+
+def test_the_readmes_function_law_example_defines_the_function_it_wraps():
+    block = re.search(r"```python\n(.*?pus3sp\.FunctionLaw\((\w+).*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert block is not None
+    assert re.search(rf"^def {block.group(2)}\(t\)", block.group(1), re.M)
