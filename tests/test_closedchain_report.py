@@ -154,3 +154,37 @@ def test_parquet_reads_back_the_csvs_numbers_and_column_dictionary(csv_run, parq
     }
     summary = json.loads((parquet_run[0] / "summary.json").read_text(encoding="utf-8"))
     assert summary["table_format"] == "parquet"
+
+
+def _summary(sizing: dict) -> dict:
+    return {
+        "loops": [{"name": "C"}],
+        "base": "free",
+        "singularities": [],
+        "unbalanced_samples": 0,
+        "max_residuals": {"dynamics": 1e-15, "loop_position": 1e-14},
+        "valid": True,
+        "sizing": {"well_conditioned_cond_threshold": 300.0, "note": "", **sizing},
+    }
+
+
+def test_a_free_bases_wrench_is_ranged_but_only_the_actuators_are_sized():
+    from pus3sp.output.chain_report import chain_report
+
+    entry = {"samples": 2, "peak_abs_N": 2.0, "t_peak_s": 1.0, "rms_N": 1.5, "peak_power_W": 0.5}
+    entry |= {"t_peak_power_s": 1.0, "positive_work_J": 0.25, "net_work_J": 0.25}
+    entry |= {"time_to_nearest_parallel_instant_s": None}
+    sizing = {"slider": {"all": entry, "well_conditioned": entry}, "root_x": {"all": entry, "well_conditioned": entry}}
+    cols = {
+        "t_s": np.array([0.0, 1.0]),
+        "tau_slider": np.array([-1.0, 2.0]),
+        "base_fx_N": np.array([3.0, 4.0]),
+        "singular": np.array(["", ""]),
+        "C_fx_N": np.array([np.nan, np.nan]),
+    }
+    text = chain_report(cols, _summary(sizing), [], 0.0)
+    assert _printed_line(text, "tau_slider") == ["N", "-1", "2"]  # a prismatic actuator's force in N
+    assert _printed_line(text, "base_fx_N") == ["N", "3", "4"]
+    assert _printed_line(text, "C_fx_N") == ["N", "undetermined", "undetermined"]
+    assert "peak |tau_slider|" in text and "root_x" not in text
+    assert _printed_line(text, "peak to parallel instant slider")[:3] == ["no", "parallel", "instant"]

@@ -105,7 +105,8 @@ def chain_report(
         lines.append(
             f"held free motion of {free['joints']} (idle: it needs at most {free['max_holding_force']:.2e} to hold)"
         )
-    rows = sizing_rows(sizing, DIGITS)
+    # the actuators' sizing (with a free base, the base's coordinates are in the ranges above, not sized)
+    rows = sizing_rows({k: v for k, v in sizing.items() if k in actuators}, DIGITS)
     if rows:
         lines.append(
             "actuator sizing (all samples with forces | well-conditioned samples, cond < "
