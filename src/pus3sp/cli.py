@@ -74,8 +74,8 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _add_output_formats(p: argparse.ArgumentParser) -> None:
-    """--format (tables), --figure-format and --dpi (figures)."""
+def _add_table_format(p: argparse.ArgumentParser) -> None:
+    """--format (tables)."""
     p.add_argument(
         "--format",
         choices=("csv", "parquet"),
@@ -83,6 +83,11 @@ def _add_output_formats(p: argparse.ArgumentParser) -> None:
         help="format of the tables: csv (text, the default) or parquet (binary columns through pyarrow, "
         "with each column's unit, frame and meaning in the file's metadata; much faster for long runs)",
     )
+
+
+def _add_output_formats(p: argparse.ArgumentParser) -> None:
+    """--format (tables), --figure-format and --dpi (figures)."""
+    _add_table_format(p)
     p.add_argument(
         "--figure-format",
         choices=("png", "svg", "pdf"),
@@ -260,7 +265,9 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         help="show the case-study motion in meshcat (browser) or export it to HTML",
         description="Animate the case study in meshcat: both configurations, force arrows, cut joints, "
         "an on-screen legend and time. Without --html: serve on 127.0.0.1 until Ctrl-C (the viewer has "
-        "no authentication: another host needs --allow-remote). With --html: write an offline page.",
+        "no authentication: another host needs --allow-remote). With --html: write an offline page. "
+        "With --model FILE (or --urdf FILE) and --motion FILE: any closed chain instead (docs/closedchain.md), "
+        "a model without <visual> drawn as a skeleton.",
     )
     p.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained HTML page and exit")
     p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration (default: the paper's values)")
@@ -565,8 +572,10 @@ The motion CSV has t_s [s] and, for each independent joint J (the actuated ones,
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
 singular, loop_residual_m, <loop>_fx_N, _fy_N, _fz_N: the force on link2's body from link1's in
-world axes; empty cells where no number is determined) and DIR/summary.json (singular instants,
-undetermined cut forces, residuals).
+world axes; empty cells where no number is determined; inverse_dynamics.parquet with --format
+parquet), its column dictionary, DIR/summary.json (singular instants, undetermined cut forces,
+residuals, sizing) and three figures, and prints the ranges of the forces, the singular instants
+and the sizing.
 """
 
 
@@ -643,6 +652,7 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         default=[0.0, 0.0, -9.81],
         help="gravity in world axes [m/s^2] (default: 0 0 -9.81)",
     )
+    _add_table_format(p)
     p.set_defaults(func=_handler("pus3sp.commands.closed_chain:run_closed_chain"))
 
 
