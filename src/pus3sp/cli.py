@@ -312,13 +312,24 @@ start state (13 entries each).
 
 Impacts at the stops (relock at d0, the end stop) are rigid and perfectly plastic: the slide's
 velocity jumps to zero with the momentum-consistent impulse; the kinetic energy lost is reported.
+
+--replay DIR (any closed chain, docs/closedchain.md section 3b): DIR is a pus3sp closed-chain
+output folder; its chain (the model, loads, options its summary.json records) is driven from the
+first sample's state by the computed actuator forces (or --torques FILE: a CSV with t_s and the
+same tau_<joint> columns), interpolated piecewise cubic between samples, with the loads and the
+passive forces; RK4 (one step per sample interval, or steps of at most --dt), the loop drift
+projected away after each step. Writes simulation.csv (t_s, q_<joint> of every tree joint at the
+motion's sample times, deviation_<J> and bound_<J> of the independent joints, loop_residual_m),
+simulation_columns.json, summary.json (the largest deviation from the prescribed motion, where it
+is, and the bound the force interpolation and the integration allow) and tracking.png. The run's
+own forces leaving that bound is exit 1 (the files are written).
 """
 
 
 def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate",
-        help="forward simulation with the force-triggered slide",
+        help="forward simulation with the force-triggered slide, or of any closed chain's run (--replay)",
         description=SIMULATE_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -328,7 +339,10 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--t0", type=_finite_float, default=None, help="start time [s] (replay: 1.9; shock: 0)")
     p.add_argument("--t1", type=_finite_float, default=None, help="end time [s] (replay: 2.5; shock: 0.6)")
     p.add_argument(
-        "--dt", type=_positive_float, default=1e-3, help="rk4 step / largest adaptive step [s] (default: %(default)s)"
+        "--dt",
+        type=_positive_float,
+        default=None,
+        help="rk4 step / largest adaptive step [s] (default: 1e-3; with --replay: one step per sample interval)",
     )
     p.add_argument(
         "--integrator",
@@ -340,6 +354,20 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--loads", type=Path, default=None, help="replay: CSV load profile to apply instead")
     p.add_argument("--start-state", type=Path, default=None, help="replay: JSON start state {q, v}")
+    p.add_argument(
+        "--replay",
+        type=Path,
+        metavar="DIR",
+        default=None,
+        help="any closed chain: replay the pus3sp closed-chain run in DIR (its forces drive its chain; see above)",
+    )
+    p.add_argument(
+        "--torques",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="with --replay: a CSV of your own actuator forces (t_s and the run's tau_<joint> columns) instead",
+    )
     _add_output_formats(p)
     p.set_defaults(func=_handler("pus3sp.commands.simulate:run_simulate"))
 

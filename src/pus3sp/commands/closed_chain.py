@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -348,14 +349,28 @@ def _joint_list(chain, text: str, option: str, source: Path) -> tuple[str, ...]:
     return names
 
 
-def run_closed_chain(args: argparse.Namespace) -> int:
-    """Run ``pus3sp closed-chain`` (errors are raised; the CLI maps them to exit codes)."""
+@dataclass(frozen=True)
+class RunSetup:
+    """What a ``closed-chain`` run is made of, read from its options: the chain (gravity set, a free base
+    added), the unknown joints (the actuators, and with a free base its six coordinates), the independent
+    joints, the motion, the free base (or None) and the first sample's start configuration (or None)."""
+
+    chain: Any
+    actuated: tuple[str, ...]
+    independent: tuple[str, ...]
+    motion: Any
+    base: Any
+    q0: np.ndarray | None
+    gravity: np.ndarray
+
+
+def setup_run(args: argparse.Namespace) -> RunSetup:
+    """Load the model and the motion as ``pus3sp closed-chain`` does from its options (``urdf``, ``loops``,
+    ``gravity``, ``actuated``, ``independent``, ``base``, ``motion``, ``static``, ``initial``); the one path
+    of the command and of ``simulate --replay``."""
     import pinocchio as pin
 
-    from pus3sp.closedchain.forces import trajectory_inverse_dynamics
     from pus3sp.closedchain.formats import load_closed_chain
-    from pus3sp.output.atomic import OutputFolder
-    from pus3sp.output.tables import csv_text
 
     urdf = Path(args.urdf)
     if not urdf.is_file():
@@ -385,6 +400,46 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         from pus3sp.closedchain.states import configuration_of
 
         q0 = configuration_of(chain, read_joint_values(args.initial))
+    return RunSetup(chain, tuple(actuated), tuple(independent), motion, base, q0, gravity)
+
+
+def _file_record(path: Any) -> dict[str, str] | None:
+    """A file the run read: its absolute path and SHA-256 (so that a replay can tell it has changed)."""
+    if path is None:
+        return None
+    import hashlib
+
+    p = Path(path).resolve()
+    return {"path": str(p), "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+
+
+def run_inputs(args: argparse.Namespace) -> dict[str, Any]:
+    """summary.json ``inputs``: everything ``pus3sp simulate --replay`` needs to rebuild the run (the files
+    with their absolute paths and SHA-256, and every option that changes the numbers)."""
+    return {
+        "model": _file_record(args.urdf),
+        "motion": _file_record(args.motion),
+        "loads": _file_record(getattr(args, "loads", None)),
+        "loops": _file_record(getattr(args, "loops", None)),
+        "initial": _file_record(getattr(args, "initial", None)),
+        "base": getattr(args, "base", "fixed"),
+        "actuated": args.actuated,
+        "independent": args.independent,
+        "static": bool(getattr(args, "static", False)),
+        "no_passive": bool(getattr(args, "no_passive", False)),
+        "gravity_m_s2": [float(x) for x in args.gravity],
+    }
+
+
+def run_closed_chain(args: argparse.Namespace) -> int:
+    """Run ``pus3sp closed-chain`` (errors are raised; the CLI maps them to exit codes)."""
+    from pus3sp.closedchain.forces import trajectory_inverse_dynamics
+    from pus3sp.output.atomic import OutputFolder
+    from pus3sp.output.tables import csv_text
+
+    setup = setup_run(args)
+    chain, actuated, motion, base = setup.chain, setup.actuated, setup.motion, setup.base
+    q0, gravity, urdf = setup.q0, setup.gravity, Path(args.urdf)
     from pus3sp.output.chain_figures import CHAIN_FIGURES, chain_figures
 
     folder = OutputFolder(args.out, (CSV, SUMMARY, COLUMNS, *CHAIN_FIGURES))
@@ -426,6 +481,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
             }
             for ld in link_loads
         ]
+        summary["inputs"] = run_inputs(args)
         summary["passive"] = {
             "applied": [] if passive is None else list(passive.applied),
             "not_applied": [] if passive is None else list(passive.not_applied),

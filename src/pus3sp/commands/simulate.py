@@ -202,6 +202,14 @@ KNOWN_NAMES = (
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Run the subcommand; errors are raised (a failed simulation is a SimulationError, exit 1)."""
+    if getattr(args, "replay", None) is not None:
+        from pus3sp.commands.replay import run_replay
+
+        return run_replay(args)
+    if getattr(args, "torques", None) is not None:
+        raise InputError("--torques drives a closed chain's replay: give --replay DIR with it")
+    if getattr(args, "dt", None) is None:
+        args.dt = 1e-3
     start = time.perf_counter()
     for name in ("t0", "t1", "dt"):
         _check_option(name, getattr(args, name))
