@@ -107,7 +107,7 @@ def test_replay_follows_the_prescribed_crank_within_its_bound(replay):
     assert summary["deviation"]["joint"] == "crank"
     assert summary["deviation"]["max"] == pytest.approx(np.max(dev), rel=1e-5, abs=1e-15)
     parts = summary["deviation"]["from"]
-    assert parts["force_interpolation"] + parts["integration"] == pytest.approx(
+    assert parts["force_interpolation"] + parts["integration"] + parts["roundoff"] == pytest.approx(
         summary["deviation"]["bound_there"], rel=1e-4
     )
 

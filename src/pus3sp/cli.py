@@ -582,7 +582,8 @@ The motion CSV has t_s [s] and, for each independent joint J (the actuated ones,
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,
 singular, loop_residual_m, <loop>_fx_N, _fy_N, _fz_N: the force on link2's body from link1's in
 world axes; empty cells where no number is determined) and DIR/summary.json (singular instants,
-undetermined cut forces, residuals).
+undetermined cut forces, residuals, and the inputs: `pus3sp simulate --replay DIR` drives the chain
+with the computed forces and reports how closely it follows the motion).
 """
 
 

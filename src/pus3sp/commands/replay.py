@@ -34,7 +34,8 @@ DERIVATION = (
     "of the independent coordinates' dynamics linearised along the prescribed motion (central differences of the "
     "constrained forward dynamics on the loops' manifold), B = d a_I / d u; with |e_j| <= E_j (the interpolation "
     "bound) |dq_I,i(t)| <= int_0^t sum_j |[Phi(t, s) B(s)]_ij| E_j(s) ds (trapezoidal rule on the samples); plus "
-    "Richardson's estimate of RK4's error (a run with twice the step: |q_h - q_2h| / 15)"
+    "Richardson's estimate of RK4's error (a run with twice the step: |q_h - q_2h| / 15), plus round-off: per step "
+    "the closure's tolerance 1e-13 and 64 eps of the coordinate's largest value (at least 1)"
 )
 OTHER_OPTIONS = ("config", "loads", "start_state", "t0", "t1")
 
@@ -276,6 +277,7 @@ def run_replay(args: argparse.Namespace) -> int:
         chain_drive,
         deviation_bound,
         integration_estimate,
+        roundoff_floor,
         simulate_chain,
         step_counts,
     )
@@ -341,7 +343,8 @@ def run_replay(args: argparse.Namespace) -> int:
     est = integration_estimate(coarse_dev)
     integ = np.column_stack([np.interp(t, coarse_t, est[:, i]) for i in range(ind.size)])
     interp = deviation_bound(drive, forces, t, q_ref, v_ref, ind)
-    bound = interp + integ
+    floor = roundoff_floor(sim.steps, x_ref[:, ind])
+    bound = interp + integ + floor
     x_sim = x_ref + dev  # one-dof joints (continuous ones unwrapped as in the table); balls and free bodies below
     for j in range(1, model.njoints):
         if model.nvs[j] != 1:
@@ -359,6 +362,7 @@ def run_replay(args: argparse.Namespace) -> int:
     absdev = np.abs(dev_ind)
     k, i = (int(x) for x in np.unravel_index(int(np.argmax(absdev)), absdev.shape))
     within = bool(np.all(absdev <= bound))
+    kw, iw = (int(x) for x in np.unravel_index(int(np.argmax(absdev - bound)), absdev.shape))  # nearest the bound
     E = forces.error_bound()
 
     def r(x: float) -> float:
@@ -391,7 +395,13 @@ def run_replay(args: argparse.Namespace) -> int:
             "joint": names[i],
             "t_s": r(t[k]),
             "bound_there": r(bound[k, i]),
-            "from": {"force_interpolation": r(interp[k, i]), "integration": r(integ[k, i])},
+            "from": {"force_interpolation": r(interp[k, i]), "integration": r(integ[k, i]), "roundoff": r(floor[i])},
+            "nearest_its_bound": {
+                "joint": names[iw],
+                "t_s": r(t[kw]),
+                "deviation": r(absdev[kw, iw]),
+                "bound": r(bound[kw, iw]),
+            },
             "largest_bound": r(np.max(bound)),
             "max_all_tree_coordinates": r(np.max(np.abs(dev))),
             "per_joint": {
@@ -426,12 +436,12 @@ def run_replay(args: argparse.Namespace) -> int:
     print(
         f"pus3sp simulate --replay: {sim.steps} RK4 steps; largest deviation {absdev[k, i]:.3e} (rad or m) of "
         f"{names[i]} at t = {t[k]:.6g} s, bound there {bound[k, i]:.3e} (force interpolation {interp[k, i]:.3e}, "
-        f"integration {integ[k, i]:.3e}); largest loop gap {np.max(sim.loop_residual):.2e} m"
+        f"integration {integ[k, i]:.3e}, round-off {floor[i]:.1e}); largest loop gap {np.max(sim.loop_residual):.2e} m"
     )
     print(f"wrote 4 files to {args.out} in {time.perf_counter() - start:.1f} s")
     if not within and args.torques is None:
         raise SimulationError(
-            f"the run's own forces drive {names[i]} {absdev[k, i]:.3e} away from the motion at t = {t[k]:.6g} s, "
-            f"beyond the bound {bound[k, i]:.3e} the force interpolation and the integration allow"
+            f"the run's own forces drive {names[iw]} {absdev[kw, iw]:.3e} away from the motion at t = {t[kw]:.6g} s, "
+            f"beyond the bound {bound[kw, iw]:.3e} the force interpolation, the integration and round-off allow"
         )
     return 0

@@ -382,6 +382,13 @@ def integration_estimate(difference: np.ndarray) -> np.ndarray:
     return np.abs(np.asarray(difference, dtype=float)) / 15.0
 
 
+def roundoff_floor(steps: int, x: np.ndarray) -> np.ndarray:
+    """What round-off may leave in coordinates x (N, m) [rad or m] after ``steps`` steps: per step the closure's
+    tolerance and 64 eps of the coordinate's largest value (at least 1), (m,)."""
+    scale = np.maximum(1.0, np.max(np.abs(np.asarray(x, dtype=float)), axis=0))
+    return steps * (PROJECTION_TOL_M + 64.0 * np.finfo(float).eps * scale)
+
+
 def step_counts(t: np.ndarray, dt: float | None) -> np.ndarray:
     """RK4 steps per sample interval: one (dt None) or the fewest of at most dt each."""
     gaps = np.diff(t)
@@ -401,6 +408,7 @@ __all__ = [
     "input_matrix",
     "integration_estimate",
     "project",
+    "roundoff_floor",
     "simulate_chain",
     "step_counts",
 ]
