@@ -227,3 +227,31 @@ def test_forward_dynamics_under_the_computed_torques_gives_the_prescribed_accele
     assert drive.rows == 2  # the planar loop's normal row carries no equation
     a = accelerations(drive, st.q, st.v, st.t, forces.u)
     assert np.max(np.abs(a - st.a)) < 1e-9 * np.max(np.abs(st.a))
+
+
+def test_replay_applies_the_run_s_loads_and_passive_forces(tmp_path):
+    """A damped four-bar (0.3 N m s/rad at the rocker) with 20 N down on the coupler's far end, 0.3 s: the replay
+    rebuilds both from the run's inputs and follows the crank within its bound. They matter: without them the
+    crank torque differs by more than 10 % of its peak (measured 37 %; the x1.1 test shows what that does)."""
+    text = fourbar_urdf(P)
+    i = text.index('<joint name="rocker"')
+    j = text.index("</joint>", i)
+    urdf = tmp_path / "damped.urdf"
+    urdf.write_text(text[:j] + '<dynamics damping="0.3" friction="0.0"/>' + text[j:], encoding="utf-8")
+    loads = tmp_path / "loads.toml"
+    loads.write_text(f'[[load]]\nlink = "coupler_link"\npoint = [{P.coupler.length}, 0, 0]\nforce = [0, 0, -20]\n')
+    t = np.linspace(0.0, 0.3, 31)
+    q, v, a = _law(t)
+    motion = _write_csv(tmp_path / "crank.csv", {"t_s": t, "q_crank": q, "v_crank": v, "a_crank": a})
+    base = ["closed-chain", "--model", str(urdf), "--motion", str(motion)]
+    assert main([*base, "--loads", str(loads), "--out", str(tmp_path / "run")]) == 0
+    assert main([*base, "--no-passive", "--out", str(tmp_path / "bare")]) == 0
+    tau = _read_csv(tmp_path / "run" / "inverse_dynamics.csv")["tau_crank"]
+    bare = _read_csv(tmp_path / "bare" / "inverse_dynamics.csv")["tau_crank"]
+    assert np.max(np.abs(tau - bare)) > 0.1 * np.max(np.abs(tau))
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["passive"]["applied"] == ["rocker"]
+    out = tmp_path / "replay"
+    assert main(["simulate", "--replay", str(tmp_path / "run"), "--out", str(out)]) == 0
+    sim = _read_csv(out / "simulation.csv")
+    dev = np.abs(sim["q_crank"] - _law(sim["t_s"])[0])
+    assert np.all(dev <= sim["bound_crank"]) and np.max(sim["bound_crank"]) < 1e-3
