@@ -16,7 +16,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
-from meshcat.path import Path as MPath
 
 from pus3sp import cli
 from pus3sp.dynamics.engines import inverse_dynamics as engine_inverse_dynamics
@@ -30,25 +29,23 @@ from pus3sp.params import MechanismParams, RunConfig
 from pus3sp.tolerances import DEFAULT_TOLERANCES
 from pus3sp.viewer.html_export import recording_visualizer, write_html
 from pus3sp.viewer.overlay import OVERLAY_NODE
+from pus3sp.viewer.page import HEAD_LENGTH_M, SceneOptions, round_up_125
 from pus3sp.viewer.scene import (
     CUT,
     DRIVING,
     FIXED,
     FREE_COLOUR,
-    HEAD_LENGTH_M,
     LOCKED,
     LOCKED_COLOUR,
     MIDDLE,
     PALETTE,
     SLIDE_LOCK,
-    SceneOptions,
     build_scene,
     case_study_trajectory,
     geometry_roles,
-    round_up_125,
 )
 from pus3sp.viewer.server import MeshcatServer
-from viewer_support import alarm_fixture, gone, listening_sockets, ports_listening, wait_until, with_gaps
+from viewer_support import alarm_fixture, gone, listening_sockets, ports_listening, track, wait_until, with_gaps
 
 DT = 0.01  # the default: samples fall inside the parallel-singularity bands
 TEST_TIMEOUT_S = 60
@@ -63,13 +60,6 @@ def case():
     vis, window = recording_visualizer()
     info = build_scene(vis, mech, traj)
     return mech, traj, info, window
-
-
-def track(info, node: str, prop: str) -> tuple[np.ndarray, np.ndarray]:
-    """(key times in page seconds, values) of one animation track of ``node`` (path below /meshcat)."""
-    clip = info.animation.clips[MPath(("meshcat", *node.split("/")))]
-    tr = clip.tracks[prop]
-    return np.array(tr.frames) / clip.fps, np.array(tr.values)
 
 
 def test_scene_holds_mechanism_arrows_markers_legend(case):

@@ -120,3 +120,12 @@ def with_gaps(traj, nan_at: slice, tiny_at: slice, tiny_key: str = "F4"):
             v[tiny_at] *= 1e-9
         forces.append(dataclasses.replace(s, vector=v))
     return dataclasses.replace(traj, singular=singular, forces=tuple(forces))
+
+
+def track(info, node: str, prop: str) -> tuple[np.ndarray, np.ndarray]:
+    """(key times in page seconds, values) of one animation track of ``node`` (path below /meshcat)."""
+    from meshcat.path import Path as MPath
+
+    clip = info.animation.clips[MPath(("meshcat", *node.split("/")))]
+    tr = clip.tracks[prop]
+    return np.array(tr.frames) / clip.fps, np.array(tr.values)

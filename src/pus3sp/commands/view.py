@@ -6,7 +6,11 @@ import argparse
 import os
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+import meshcat
 
 from pus3sp.errors import InputError, OutputError, ServerError
 from pus3sp.model.mechanism import Mechanism
@@ -56,18 +60,29 @@ def _server_options(args: argparse.Namespace) -> MeshcatServer:
 
 
 def _export(path: Path, mech: Mechanism, traj: ViewTrajectory, options: SceneOptions) -> int:
+    return _write_page(path, lambda vis: build_scene(vis, mech, traj, options), "pus3sp: 3PUS-S(P) case study")
+
+
+def _write_page(path: Path, draw: Callable[[meshcat.Visualizer], Any], title: str) -> int:
+    """Record the scene ``draw(vis)`` draws (it returns what it drew, with its ``arrow_report()``) into an
+    offline page."""
     vis, window = recording_visualizer()
-    info = build_scene(vis, mech, traj, options)
-    write_html(path, window, title="pus3sp: 3PUS-S(P) case study")
+    info = draw(vis)
+    write_html(path, window, title=title)
     print(info.arrow_report(), file=sys.stderr)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
     return 0
 
 
 def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions, server: MeshcatServer) -> int:
+    return _serve_scene(server, lambda vis: build_scene(vis, mech, traj, options))
+
+
+def _serve_scene(server: MeshcatServer, draw: Callable[[meshcat.Visualizer], Any]) -> int:
+    """Serve the scene ``draw(vis)`` draws until Ctrl-C (or SIGTERM)."""
     try:
         with server:  # SIGTERM arrives as KeyboardInterrupt (pus3sp.cli.main)
-            info = build_scene(server.visualizer(), mech, traj, options)
+            info = draw(server.visualizer())
             print(info.arrow_report(), file=sys.stderr)
             if server.warning:
                 print(f"warning: {server.warning}", file=sys.stderr, flush=True)
@@ -82,16 +97,17 @@ def _serve(mech: Mechanism, traj: ViewTrajectory, options: SceneOptions, server:
 
 
 def _run_chain_view(args: argparse.Namespace) -> int:
-    """``pus3sp view --urdf FILE --motion FILE``: any closed chain along a joint motion
-    (:mod:`pus3sp.viewer.generic`)."""
+    """``pus3sp view --model FILE --motion FILE``: any closed chain along a joint motion, with its actuator and
+    cut force arrows computed as ``closed-chain`` computes them (:mod:`pus3sp.viewer.generic`)."""
     from pus3sp.closedchain.formats import load_closed_chain
-    from pus3sp.errors import InputError
-    from pus3sp.viewer.generic import build_chain_scene, chain_view_states
+    from pus3sp.closedchain.states import complete_states
+    from pus3sp.viewer.generic import build_chain_scene, chain_view_forces, chain_view_motion
 
     if args.urdf is None or args.motion is None:
         raise InputError(
             "--urdf and --motion go together (--model is --urdf): the closed chain and its joint-space motion"
         )
+    server = _server_options(args)
     if args.html is not None:
         problem = _check_writable(args.html)
         if problem:
@@ -104,20 +120,22 @@ def _run_chain_view(args: argparse.Namespace) -> int:
             f"{str(args.urdf)!r}: cannot draw it: its mesh(es) {list(chain.missing_meshes)} are not found (beside the "
             "file, in its folder's ancestors, or in PUS3SP_MODEL_PATH)"
         )
-    states = chain_view_states(chain, args.motion, args.dt)
+    motion = chain_view_motion(chain, args.motion, args.dt)
+    notes: list[str] = []
+    forces = None
+    if args.forces and chain.actuated:
+        forces = chain_view_forces(chain, motion)
+        states = forces.states
+    else:
+        if args.forces:
+            notes.append(f"{args.urdf} declares no actuated joint (no <transmission>, no motor): no force to draw.")
+            print(f"note: {notes[-1]}", file=sys.stderr)
+        states = complete_states(chain, motion)
+    title = f"pus3sp: {Path(args.urdf).name}"
+
+    def draw(vis: meshcat.Visualizer) -> Any:
+        return build_chain_scene(vis, chain, states, args.speed, forces=forces, title=title, notes=notes)
+
     if args.html is not None:
-        vis, window = recording_visualizer()
-        build_chain_scene(vis, chain, states, args.speed)
-        write_html(args.html, window, title=f"pus3sp: {args.urdf}")
-        print(f"wrote {args.html} ({args.html.stat().st_size / 1e6:.1f} MB); open it in a browser (works offline)")
-        return 0
-    try:
-        with MeshcatServer() as server:
-            build_chain_scene(server.visualizer(), chain, states, args.speed)
-            print(f"meshcat viewer (this machine only): {server.web_url}", flush=True)
-            print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
-            code = server.wait()
-        raise ServerError(f"the meshcat server exited unexpectedly (code {code})")
-    except KeyboardInterrupt:
-        print("stopped", file=sys.stderr)
-        return 0
+        return _write_page(args.html, draw, f"pus3sp: {args.urdf}")
+    return _serve_scene(server, draw)

@@ -4,13 +4,13 @@ The overlay is plain HTML over the 3-D canvas, drawn by :data:`OVERLAY_JS`, and 
 live viewer (the page :func:`live_page` that :class:`~pus3sp.viewer.server.MeshcatServer` serves)
 and in the offline page (:mod:`pus3sp.viewer.html_export`). Its content travels with the scene: the
 scene sets the property :data:`OVERLAY_KEY` of the (empty) meshcat node :data:`OVERLAY_NODE` to
-the data (see :func:`pus3sp.viewer.scene.overlay_data` for the keys; meshcat lower-cases property
+the data (see :func:`pus3sp.viewer.page.overlay_payload` for the keys; meshcat lower-cases property
 names, so the key is lower case), which the server
 replays to every browser that connects and the export replays in order. The script polls for that
 node on every animation frame, builds the overlay once the data is there and then shows, at each
 frame, the trajectory time ``t0 + speed * viewer.animator.time`` (the animator's clock, which both
-playback and the Animations scrubber set) with the configuration and force status of the sample
-nearest to it. Every text is set with ``textContent`` (never parsed as HTML).
+playback and the Animations scrubber set) with the configuration (a page without configurations has no
+such line) and force status of the sample nearest to it. Every text is set with ``textContent`` (never parsed as HTML).
 
 When built it sets ``window.__pus3sp_overlay_ready = true``.
 """
@@ -99,9 +99,13 @@ OVERLAY_JS = """
       var t = built.t0 + built.speed * tau;
       els.time.textContent = "t = " + t.toFixed(built.decimals) + " s";
       var k = nearest(built.t, t);
-      var c = String(built.config[k]);
-      els.config.textContent = built.config_text[c] || ("configuration " + c);
-      els.config.style.borderLeftColor = built.config_colour[c] || "transparent";
+      if (built.config.length) {
+        var c = String(built.config[k]);
+        els.config.textContent = built.config_text[c] || ("configuration " + c);
+        els.config.style.borderLeftColor = built.config_colour[c] || "transparent";
+      } else {
+        els.config.style.display = "none";
+      }
       els.status.textContent = built.status_text[built.status[k]] || "";
     }
     window.requestAnimationFrame(update);
