@@ -305,3 +305,89 @@ def test_exported_html_renders_offline(page, case, tmp_path):
     pg.wait_for_function("() => window.__scene_ready === true || window.__scene_error !== undefined")
     assert pg.evaluate("window.__scene_error === undefined"), pg.evaluate("window.__scene_error")
     check_page(pg, log, mech, traj, info)
+
+
+# --- any closed chain's page ------------------------------------------------------------------------------
+
+JS_CHAIN_AT = """([t, arrows]) => {
+  const node = (p) => p.split("/").reduce((n, k) => n.children[k], viewer.scene_tree.children["meshcat"]);
+  viewer.animator.pause();
+  viewer.animator.time_scrubber.setValue(t);
+  viewer.render();
+  return arrows.map(a => node(a).object.visible); }"""
+
+JS_CHAIN_OVERLAY = """() => ({
+  entries: [...document.querySelectorAll("#pus3sp-legend li")].map(li => li.querySelector(".pus3sp-text").textContent),
+  notes: [...document.querySelectorAll("#pus3sp-notes div")].map(d => d.textContent),
+  config: getComputedStyle(document.getElementById("pus3sp-config")).display,
+  grid: viewer.scene_tree.children["Grid"].object.visible,
+  axes: viewer.scene_tree.children["Axes"].object.visible})"""
+
+
+def test_a_chain_without_visuals_is_drawn_with_its_force_arrows_legend_and_time_offline(page, tmp_path):
+    """`view --model` of a four-bar without <visual> driven through its crank's dead point (a sample on the
+    parallel instant): the page holds the skeleton, the cut marker and the torque and cut-force arrows, the
+    legend (scales) and the hidden-arrow report, hides the grid and axes and has no configuration line; the
+    time display follows the scrubber, and at the instant both arrows are hidden and the status line says why."""
+    import math
+
+    from pus3sp.closedchain.formats import load_closed_chain
+    from pus3sp.library import FourBarParams, fourbar_urdf
+    from pus3sp.library.planar import Link
+    from pus3sp.viewer.generic import build_chain_scene, chain_view_forces, chain_view_motion
+
+    pg, log = page
+    p = FourBarParams(
+        ground=0.6, crank=Link(0.45, 0.5), coupler=Link(0.4, 0.6), rocker=Link(0.3, 0.4), crank_angle=math.radians(80.0)
+    )
+    a, b, c, d = p.crank.length, p.coupler.length, p.rocker.length, p.ground
+    q_s = math.acos((a**2 - d**2 - (b + c) ** 2) / (2 * d * (b + c))) - p.assembly()[2]  # the dead point
+    urdf = tmp_path / "bare.urdf"
+    urdf.write_text(re.sub(r"<visual\b.*?</visual>", "", fourbar_urdf(p), flags=re.S), encoding="utf-8")
+    dt = 5e-3
+    t = np.round(np.arange(0.45, 0.55 + 1e-9, dt), 12)
+    (tmp_path / "m.csv").write_text(
+        "t_s,q_rocker\n" + "".join(f"{x!r},{q_s + 0.5 * (x - 0.5)!r}\n" for x in map(float, t)), encoding="utf-8"
+    )
+    chain = load_closed_chain(str(urdf), assemble=True)
+    forces = chain_view_forces(chain, chain_view_motion(chain, str(tmp_path / "m.csv"), dt))
+    vis, window = recording_visualizer()
+    info = build_chain_scene(vis, chain, forces.states, forces=forces)
+    out = write_html(tmp_path / "chain.html", window)
+    pg.goto(out.as_uri())
+    pg.wait_for_function("() => window.__scene_ready === true || window.__scene_error !== undefined")
+    assert pg.evaluate("window.__scene_error === undefined"), pg.evaluate("window.__scene_error")
+    pg.wait_for_function("() => window.__pus3sp_overlay_ready === true")
+
+    wanted = [*info.skeleton_nodes, *info.marker_nodes]
+    wanted += [f"{n}/{part}" for n in info.arrow_nodes.values() for part in ("shaft", "head")]
+    wanted.append(f"{info.arrow_nodes['tau_crank']}/head2")  # a torque's double head
+    assert info.visual_nodes == () and len(info.arrow_nodes) == 2
+    assert pg.evaluate(JS_HAS_NODES, wanted) == wanted
+    o = pg.evaluate(JS_CHAIN_OVERLAY)
+    assert o["entries"] == [e["text"] for e in info.overlay["entries"]]
+    assert any(f"10 cm = {info.scales['actuator_torque'].newton_per_unit:g} N m" in e for e in o["entries"])
+    assert o["notes"][: len(info.hidden.lines())] == info.hidden.lines()
+    assert o["notes"][0] == f"Force arrows hidden: 2 of {2 * t.size} (2 arrows x {t.size} samples):"
+    assert o["grid"] is False and o["axes"] is False and o["config"] == "none"
+
+    # the time display counts up while playing (and the animation has played once: seeking is then exact)
+    pg.evaluate("() => { viewer.animator.reset(); viewer.animator.play(); }")
+    advanced = "(least) => { const m = /^t = (\\d+\\.\\d+) s$/.exec("
+    advanced += "document.getElementById('pus3sp-time').textContent); return m !== null && Number(m[1]) >= least; }"
+    pg.wait_for_function(advanced, arg=float(t[0]) + 0.02)
+    arrows = list(info.arrow_nodes.values())
+    # a visibility key holds until the next one: seek 1 ms (the scrubber's step) after the key, nearer to it
+    # than to the next sample (the status line shows the nearest sample's)
+    k = int(np.flatnonzero(t == 0.5)[0])
+    seek = [t[k] + 1e-3, t[k + 5] + 1e-3]
+    assert pg.evaluate(JS_CHAIN_AT, [float(seek[0] - t[0]), arrows]) == [False, False]
+    why = "No force arrow here: parallel singularity: no finite force exists."
+    shown = "([time, status]) => document.getElementById('pus3sp-time').textContent === time && "
+    shown += "document.getElementById('pus3sp-status').textContent === status"
+    assert info.overlay["decimals"] == 4  # one more than the 5 ms spacing needs
+    pg.wait_for_function(shown, arg=[f"t = {seek[0]:.4f} s", why])
+    assert pg.evaluate(JS_CHAIN_AT, [float(seek[1] - t[0]), arrows]) == [True, True]
+    pg.wait_for_function(shown, arg=[f"t = {seek[1]:.4f} s", ""])
+    assert not log.errors, log.errors
+    assert not log.blocked, f"non-local requests: {log.blocked}"

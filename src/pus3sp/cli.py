@@ -260,7 +260,8 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         "--forces",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="draw the driving and middle-leg force arrows (default: yes)",
+        help="draw the force arrows: the driving and middle-leg forces, or a --model chain's actuator and cut "
+        "forces (default: yes)",
     )
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument(
