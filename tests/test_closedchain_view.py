@@ -90,7 +90,9 @@ def test_view_command_draws_a_chain_without_visuals(tmp_path, capsys):
     motion = _motion(tmp_path / "m.csv", t, {"q_crank": 2 * np.pi * t})
     page = tmp_path / "bare.html"
     assert main(["view", "--urdf", str(urdf), "--motion", str(motion), "--html", str(page), "--dt", "0.05"]) == 0
-    assert "Traceback" not in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert "Force arrows hidden: 0 of 42 (2 arrows x 21 samples)." in err  # the crank's torque, C's force
     assert "__scene_ready" in page.read_text(encoding="utf-8")
 
 
@@ -440,3 +442,27 @@ def test_view_of_a_chain_without_actuators_draws_it_and_says_there_is_no_force(t
     assert main(["view", "--urdf", str(urdf), "--motion", str(motion), "--html", str(page), "--dt", "0.1"]) == 0
     err = capsys.readouterr().err
     assert "declares no actuated joint" in err and "Force arrows: off" in err
+
+
+def test_each_colour_of_a_chains_page_means_one_thing():
+    """Arrows, cut markers, rods and joint spheres: distinct meanings, no two colours alike."""
+    from pus3sp.viewer.generic import CHAIN_ARROWS, CHAIN_COLOURS
+
+    colours = [np.array(k.colour) for k in CHAIN_ARROWS.values()] + [np.array(c) for c in CHAIN_COLOURS.values()]
+    meanings = [k.meaning for k in CHAIN_ARROWS.values()]
+    assert len(set(meanings)) == len(meanings)
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(colours) for b in colours[i + 1 :]]
+    assert min(gaps) > 0.15
+
+
+def test_view_with_actuators_that_do_not_match_the_mobility_is_exit_2_and_points_to_no_forces(tmp_path, capsys):
+    """A four-bar (one degree of freedom) whose file declares two actuators, crank and rocker: the engine
+    refuses the force problem, and the view says how to see the motion anyway."""
+    urdf = tmp_path / "fb.urdf"
+    text = fourbar_urdf(FourBarParams())
+    extra = '<transmission name="rocker_transmission"><type>transmission_interface/SimpleTransmission</type>'
+    urdf.write_text(text.replace("</robot>", f'{extra}<joint name="rocker"/></transmission></robot>'), encoding="utf-8")
+    t = np.linspace(0.0, 1.0, 11)
+    motion = _motion(tmp_path / "m.csv", t, {"q_crank": 0.1 * t})
+    assert main(["view", "--urdf", str(urdf), "--motion", str(motion), "--html", str(tmp_path / "x.html")]) == 2
+    assert "--no-forces draws the motion without forces" in capsys.readouterr().err

@@ -12,7 +12,7 @@ from typing import Any
 
 import meshcat
 
-from pus3sp.errors import InputError, OutputError, ServerError
+from pus3sp.errors import InputError, ModelError, OutputError, ServerError
 from pus3sp.model.mechanism import Mechanism
 from pus3sp.params import RunConfig, load_config
 from pus3sp.viewer.html_export import recording_visualizer, write_html
@@ -124,7 +124,10 @@ def _run_chain_view(args: argparse.Namespace) -> int:
     notes: list[str] = []
     forces = None
     if args.forces and chain.actuated:
-        forces = chain_view_forces(chain, motion)
+        try:
+            forces = chain_view_forces(chain, motion)
+        except ModelError as exc:  # e.g. actuators that do not match the motion: the page could still show it
+            raise ModelError(f"{exc} (--no-forces draws the motion without forces)") from None
         states = forces.states
     else:
         if args.forces:
