@@ -324,11 +324,13 @@ JS_CHAIN_OVERLAY = """() => ({
   axes: viewer.scene_tree.children["Axes"].object.visible})"""
 
 
-def test_a_chain_without_visuals_is_drawn_with_its_force_arrows_legend_and_time_offline(page, tmp_path):
+@pytest.mark.parametrize("served", [False, True], ids=["offline", "live"])
+def test_a_chain_without_visuals_is_drawn_with_its_force_arrows_legend_and_time(page, tmp_path, served):
     """`view --model` of a four-bar without <visual> driven through its crank's dead point (a sample on the
-    parallel instant): the page holds the skeleton, the cut marker and the torque and cut-force arrows, the
-    legend (scales) and the hidden-arrow report, hides the grid and axes and has no configuration line; the
-    time display follows the scrubber, and at the instant both arrows are hidden and the status line says why."""
+    parallel instant), as an offline page and served live: the page holds the skeleton, the cut marker and the
+    torque and cut-force arrows, the legend (scales) and the hidden-arrow report, hides the grid and axes and
+    has no configuration line; the time display follows the animation and the scrubber, and at the instant
+    both arrows are hidden and the status line says why."""
     import math
 
     from pus3sp.closedchain.formats import load_closed_chain
@@ -351,14 +353,25 @@ def test_a_chain_without_visuals_is_drawn_with_its_force_arrows_legend_and_time_
     )
     chain = load_closed_chain(str(urdf), assemble=True)
     forces = chain_view_forces(chain, chain_view_motion(chain, str(tmp_path / "m.csv"), dt))
-    vis, window = recording_visualizer()
-    info = build_chain_scene(vis, chain, forces.states, forces=forces)
-    out = write_html(tmp_path / "chain.html", window)
-    pg.goto(out.as_uri())
-    pg.wait_for_function("() => window.__scene_ready === true || window.__scene_error !== undefined")
-    assert pg.evaluate("window.__scene_error === undefined"), pg.evaluate("window.__scene_error")
-    pg.wait_for_function("() => window.__pus3sp_overlay_ready === true")
+    if served:
+        with MeshcatServer() as server:
+            info = build_chain_scene(server.visualizer(), chain, forces.states, forces=forces)
+            pg.goto(server.web_url)
+            pg.wait_for_function("() => typeof viewer !== 'undefined' && viewer.animator.duration > 0")
+            check_chain_page(pg, log, info, t)
+    else:
+        vis, window = recording_visualizer()
+        info = build_chain_scene(vis, chain, forces.states, forces=forces)
+        out = write_html(tmp_path / "chain.html", window)
+        pg.goto(out.as_uri())
+        pg.wait_for_function("() => window.__scene_ready === true || window.__scene_error !== undefined")
+        assert pg.evaluate("window.__scene_error === undefined"), pg.evaluate("window.__scene_error")
+        check_chain_page(pg, log, info, t)
 
+
+def check_chain_page(pg, log: PageLog, info, t: np.ndarray) -> None:
+    """The assertions shared by a chain's live and exported pages."""
+    pg.wait_for_function("() => window.__pus3sp_overlay_ready === true")
     wanted = [*info.skeleton_nodes, *info.marker_nodes]
     wanted += [f"{n}/{part}" for n in info.arrow_nodes.values() for part in ("shaft", "head")]
     wanted.append(f"{info.arrow_nodes['tau_crank']}/head2")  # a torque's double head
