@@ -1,4 +1,5 @@
-"""meshcat view of the 3PUS-S(P) in motion: a loopback-only server, the scene, an offline HTML export.
+"""meshcat view of the 3PUS-S(P) (:mod:`.scene`) or of any closed chain (:mod:`.generic`) in motion, with
+force arrows (:mod:`.page`, shared by both): a loopback-only server, the scene, an offline HTML export.
 
 Typical use::
 
