@@ -412,6 +412,9 @@ def test_flagged_samples_with_forces_are_drawn_clipped_and_the_status_line_says_
     assert flagged.sum() >= 1 and np.all(np.isfinite(forces.u[flagged]))
     _, _, length, visible = _drawn(info, "tau_crank")
     assert visible.all() and np.all(length <= info.options.arrow_clip_m * (1 + 1e-12))
+    over = np.abs(forces.u[:, 0]) > info.scales["actuator_torque"].clip_newton
+    assert over[flagged].any()  # the torque grows like 1 / |t - t_s|: the flagged samples' arrows are clipped
+    np.testing.assert_allclose(length[over], info.options.arrow_clip_m, rtol=1e-12)
     assert info.hidden.total == 0 and info.hidden.flagged == {"parallel": int(flagged.sum())}
     texts = [info.overlay["status_text"][i] for i in info.overlay["status"]]
     for k in np.flatnonzero(flagged):
