@@ -1,4 +1,5 @@
-"""meshcat view of the 3PUS-S(P) in motion: a loopback-only server, the scene, an offline HTML export.
+"""meshcat view of the 3PUS-S(P) (:mod:`.scene`) or of any closed chain (:mod:`.generic`) in motion, with
+force arrows (:mod:`.page`, shared by both): a loopback-only server, the scene, an offline HTML export.
 
 Typical use::
 
@@ -19,12 +20,12 @@ from typing import Any
 _EXPORTS = {
     "MeshcatServer": "server",
     "ServerError": "server",
-    "SceneOptions": "scene",
+    "SceneOptions": "page",
     "SceneInfo": "scene",
     "ViewTrajectory": "scene",
-    "ForceSeries": "scene",
-    "ArrowScale": "scene",
-    "HiddenArrows": "scene",
+    "ForceSeries": "page",
+    "ArrowScale": "page",
+    "HiddenArrows": "page",
     "PALETTE": "scene",
     "Swatch": "scene",
     "build_scene": "scene",
