@@ -106,3 +106,31 @@ def test_a_polished_sample_that_lands_far_from_its_guess_is_solved_again_from_it
     assert np.abs(_wrapped(unguarded[20] - states.x[20])).max() > 1.0  # the premise: another mode
     guarded = polish(solver, m, guess, max_jump=MAX_INTERPOLATION_ERROR)[0]
     assert np.abs(_wrapped(guarded - states.x)).max() <= 1e-9
+
+
+def test_full_newton_steps_close_a_loop_started_far_open():
+    """The four-bar's coupler and rocker started 2 and 1 rad from their assembled values: the loop is far open.
+    Newton's undamped minimum-norm steps close it (what the zoo's robots need at their neutral pose, where a
+    line search stalls); the cut's two points then coincide, measured with Pinocchio's forward kinematics
+    alone, to the solver's target (1e-13 m, a mechanism of a metre: 1e-12 m checked)."""
+    import pinocchio as pin
+
+    from pus3sp.closedchain.chain import cut_placement
+    from pus3sp.closedchain.layout import coordinate_indices, to_q
+
+    chain = build_fourbar()
+    L = chain_layout(chain)
+    solver = ClosureSolver(chain, L, coordinate_indices(chain, ["crank"]), DEFAULT_TOLERANCES)
+    x0 = np.zeros(L.nv)
+    x0[solver.dep] += np.array([2.0, 1.0])
+    x = solver.full_steps(x0, "start")
+    q = to_q(L, x[None])[0]
+    data = chain.model.createData()
+    pin.forwardKinematics(chain.model, data, q)
+    (loop,) = chain.loops
+    points = []
+    for side in (loop.side1, loop.side2):
+        joint, placement = cut_placement(chain.model, side, loop.name)
+        points.append((data.oMi[joint] * placement).translation)
+    assert np.linalg.norm(points[0] - points[1]) <= 1e-12
+    assert abs(x[chain.v_index("crank")]) == 0.0  # the independent joint held where it was

@@ -193,3 +193,20 @@ def test_a_free_base_held_still_gives_the_fixed_torque_and_the_base_wrench_of_ne
         pin.centerOfMass(model, data, st.q[n], st.v[n], st.a[n])
         # the root frame is the world's at the file pose (the ground link at the origin), so axes agree
         np.testing.assert_allclose(forces.u[n, 1:4], mass * (data.acom[0] - model.gravity.linear), atol=1e-9)
+
+
+def test_an_idle_spin_is_left_out_of_the_balance_and_its_neglected_force_reported(fixed_forces):
+    """1e-5 m off the axis, the coupler's weight has a moment of at most m g e ~ 8e-5 N m about it (1.3e-7 N m
+    along the spin here): within the data's round-off (tol.redundancy of the largest demanded force, 3.5e-6 N
+    m), so the spin is held; but above the balance's tolerance (tol.force of it), where samples were flagged
+    unbalanced. No actuator or cut can
+    balance that moment; it is left out of the balance (and reported as the holding force), so that every
+    sample carries a force: none is flagged unbalanced, and the crank torque is the revolute four-bar's to
+    the moved centre of mass's effect, O(m e (g + a) L) < 1e-4 N m (m = 0.8 kg, a < 25 m/s^2, L = 0.35 m)."""
+    chain = ball_coupler_fourbar(1e-5)
+    forces = trajectory_inverse_dynamics(chain, motion(["crank"], T, LAW))
+    ((joints, holding),) = forces.held_free_motions
+    assert "coupler" in joints and 0.0 < holding <= 0.8 * 9.81 * 1e-5
+    assert np.all(forces.singular == "")
+    assert forces.is_valid()
+    np.testing.assert_allclose(forces.u, fixed_forces.u, atol=1e-4)

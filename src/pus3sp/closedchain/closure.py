@@ -43,6 +43,9 @@ MAX_NEWTON = 30
 
 MAX_POLISH = 4
 #: Levenberg-Marquardt steps allowed to bring a far configuration near the closure (self-assembly).
+#: Full Newton steps tried from a far-open start (:meth:`ClosureSolver.full_steps`).
+MAX_FULL_STEPS = 100
+
 MAX_DAMPED = 500
 
 
@@ -206,6 +209,29 @@ class ClosureSolver:
             f"{where}: the chosen joints do not determine the state: the loop Jacobian of the dependent "
             f"joints is singular (cond = {cond:.3e}) at max |phi| = {res:.3e}"
         )
+
+    def full_steps(self, x0: np.ndarray, where: str, max_iter: int = MAX_FULL_STEPS) -> np.ndarray:
+        """Newton's full minimum-norm steps dx = -pinv(J_d) phi on the dependent coordinates from x0 (nv,),
+        without a line search: far from the closure (a loop open by up to pi, as the zoo's robots are at
+        their neutral pose), where a backtracking Newton stalls on a non-monotone residual and
+        Levenberg-Marquardt on a local minimum of |phi|, the undamped steps usually cross over (Cassie-like
+        closes in 25 steps, a Delta in 7, WL16- and Digit-like with every joint free in 9-12). Returns the
+        configuration once max |phi| <= the solver's target, or raises.
+
+        Raises:
+            ClosureError: not converged within ``max_iter`` steps (or a step is not finite).
+        """
+        x = x0.copy()
+        for _ in range(max_iter):
+            phi, J = self.evaluate_one(x)
+            phi = self.meetable(phi, J)
+            if float(np.abs(phi).max()) <= self.target:
+                return x
+            dx = np.linalg.lstsq(J[:, self.dep], -phi, rcond=None)[0]
+            if not np.all(np.isfinite(dx)):
+                break
+            x = self.moved(x, dx)
+        raise ClosureError(f"{where}: Newton's full steps do not close the loops from here")
 
     def damped(self, x0: np.ndarray, where: str, max_iter: int = MAX_DAMPED) -> np.ndarray:
         """Levenberg-Marquardt on the dependent coordinates from x0 (nv,) (the independent ones held): far from

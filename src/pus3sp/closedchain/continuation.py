@@ -185,9 +185,11 @@ def closure_near(
 
 
 def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) -> tuple[np.ndarray, np.ndarray]:
-    """The first sample from the start configuration: by Newton directly; else from where Levenberg-Marquardt
-    brings it near the closure (a start whose loops are open: self-assembly); else by moving the independent
-    joints there in 4, 16 then 64 steps (a homotopy), each step solved from the previous one."""
+    """The first sample from the start configuration: by Newton directly; else from where Newton's full steps
+    (:meth:`~pus3sp.closedchain.closure.ClosureSolver.full_steps`), then Levenberg-Marquardt, bring it (a start
+    whose loops are open: self-assembly); else by moving the independent joints there in 4, 16 then 64 steps
+    (a homotopy) from a configuration closed with every joint free (full steps, then Levenberg-Marquardt), each
+    step solved from the previous one."""
     ind, where = solver.ind, sample_label(motion, 0)
     x_ind, v_ind = motion.q[0], motion.v[0]
     x0 = start.copy()
@@ -197,11 +199,12 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
     except ClosureError as first_error:
         error = first_error
     undetermined = isinstance(error, UndeterminedError)
-    try:
-        return solver.newton(solver.damped(x0, where), v_ind, where)
-    except ClosureError as damped_error:
-        error = damped_error
-        undetermined |= isinstance(error, UndeterminedError)
+    for far in (solver.full_steps, solver.damped):  # a start far from the closure (self-assembly)
+        try:
+            return solver.newton(far(x0, where), v_ind, where)
+        except ClosureError as far_error:
+            error = far_error
+            undetermined |= isinstance(error, UndeterminedError)
     starts = [start]
     try:  # every joint free: close the loops wherever they close nearest the start (the independent joints too)
         starts.append(_closed_anywhere(solver, start, where))
@@ -226,8 +229,11 @@ def _closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np
     on all coordinates): what a file whose loops are far open needs before its independent joints are moved."""
     tol = replace(DEFAULT_TOLERANCES, loop=solver.loop_tol, redundancy=solver.redundancy)
     free = ClosureSolver(solver.chain, solver.L, np.zeros(0, dtype=int), tol, ws=solver.ws, projection=True)
-    x, _ = free.newton(free.damped(start, where), np.zeros(0), where, max_iter=100)
-    return x
+    try:
+        return free.full_steps(start, where)
+    except ClosureError:
+        x, _ = free.newton(free.damped(start, where), np.zeros(0), where, max_iter=100)
+        return x
 
 
 def hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:

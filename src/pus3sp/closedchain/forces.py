@@ -267,6 +267,8 @@ def trajectory_inverse_dynamics(
     problem = ForceProblem(chain, law_motion, U, tau_known, tol, all_loads)
     systems = problem.systems(states, wj)
     held = holding_forces(systems, tol) if states.free_motions else ()
+    if held:  # what an idle free motion demands (within the data's round-off) is left out of the balance
+        systems = replace(systems, b=without_free_motions(systems))
     solution = solve_force_systems(systems, tol)
     x, cond, pp, r0 = solution.x.copy(), solution.cond, solution.passive_pinv, solution.regular_rank
     determined = solution.determined.copy()
@@ -374,6 +376,27 @@ def undetermined_directions(systems: ForceSystems, n: int, tol: Tolerances) -> t
     return tuple(out)
 
 
+def free_motion_basis(states: ChainStates) -> tuple[np.ndarray, np.ndarray]:
+    """The dependent coordinates (n_dep,) and, at every sample, an orthonormal basis (N, nf, n_dep) of the free
+    motions the states hold (the null space of the dependent joints' loop Jacobian)."""
+    chain = states.chain
+    dep = complement(chain.model.nv, coordinate_indices(chain, states.independent))
+    nf = len(states.free_motions)
+    _, _, Vt = np.linalg.svd(states.J[:, :, dep], full_matrices=True)
+    return dep, Vt[:, dep.size - nf :, :]
+
+
+def without_free_motions(systems: ForceSystems) -> np.ndarray:
+    """The demanded generalized forces b (N, nv) without their components along the held free motions: what
+    no actuator and no cut can balance, and what holding an idle motion neglects (the spin of a rod between
+    two balls: its own inertia about its axis), reported by :func:`holding_forces`."""
+    dep, null = free_motion_basis(systems.states)
+    b = systems.b.copy()
+    along = np.einsum("nfd,nd->nf", null, b[:, dep])
+    b[:, dep] -= np.einsum("nfd,nf->nd", null, along)
+    return b
+
+
 def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[str, ...], float], ...]:
     """For each free motion the states hold, the largest generalized force [N m or N] that holding it still
     needs along the motion: the demanded generalized force b along the null space of the dependent joints'
@@ -384,11 +407,8 @@ def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[
         ModelError: a free motion that needs more to hold, naming its joints, the force, and how to prescribe it.
     """
     states = systems.states
-    chain = states.chain
-    dep = complement(chain.model.nv, coordinate_indices(chain, states.independent))
     nf = len(states.free_motions)
-    _, _, Vt = np.linalg.svd(states.J[:, :, dep], full_matrices=True)
-    null = Vt[:, dep.size - nf :, :]  # (N, nf, n_dep): the free motions at every sample
+    dep, null = free_motion_basis(states)  # (N, nf, n_dep): the free motions at every sample
     hold = np.linalg.norm(np.einsum("nfd,nd->nf", null, systems.b[:, dep]), axis=1)
     scale = max(1.0, float(np.max(np.abs(systems.b))))
     worst = float(np.max(hold))
