@@ -660,23 +660,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-@contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """Ctrl-C and SIGTERM raise KeyboardInterrupt, so both unwind and clean up alike, and are recorded
-    (:mod:`pus3sp.interrupts`): the output folder is not replaced after a request whose exception was
-    swallowed somewhere. A signal the parent ignores (SIGINT of a background job) stays ignored; the
-    previous handlers and a clear record are restored on the way out (library calls after an
-    interrupted ``main`` in the same process write as usual)."""
-    from pus3sp import interrupts
+#: The signals a command handles (see :mod:`pus3sp.interrupts`).
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    def handler(signum: int, frame: object) -> None:
-        interrupts.request()
-        raise KeyboardInterrupt
+
+@contextmanager
+def _terminate_as_interrupt(restore: bool = True) -> Iterator[None]:
+    """Ctrl-C and SIGTERM go to :func:`pus3sp.interrupts.handle_signal`: before the output set is in place
+    they raise KeyboardInterrupt, so both unwind and clean up alike, and are recorded (the output folder is
+    not replaced after a request whose exception was swallowed somewhere); during the swap and after it
+    they are recorded only. A signal the parent ignores (SIGINT of a background job) stays ignored.
+
+    ``restore``: on the way out, put the previous handlers back and clear the record (``main`` called from
+    Python: library calls after it write as usual). Otherwise (the process's own command line) both
+    signals are ignored from then on, so that the interpreter's shutdown is not cut short either: Python
+    resets a signal with a Python handler to the default action late in its shutdown, where SIGTERM
+    would end the process as killed (-15) after it has written its set, but leaves an ignored one alone."""
+    from pus3sp import interrupts
 
     try:
         old = {
-            sig: signal.signal(sig, handler)
-            for sig in (signal.SIGINT, signal.SIGTERM)
+            sig: signal.signal(sig, interrupts.handle_signal)
+            for sig in HANDLED_SIGNALS
             if signal.getsignal(sig) is not signal.SIG_IGN
         }
     except ValueError:  # not the main thread (e.g. called from a test runner's worker): leave it
@@ -686,26 +691,57 @@ def _terminate_as_interrupt() -> Iterator[None]:
     try:
         yield
     finally:
+        interrupts.finish()
         for sig, previous in old.items():
-            signal.signal(sig, signal.SIG_DFL if previous is None else previous)
-        interrupts.clear()
+            if not restore:
+                signal.signal(sig, signal.SIG_IGN)
+            else:
+                signal.signal(sig, signal.SIG_DFL if previous is None else previous)
+        if restore:
+            interrupts.clear()
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command; returns the exit code (see the module docstring)."""
+def _run(argv: Sequence[str] | None) -> int:
+    """Parse and run the command; every error becomes its exit code (a message on stderr)."""
+    from pus3sp import interrupts
+
     try:
-        with _terminate_as_interrupt():
-            args = build_parser().parse_args(argv)
-            return int(args.func(args))
+        args = build_parser().parse_args(argv)
+        code = int(args.func(args))
+        interrupts.finish()
     except KeyboardInterrupt:
+        interrupts.finish()
         print("pus3sp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Pus3spError as exc:
+        interrupts.finish()
         print(f"pus3sp: error: {exc}", file=sys.stderr)
         return exit_code(exc)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly, as Unix tools do
+        interrupts.finish()
         sys.stdout = open(os.devnull, "w")
         return 0
+    done = interrupts.completed_folders()
+    if interrupts.requested() and done and code == 0:
+        where = ", ".join(repr(str(p)) for p in done)
+        print(
+            f"pus3sp: the interrupt came after the output was in place: {where} holds this run's complete set",
+            file=sys.stderr,
+        )
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; returns the exit code (see the module docstring).
+
+    ``argv`` None: the process's own command line, whose signals stay handled until the process ends
+    (see :func:`_terminate_as_interrupt`); a list: a call from Python, which restores the handlers."""
+    with _terminate_as_interrupt(restore=argv is not None):
+        try:
+            return _run(argv)
+        except KeyboardInterrupt:  # a second signal within the instant the first one's was being handled
+            print("pus3sp: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

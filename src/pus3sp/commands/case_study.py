@@ -17,10 +17,14 @@ from pus3sp.resources import require_memory
 
 if TYPE_CHECKING:
     from pus3sp.studies.case_study import CaseStudyResult
+    from pus3sp.studies.cluster import WorkerPlan
 
 #: Peak memory per sample of a whole run held in memory (engine, table, figures), measured with
 #: /usr/bin/time at dt = 1e-3 and 1e-4 s (6.4 and 3.2 kB), rounded up.
 BYTES_PER_SAMPLE = {"reference": 8e3, "fast": 4e3}
+#: Time per sample of the fast engine in one process [s] (40 000 samples/s along 1e6 samples, docs/sweeps.md):
+#: the part of a run that --jobs spreads over workers.
+FAST_SECONDS_PER_SAMPLE = 25e-6
 CSV, PARQUET, COLUMNS, SUMMARY = "case_study.csv", "case_study.parquet", "case_study_columns.json", "summary.json"
 TABLES = {"csv": CSV, "parquet": PARQUET}
 #: A streamed CSV run longer than this many samples suggests Parquet.
@@ -44,6 +48,7 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         raise ParameterError("--jobs and --stream need --engine fast (the batched engine)")
     from pus3sp.studies.cluster import capped_workers
 
+    requested_jobs = args.jobs
     args.jobs = capped_workers(args.jobs, "--jobs", say=lambda text: print(f"pus3sp: {text}", file=sys.stderr))
     if args.engine == "fast" and config.mechanism.m_rod != 0.0:
         raise ParameterError(
@@ -52,6 +57,8 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     from pus3sp.motion.laws import CaseStudyLaw
 
     n = CaseStudyLaw(config.case_study, config.mechanism).n_samples
+    plan = _jobs_plan(requested_jobs, n)
+    args.jobs = plan.workers
     if not args.stream:
         require_memory(
             n,
@@ -65,9 +72,9 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with folder as stage:
         if args.stream:
-            n = _stream(config, stage, args.jobs, fmt)
+            n = _stream(config, stage, plan, fmt)
         else:
-            result, summary, names = _full(config, args.engine, args.jobs, stage, fmt, fig_fmt, dpi)
+            result, summary, names = _full(config, args.engine, plan, stage, fmt, fig_fmt, dpi)
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
@@ -86,8 +93,19 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _jobs_plan(jobs: int, n: int) -> WorkerPlan:
+    """Local workers for ``--jobs`` where they pay off (else this process, said in one line on stderr)."""
+    from pus3sp.studies.cluster import plan_local_workers
+
+    plan = plan_local_workers(jobs, n * FAST_SECONDS_PER_SAMPLE)
+    if plan.workers < plan.requested:
+        where = "this process" if plan.workers == 1 else f"{plan.workers} local workers"
+        print(f"pus3sp: --jobs {plan.requested} runs in {where}: {plan.reason}", file=sys.stderr)
+    return plan
+
+
 def _full(
-    config: RunConfig, engine: str, jobs: int, stage: Path, fmt: str, fig_fmt: str, dpi: int
+    config: RunConfig, engine: str, plan: WorkerPlan, stage: Path, fmt: str, fig_fmt: str, dpi: int
 ) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
     and the file names."""
@@ -101,13 +119,13 @@ def _full(
             from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
             total, chunks = n_samples(config), []
-            for chunk in iter_case_study(config, jobs=jobs):
+            for chunk in iter_case_study(config, jobs=plan.workers):
                 chunks.append(chunk)
                 update(sum(len(c.motion) for c in chunks), total)
             result = with_switch_values(concatenate(chunks))
         else:
             result = run_case_study(config, progress=update)
-    summary = build_summary(result)
+    summary = {**build_summary(result), "jobs_plan": plan.as_dict()}
     rendered: dict[str, str | bytes] = {
         **render_case_study_table(result, fmt),
         SUMMARY: summary_json(summary),
@@ -117,19 +135,20 @@ def _full(
     return result, summary, list(rendered)
 
 
-def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
+def _stream(config: RunConfig, stage: Path, plan: WorkerPlan, fmt: str = "csv") -> int:
     """Write the long run's table chunk by chunk (CSV text or Parquet row groups), its column dictionary
     and a summary; returns the sample count."""
     from pus3sp.output.summary import provenance, summary_json
     from pus3sp.output.tables import columns_json, stream_case_study_table
     from pus3sp.studies.long_run import iter_case_study, n_samples
 
-    instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / TABLES[fmt], fmt)
+    instants = stream_case_study_table(iter_case_study(config, jobs=plan.workers), stage / TABLES[fmt], fmt)
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
     summary = {
         "samples": n_samples(config),
         "engine": "fast",
-        "jobs": jobs,
+        "jobs": plan.workers,
+        "jobs_plan": plan.as_dict(),
         "table_format": fmt,
         "singularities": [
             {"t_s": s.t_s, "kind": str(s.kind), "config": s.config, "inconsistency": s.inconsistency} for s in instants

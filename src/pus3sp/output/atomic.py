@@ -5,8 +5,10 @@
 * :class:`OutputFolder` writes a run's whole set of files: into a hidden staging folder beside the
   target, then swaps it in (one atomic ``renameat2(RENAME_EXCHANGE)`` on Linux), so the folder
   always holds one run's complete set, never new files beside an older run's. A failure or an
-  interrupt removes the staging folder and leaves the previous set as it was; a killed run's
-  staging folder (named with its process id) is removed by the next run into the same place.
+  interrupt before the swap removes the staging folder and leaves the previous set as it was; a signal
+  during the swap is acted on after it (:func:`pus3sp.interrupts.deferred`), so the folder holds the
+  old set or the new one, never a mix; a killed run's staging folder (named with its process id) is
+  removed by the next run into the same place.
 
 Every OS error while writing becomes an :class:`~pus3sp.errors.OutputError` naming the path.
 """
@@ -248,36 +250,45 @@ class OutputFolder:
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        if exc_type is not None:
-            self._cleanup()
-            if isinstance(exc, OSError) and not isinstance(exc, OutputError):
-                raise output_error(self.out, exc) from None
-            return
-        try:
-            interrupts.check()  # a Ctrl-C or SIGTERM whose KeyboardInterrupt was swallowed: keep the old set
-        except KeyboardInterrupt:
-            self._cleanup()
-            raise
-        try:
-            self._commit()
-        except OSError as e:
-            self._cleanup()
-            raise output_error(self.out, e, "cannot replace the output folder") from None
+        with interrupts.deferred():  # a signal from here on is recorded: the swap and the cleanup run to their end
+            if exc_type is not None:
+                self._cleanup()
+                if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                    raise output_error(self.out, exc) from None
+                return
+            try:
+                self._flush()
+                if interrupts.requested():  # a Ctrl-C or SIGTERM before the swap (even one whose exception
+                    self._cleanup()  # was swallowed): keep the old set
+                    raise KeyboardInterrupt
+                self._commit()
+            except OSError as e:
+                self._cleanup()
+                raise output_error(self.out, e, "cannot replace the output folder") from None
+            interrupts.completed(self.out)  # the new set is in place: a later signal cannot undo it
+
+    def _flush(self) -> None:
+        """Every staged file on disk with the usual permissions (before the swap: a crash leaves old or new)."""
+        assert self.stage is not None
+        for f in self.stage.iterdir():
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.chmod(f, _usual_mode())
 
     def _commit(self) -> None:
         assert self.stage is not None
         stage, out = self.stage, self.out
-        for f in stage.iterdir():
-            with open(f, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.chmod(f, _usual_mode())
         if out.is_dir():
             if _exchange(stage, out):  # stage now holds the previous set
                 shutil.rmtree(stage, ignore_errors=True)
             else:
                 retired = out.parent / f".{out.name}{RETIRED_TAG}{os.getpid()}-{os.urandom(3).hex()}"
                 os.rename(out, retired)
-                os.rename(stage, out)
+                try:
+                    os.rename(stage, out)
+                except OSError:
+                    os.rename(retired, out)  # the previous set back in place, never no set at all
+                    raise
                 shutil.rmtree(retired, ignore_errors=True)
         else:
             os.rename(stage, out)

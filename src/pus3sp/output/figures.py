@@ -29,6 +29,7 @@ from matplotlib.figure import Figure
 from pus3sp.dynamics.singularities import band_of
 from pus3sp.errors import InputError
 from pus3sp.model.slide_law import Regime, SlideLaw
+from pus3sp.orphans import init_worker
 
 if TYPE_CHECKING:
     from pus3sp.simulation.forward import SimulationEvent, SimulationResult
@@ -284,12 +285,15 @@ def render_all(
 ) -> list[bytes]:
     """Draw and encode every (make_figure, args) job, in order. With 4 or more jobs and more than one
     core, in two forked processes that inherit the data (no pickling of the results, a figure costs
-    about 10 times a fork); otherwise, or where fork is unavailable, in this process."""
+    about 10 times a fork), which end with this process (:func:`pus3sp.orphans.init_worker`: also when
+    it is killed outright); otherwise, or where fork is unavailable, in this process."""
     if len(jobs) < 4 or (os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods():
         return [encode(make(*args), fmt, dpi) for make, args in jobs]
     _JOBS[:] = list(jobs)
     try:
-        with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
+        with ProcessPoolExecutor(
+            2, mp_context=mp.get_context("fork"), initializer=init_worker, initargs=(os.getpid(),)
+        ) as pool:
             return list(pool.map(_render_job, range(len(jobs)), [fmt] * len(jobs), [dpi] * len(jobs)))
     finally:
         _JOBS.clear()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -57,6 +58,66 @@ def capped_workers(requested: int | None, option: str = "--workers", say: Callab
             )
         return cores
     return requested
+
+
+#: Seconds from starting a local cluster of two workers to their first task's result, measured by
+#: ``scripts/benchmark_sweep.py`` on a quiet 2-core machine (docs/sweeps.md; 14 s under load): a run that a
+#: cluster would shorten by less than this is faster in one process.
+LOCAL_CLUSTER_STARTUP_S = 4.9
+#: Fewest cores on which local workers can pay off: this process gathers and writes every result itself,
+#: so on 2 cores two workers compete with it and with each other (``--jobs 2`` measured 1.56x slower there).
+MIN_CORES_FOR_LOCAL_CLUSTER = 3
+
+
+@dataclass(frozen=True)
+class WorkerPlan:
+    """Where a run's tasks go: ``workers`` local worker processes (1: this process, no Dask), for
+    ``requested``, and why (one sentence)."""
+
+    requested: int
+    workers: int
+    reason: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """The plan as recorded in summary.json."""
+        return {"requested": self.requested, "worker_processes": self.workers, "reason": self.reason}
+
+
+def plan_local_workers(
+    requested: int, serial_s: float, cores: int | None = None, startup_s: float = LOCAL_CLUSTER_STARTUP_S
+) -> WorkerPlan:
+    """Use ``requested`` local workers only where they can pay off.
+
+    ``serial_s``: the estimated time of the parallel part of the run in this process [s]. ``requested``
+    workers save at most ``serial_s (1 - 1/workers)`` (perfect scaling, no task overhead); that has to
+    exceed the cluster's start-up ``startup_s``, and the machine needs at least
+    :data:`MIN_CORES_FOR_LOCAL_CLUSTER` cores. Otherwise the plan is this process.
+    """
+    if requested <= 1:
+        return WorkerPlan(requested, 1, "one job requested: this process")
+    cores = core_count() if cores is None else cores
+    workers = min(requested, cores)
+    if cores < MIN_CORES_FOR_LOCAL_CLUSTER:
+        return WorkerPlan(
+            requested,
+            1,
+            f"this machine has {cores} core{'s' if cores != 1 else ''}: local workers would compete with this "
+            "process, which gathers and writes their results, so the run goes faster in this process",
+        )
+    saved = serial_s * (1.0 - 1.0 / workers)
+    if saved <= startup_s:
+        return WorkerPlan(
+            requested,
+            1,
+            f"the run takes about {serial_s:.2g} s in this process; {workers} workers would save at most "
+            f"{saved:.2g} s, less than the {startup_s:g} s a local cluster takes to start",
+        )
+    return WorkerPlan(
+        requested,
+        workers,
+        f"{workers} local workers save up to {saved:.2g} s of about {serial_s:.2g} s, more than the "
+        f"{startup_s:g} s start-up of the cluster",
+    )
 
 
 class Engine:
