@@ -299,6 +299,12 @@ def test_the_break_even_run_is_where_the_saving_equals_the_start_up():
     assert plan_local_workers(4, serial_s=even * (1 + 1e-9), cores=8).workers == 4
 
 
+def test_jobs_never_pay_off_where_this_process_spends_as_long_on_the_cluster_as_the_run_takes():
+    """Receiving the results takes here_s whatever the workers: with here_s = serial_s nothing is saved."""
+    assert plan_local_workers(16, serial_s=1e6, cores=64, here_s=1e6).workers == 1
+    assert plan_local_workers(16, serial_s=1e6, cores=64, here_s=0.5e6).workers == 16  # saves 5e5 s
+
+
 @pytest.mark.parametrize("stream", [False, True], ids=["in memory", "streamed"])
 def test_jobs_where_workers_cannot_pay_off_says_so_in_one_line_and_records_it(tmp_path, capsys, stream):
     """41 samples take about a millisecond: on any machine shorter than a cluster's start-up."""

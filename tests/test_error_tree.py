@@ -21,8 +21,8 @@ PROTOCOL = {
     ("__init__.py", "AttributeError"): "a module __getattr__ for an unknown name",
     ("viewer/__init__.py", "AttributeError"): "a module __getattr__ for an unknown name",
     ("deprecation.py", "AttributeError"): "the moved-names module __getattr__ for an unknown name",
-    ("cli.py", "KeyboardInterrupt"): "SIGTERM handled as Ctrl-C; cli.main maps it to exit 130",
-    ("interrupts.py", "KeyboardInterrupt"): "a recorded Ctrl-C/SIGTERM re-raised at an output folder's swap",
+    ("interrupts.py", "KeyboardInterrupt"): "the signal handler (SIGTERM as Ctrl-C; cli.main maps it to exit 130) "
+    "and a recorded Ctrl-C/SIGTERM re-raised at an output folder's swap",
     ("dynamics/_kernel.py", "ImportError"): "PUS3SP_NUMBA=0 takes the numba-missing branch; caught there",
     ("output/atomic.py", "OSError"): "the renameat2 wrapper fails as os.rename would; OutputFolder names the folder",
 }

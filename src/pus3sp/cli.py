@@ -13,7 +13,8 @@ code  meaning
 1     a simulation or the viewer's server failed
 2     bad input: configuration, URDF, motion, option, unreachable pose, singularity
 3     an output file or folder cannot be written
-130   interrupted (Ctrl-C or SIGTERM); the previous output is left as it was
+130   interrupted (Ctrl-C or SIGTERM) before the output set was in place; the previous output is left
+      as it was (a signal after the swap: the run ends as it would have, saying the set is complete)
 ====  ===========================================================================
 """
 
@@ -122,7 +123,9 @@ def _add_case_study(sub: argparse._SubParsersAction) -> None:
         "--jobs",
         type=int,
         default=1,
-        help="Dask worker processes for --engine fast, at most one per core (default: 1, this process alone)",
+        help="Dask worker processes for --engine fast, at most one per core (default: 1, this process alone); "
+        "where they cannot pay off (1-2 cores, or a run shorter than the cluster's start-up) the run says so and "
+        "stays in this process (summary.json: jobs_plan)",
     )
     cs.add_argument(
         "--stream",

@@ -22,9 +22,12 @@ if TYPE_CHECKING:
 #: Peak memory per sample of a whole run held in memory (engine, table, figures), measured with
 #: /usr/bin/time at dt = 1e-3 and 1e-4 s (6.4 and 3.2 kB), rounded up.
 BYTES_PER_SAMPLE = {"reference": 8e3, "fast": 4e3}
-#: Time per sample of the fast engine in one process [s] (40 000 samples/s along 1e6 samples, docs/sweeps.md):
-#: the part of a run that --jobs spreads over workers.
-FAST_SECONDS_PER_SAMPLE = 25e-6
+#: Time per sample of the fast engine in one process [s], the part of a run --jobs spreads over workers, and
+#: the CPU time per sample this process spends on a local cluster's behalf (scheduler, receiving 380 bytes
+#: per sample): 45 ms and 29 ms per chunk of 20 000 samples, measured by scripts/benchmark_jobs.py
+#: (docs/sweeps.md).
+FAST_SECONDS_PER_SAMPLE = 2.3e-6
+CLUSTER_SECONDS_HERE_PER_SAMPLE = 1.45e-6
 CSV, PARQUET, COLUMNS, SUMMARY = "case_study.csv", "case_study.parquet", "case_study_columns.json", "summary.json"
 TABLES = {"csv": CSV, "parquet": PARQUET}
 #: A streamed CSV run longer than this many samples suggests Parquet.
@@ -97,7 +100,7 @@ def _jobs_plan(jobs: int, n: int) -> WorkerPlan:
     """Local workers for ``--jobs`` where they pay off (else this process, said in one line on stderr)."""
     from pus3sp.studies.cluster import plan_local_workers
 
-    plan = plan_local_workers(jobs, n * FAST_SECONDS_PER_SAMPLE)
+    plan = plan_local_workers(jobs, n * FAST_SECONDS_PER_SAMPLE, here_s=n * CLUSTER_SECONDS_HERE_PER_SAMPLE)
     if plan.workers < plan.requested:
         where = "this process" if plan.workers == 1 else f"{plan.workers} local workers"
         print(f"pus3sp: --jobs {plan.requested} runs in {where}: {plan.reason}", file=sys.stderr)

@@ -260,7 +260,7 @@ class OutputFolder:
                 self._flush()
                 if interrupts.requested():  # a Ctrl-C or SIGTERM before the swap (even one whose exception
                     self._cleanup()  # was swallowed): keep the old set
-                    raise KeyboardInterrupt
+                    interrupts.check()
                 self._commit()
             except OSError as e:
                 self._cleanup()

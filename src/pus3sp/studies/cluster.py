@@ -60,12 +60,13 @@ def capped_workers(requested: int | None, option: str = "--workers", say: Callab
     return requested
 
 
-#: Seconds from starting a local cluster of two workers to their first task's result, measured by
-#: ``scripts/benchmark_sweep.py`` on a quiet 2-core machine (docs/sweeps.md; 14 s under load): a run that a
-#: cluster would shorten by less than this is faster in one process.
-LOCAL_CLUSTER_STARTUP_S = 4.9
-#: Fewest cores on which local workers can pay off: this process gathers and writes every result itself,
-#: so on 2 cores two workers compete with it and with each other (``--jobs 2`` measured 1.56x slower there).
+#: Seconds from starting a local cluster of two workers to a first task's result, measured by
+#: ``scripts/benchmark_jobs.py`` on a 2-core machine at load average 4.6 (4.8 s; 3.9 - 9.3 s over runs,
+#: docs/sweeps.md): a run that a cluster would shorten by less than this is faster in one process.
+LOCAL_CLUSTER_STARTUP_S = 4.8
+#: Fewest cores on which local workers can pay off: this process runs the scheduler and gathers and writes
+#: every result itself, so on 2 cores two workers compete with it and with each other (``--jobs 2`` measured
+#: 1.56x slower there).
 MIN_CORES_FOR_LOCAL_CLUSTER = 3
 
 
@@ -84,14 +85,20 @@ class WorkerPlan:
 
 
 def plan_local_workers(
-    requested: int, serial_s: float, cores: int | None = None, startup_s: float = LOCAL_CLUSTER_STARTUP_S
+    requested: int,
+    serial_s: float,
+    cores: int | None = None,
+    startup_s: float = LOCAL_CLUSTER_STARTUP_S,
+    here_s: float = 0.0,
 ) -> WorkerPlan:
     """Use ``requested`` local workers only where they can pay off.
 
-    ``serial_s``: the estimated time of the parallel part of the run in this process [s]. ``requested``
-    workers save at most ``serial_s (1 - 1/workers)`` (perfect scaling, no task overhead); that has to
-    exceed the cluster's start-up ``startup_s``, and the machine needs at least
-    :data:`MIN_CORES_FOR_LOCAL_CLUSTER` cores. Otherwise the plan is this process.
+    ``serial_s``: the estimated time of the run's parallel part in this process [s]; ``here_s``: the time
+    this process itself spends per run on the cluster's behalf (its scheduler, receiving the results),
+    which no number of workers takes over. ``W`` workers take at least ``max(serial_s / W, here_s)``, so
+    they save at most ``serial_s - max(serial_s / W, here_s)``; that has to exceed the cluster's start-up
+    ``startup_s``, and the machine needs at least :data:`MIN_CORES_FOR_LOCAL_CLUSTER` cores. Otherwise
+    the plan is this process.
     """
     if requested <= 1:
         return WorkerPlan(requested, 1, "one job requested: this process")
@@ -102,15 +109,16 @@ def plan_local_workers(
             requested,
             1,
             f"this machine has {cores} core{'s' if cores != 1 else ''}: local workers would compete with this "
-            "process, which gathers and writes their results, so the run goes faster in this process",
+            "process, which runs their scheduler and gathers and writes their results, so the run goes faster "
+            "in this process",
         )
-    saved = serial_s * (1.0 - 1.0 / workers)
+    saved = serial_s - max(serial_s / workers, here_s)
     if saved <= startup_s:
         return WorkerPlan(
             requested,
             1,
             f"the run takes about {serial_s:.2g} s in this process; {workers} workers would save at most "
-            f"{saved:.2g} s, less than the {startup_s:g} s a local cluster takes to start",
+            f"{max(saved, 0.0):.2g} s, less than the {startup_s:g} s a local cluster takes to start",
         )
     return WorkerPlan(
         requested,
