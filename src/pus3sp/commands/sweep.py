@@ -77,6 +77,7 @@ def engine_from_args(args: argparse.Namespace) -> Iterator[Engine]:
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
+    from pus3sp import interrupts
     from pus3sp.output.sweep_dataset import check_folder, run_sweep
     from pus3sp.studies.sweep import SweepSpec, parse_axis
 
@@ -92,6 +93,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         outcome = run_sweep(
             spec, out, law=law, engine=engine, resume=args.resume, progress=progress, figure_axes=figure_axes
         )
+        interrupts.completed(out)  # summary and figures written: a signal from here on ends nothing early
     elapsed = time.perf_counter() - t0
     s = outcome.summary
     print(f"pus3sp sweep: {outcome.n_designs} designs of {', '.join(spec.names)} in {elapsed:.1f} s")
