@@ -94,6 +94,7 @@ def best_design_line(summary: dict[str, Any]) -> str:
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
+    from pus3sp import interrupts
     from pus3sp.output.sweep_dataset import check_folder, run_sweep
     from pus3sp.studies.sweep import SweepSpec, parse_axis
 
@@ -109,6 +110,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         outcome = run_sweep(
             spec, out, law=law, engine=engine, resume=args.resume, progress=progress, figure_axes=figure_axes
         )
+        interrupts.completed(out)  # summary and figures written: a signal from here on ends nothing early
     elapsed = time.perf_counter() - t0
     s = outcome.summary
     print(f"pus3sp sweep: {outcome.n_designs} designs of {', '.join(spec.names)} in {elapsed:.1f} s")
