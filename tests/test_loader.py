@@ -54,8 +54,8 @@ def test_closure_naming_a_missing_link_is_an_error():
 
 
 def test_unsupported_loop_type_is_an_error():
-    bad = TEXT.replace('<loop_joint name="S_A1" type="spherical">', '<loop_joint name="S_A1" type="revolute">')
-    with pytest.raises(URDFError, match="type='revolute' is not supported"):
+    bad = TEXT.replace('<loop_joint name="S_A1" type="spherical">', '<loop_joint name="S_A1" type="universal">')
+    with pytest.raises(URDFError, match="type='universal' is not supported"):
         load_closed_chain(bad)
 
 

@@ -132,7 +132,7 @@ def test_a_non_finite_sample_is_named_with_a_plain_time():
     assert "np." not in str(err.value) and "t = 0.3 s" in str(err.value)
 
 
-def test_a_grid_that_misses_its_end_is_named_with_plain_numbers():
+def test_a_grid_refused_is_named_with_plain_numbers():
     with pytest.raises(MotionError) as err:
-        grid(np.float64(0.0), np.float64(1.0), np.float64(0.3))
-    assert "np." not in str(err.value) and "dt = 0.3 s does not divide 1.0 s" in str(err.value)
+        grid(np.float64(0.0), np.float64(1.0), np.float64(-0.3))
+    assert "np." not in str(err.value) and "dt = -0.3 s must be a positive finite number" in str(err.value)
