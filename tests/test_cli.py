@@ -64,14 +64,14 @@ def test_csv_has_the_required_columns_and_a_dictionary_for_each(run_dir):
     assert meta["Fu_N_Q"]["frame"] == "Q" and meta["Fd1_N"]["unit"] == "N"
     assert len(rows) == 401
     assert {r["config"] for r in rows} == {"1", "2"}
-    assert rows[200]["t_s"] == "2.0" and rows[200]["config"] == "2"
+    assert float(rows[200]["t_s"]) == 2.0 and rows[200]["config"] == "2"
 
 
 def test_csv_numbers_are_finite_and_singular_samples_labelled(run_dir):
     with open(run_dir / "case_study.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert {r["singular"] for r in rows} <= {"", "removable", "parallel"}
-    assert [r["t_s"] for r in rows if r["singular"] == "removable"] == ["0.0", "1.0", "2.0", "3.0", "4.0"]
+    assert [float(r["t_s"]) for r in rows if r["singular"] == "removable"] == [0.0, 1.0, 2.0, 3.0, 4.0]
     for r in rows:
         for k, v in r.items():
             if k not in ("singular", "regime", "law_consistent"):
@@ -131,12 +131,12 @@ def test_unwritable_output_folder_exits_3(tmp_path, capsys):
 
 def test_a_failure_while_drawing_writes_no_file_at_all(tmp_path, monkeypatch, capsys):
     """Everything is rendered before anything is written: no new CSV next to an older run's figures."""
-    import pus3sp.output.figures as plots
+    from matplotlib.figure import Figure  # the figures module imports matplotlib on its first figure
 
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(plots.Figure, "savefig", boom)
+    monkeypatch.setattr(Figure, "savefig", boom)
     out = tmp_path / "o"
     assert cli.main(["case-study", "--dt", "0.05", "--out", str(out)]) == 3  # an OS error: exit 3, one line
     assert "disk full" in capsys.readouterr().err

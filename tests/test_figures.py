@@ -59,9 +59,14 @@ def test_legends_sit_outside_the_axes(case_study, name):
 def test_fig8_shows_the_rod_forces_and_the_middle_legs_moment(case_study):
     fig = case_study_figure(case_study, "fig8_rod_forces_and_middle_leg_moment.png")
     top, bottom = fig.axes[:2]
-    assert len([line for line in top.get_lines() if line.get_label().startswith("$f_")]) == 3
-    moments = {line.get_label()[:4] for line in bottom.get_lines() if line.get_label().startswith("$M")}
-    assert moments == {"$M_u", "$M_v"}
+    # the legend names the curves as the CSV columns do (f1_N -> f1, Mu_Nm_Q -> Mu)
+    assert sorted(line.get_label().split(" ")[0] for line in top.get_lines() if line.get_label()[0] == "f") == [
+        "f1",
+        "f2",
+        "f3",
+    ]
+    moments = {line.get_label().split(" ")[0] for line in bottom.get_lines() if line.get_label()[0] == "M"}
+    assert moments == {"Mu", "Mv"}
 
 
 @pytest.mark.parametrize(("fmt", "magic"), [("svg", b"<?xml"), ("pdf", b"%PDF")])

@@ -1,4 +1,5 @@
-"""Binary tables: Parquet files hold the CSV's values and the column dictionary; the CSV keeps its bytes."""
+"""Binary tables: Parquet files hold the CSV's values and the column dictionary (the CSV's own format:
+tests/test_csv_format.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 from pus3sp import cli
 from pus3sp.commands import case_study as cs_command
 from pus3sp.output import tables
-from pus3sp.output.tables import COLUMNS, case_study_rows, columns_json, render_case_study_table
+from pus3sp.output.tables import COLUMNS, columns_json, render_case_study_table
 
 
 @pytest.fixture(scope="module")
@@ -60,33 +61,6 @@ def test_the_column_dictionary_is_written_beside_either_format(both):
     assert both[0]["case_study_columns.json"] == both[1]["case_study_columns.json"] == columns_json()
 
 
-def _old_cells(values: np.ndarray) -> list[str]:
-    """The CSV cell formatter before the column-at-a-time version (the specification of the bytes)."""
-    if values.dtype.kind == "f":
-        return [repr(x) if x == x and abs(x) != float("inf") else "" for x in values.tolist()]
-    if values.dtype.kind == "b":
-        return ["true" if x else "false" for x in values.tolist()]
-    cells = [str(x) for x in values.tolist()]
-    if values.dtype.kind in "OUS":
-        cells = [f'"{c.replace(chr(34), chr(34) * 2)}"' if ("," in c or '"' in c or "\n" in c) else c for c in cells]
-    return cells
-
-
-def test_csv_cells_are_byte_identical_to_the_previous_formatter(rng):
-    specials = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1e16, 1e-5, 5e-324, 1.7976931348623157e308, 0.1, 2.0999999999999996]
-    values = np.concatenate([rng.standard_normal(5000) * 10.0 ** rng.integers(-300, 300, 5000), specials])
-    assert tables._cells(values) == _old_cells(values)
-    assert tables._cells(values[:0]) == _old_cells(values[:0])
-    for arr in (np.array(["a,b", 'x"y', "plain", "two\nlines"]), np.array([True, False]), np.array([1, 2])):
-        assert tables._cells(arr) == _old_cells(arr)
-
-
-def test_the_case_study_csv_is_byte_identical_to_the_previous_formatter(case_study, both):
-    cols = case_study_rows(case_study)
-    lines = [",".join(cols)] + [",".join(row) for row in zip(*(_old_cells(np.asarray(v)) for v in cols.values()))]
-    assert both[0]["case_study.csv"] == "\n".join(lines) + "\n"
-
-
 def test_streamed_parquet_has_a_row_group_per_chunk_and_the_in_memory_values(tmp_path, monkeypatch):
     from pus3sp.studies import long_run
 
@@ -115,7 +89,8 @@ def test_any_table_can_be_written_as_parquet():
     cols = {"t_s": np.array([0.0, 0.5]), "regime": np.array(["locked", "spring"]), "ok": np.array([True, False])}
     table = pq.read_table(io.BytesIO(tables.table_bytes(cols, "parquet")))
     assert table.to_pydict() == {"t_s": [0.0, 0.5], "regime": ["locked", "spring"], "ok": [True, False]}
-    assert tables.table_bytes(cols, "csv") == "t_s,regime,ok\n0.0,locked,true\n0.5,spring,false\n"
+    # floats as the shortest text of the same double (0.0 -> 0), booleans as true/false
+    assert tables.table_bytes(cols, "csv") == "t_s,regime,ok\n0,locked,true\n0.5,spring,false\n"
 
 
 @pytest.mark.parametrize("distinct", [1, 3, 40])

@@ -28,7 +28,7 @@ SUGGEST_PARQUET_SAMPLES = 200_000
 
 
 def _known_names() -> list[str]:
-    """Every file name a case-study run may write (any table or figure format)."""
+    """Every file name a case-study run may write (any table or figure format); imports no matplotlib."""
     from pus3sp.output.figures import FIGURE_FORMATS, figure_names
 
     return [CSV, PARQUET, COLUMNS, SUMMARY, *(n for fmt in FIGURE_FORMATS for n in figure_names(fmt))]
@@ -61,13 +61,14 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         )
     fmt = getattr(args, "format", "csv")
     fig_fmt, dpi = getattr(args, "figure_format", "png"), getattr(args, "dpi", 110)
+    backend = _backend(args.engine, n)
     folder = OutputFolder(args.out, _known_names())
     t0 = time.perf_counter()
     with folder as stage:
         if args.stream:
-            n = _stream(config, stage, args.jobs, fmt)
+            n = _stream(config, stage, args.jobs, fmt, backend)
         else:
-            result, summary, names = _full(config, args.engine, args.jobs, stage, fmt, fig_fmt, dpi)
+            result, summary, names = _full(config, args.engine, args.jobs, stage, fmt, fig_fmt, dpi, backend)
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
@@ -86,8 +87,26 @@ def run_case_study_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _backend(engine: str, n: int) -> dict[str, str]:
+    """summary.json's ``engine_backend`` and ``engine_backend_reason``: for the fast engine, numpy or numba
+    chosen by the run's length (:func:`pus3sp.dynamics.batched.backend_for`)."""
+    if engine != "fast":
+        return {"engine_backend": "pinocchio", "engine_backend_reason": "the reference engine: Pinocchio per sample"}
+    from pus3sp.dynamics.batched import backend_for
+
+    name, reason = backend_for(n)
+    return {"engine_backend": name, "engine_backend_reason": reason}
+
+
 def _full(
-    config: RunConfig, engine: str, jobs: int, stage: Path, fmt: str, fig_fmt: str, dpi: int
+    config: RunConfig,
+    engine: str,
+    jobs: int,
+    stage: Path,
+    fmt: str,
+    fig_fmt: str,
+    dpi: int,
+    backend: dict[str, str],
 ) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
     and the file names."""
@@ -101,13 +120,13 @@ def _full(
             from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
             total, chunks = n_samples(config), []
-            for chunk in iter_case_study(config, jobs=jobs):
+            for chunk in iter_case_study(config, jobs=jobs, backend=backend["engine_backend"]):
                 chunks.append(chunk)
                 update(sum(len(c.motion) for c in chunks), total)
             result = with_switch_values(concatenate(chunks))
         else:
             result = run_case_study(config, progress=update)
-    summary = build_summary(result)
+    summary = {**build_summary(result), **backend}
     rendered: dict[str, str | bytes] = {
         **render_case_study_table(result, fmt),
         SUMMARY: summary_json(summary),
@@ -117,14 +136,15 @@ def _full(
     return result, summary, list(rendered)
 
 
-def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
+def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str, backend: dict[str, str]) -> int:
     """Write the long run's table chunk by chunk (CSV text or Parquet row groups), its column dictionary
     and a summary; returns the sample count."""
     from pus3sp.output.summary import provenance, summary_json
     from pus3sp.output.tables import columns_json, stream_case_study_table
     from pus3sp.studies.long_run import iter_case_study, n_samples
 
-    instants = stream_case_study_table(iter_case_study(config, jobs=jobs), stage / TABLES[fmt], fmt)
+    chunks = iter_case_study(config, jobs=jobs, backend=backend["engine_backend"])
+    instants = stream_case_study_table(chunks, stage / TABLES[fmt], fmt)
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
     summary = {
         "samples": n_samples(config),
@@ -135,6 +155,7 @@ def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str = "csv") -> int:
             {"t_s": s.t_s, "kind": str(s.kind), "config": s.config, "inconsistency": s.inconsistency} for s in instants
         ],
         **provenance("fast", config),
+        **backend,
     }
     (stage / SUMMARY).write_text(summary_json(summary), encoding="utf-8")
     return int(summary["samples"])

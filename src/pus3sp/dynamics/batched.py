@@ -54,6 +54,12 @@ from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 from pus3sp.vectors import cross_c
 
 ENGINE = "fast"
+#: The two backends of the regular-sample arithmetic (the same numbers, see :func:`_evaluate`).
+BACKENDS = ("numba", "numpy")
+#: Runs shorter than this [samples] use numpy. Measured on this project's 2-core machine (fresh processes,
+#: CPU time): importing numba and loading the compiled pass from its cache costs ~0.95 s, and the
+#: compiled pass saves ~2.1 us a sample over numpy (0.7 against 2-3 us), so it pays from ~4.5e5 samples.
+KERNEL_MIN_SAMPLES = 450_000
 
 
 @dataclass(frozen=True)
@@ -89,6 +95,31 @@ def _use_kernel() -> bool:
     from pus3sp.dynamics import _kernel
 
     return _kernel.AVAILABLE
+
+
+def backend_for(n_samples: int) -> tuple[str, str]:
+    """The backend that costs least for a run of ``n_samples`` samples, and why: numpy below
+    :data:`KERNEL_MIN_SAMPLES` (numba is then not even imported), the numba-compiled pass from there on
+    where it is installed. Returns (``"numba"`` or ``"numpy"``, the reason in words)."""
+    if n_samples < KERNEL_MIN_SAMPLES:
+        return "numpy", (
+            f"{n_samples} samples < {KERNEL_MIN_SAMPLES}: loading numba's compiled pass (~1 s) would cost more "
+            "than it saves (~2 us a sample)"
+        )
+    if not _use_kernel():
+        return "numpy", "numba is not installed or disabled (PUS3SP_NUMBA=0)"
+    return "numba", f"{n_samples} samples >= {KERNEL_MIN_SAMPLES}: the compiled pass saves more than loading it costs"
+
+
+def _kernel_wanted(backend: str | None) -> bool:
+    """Whether ``backend`` (None: numba where installed) runs the compiled pass."""
+    if backend is None:
+        return _use_kernel()
+    if backend not in BACKENDS:
+        raise InputError(f"backend = {backend!r}: choose one of {', '.join(BACKENDS)}")
+    if backend == "numba" and not _use_kernel():
+        raise InputError("backend = 'numba': numba is not installed or disabled (PUS3SP_NUMBA=0); use 'numpy'")
+    return backend == "numba"
 
 
 def _evaluate(mech: Mechanism, motion: PlatformMotion, config: np.ndarray, kernel: bool | None = None) -> _Evaluation:
@@ -244,16 +275,18 @@ def _const_mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _evaluate_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarray) -> _Evaluation:
+def _evaluate_at(
+    mech: Mechanism, law: MotionLaw, t: np.ndarray, config: np.ndarray, kernel: bool | None = None
+) -> _Evaluation:
     """The systems at times t, each in the given configuration's law (one batched evaluation)."""
-    return _evaluate(mech, law(np.asarray(t, dtype=float)), np.asarray(config))
+    return _evaluate(mech, law(np.asarray(t, dtype=float)), np.asarray(config), kernel)
 
 
-def _det_at(mech: Mechanism, law: MotionLaw, t: np.ndarray) -> np.ndarray:
+def _det_at(mech: Mechanism, law: MotionLaw, t: np.ndarray, kernel: bool | None = None) -> np.ndarray:
     """det W at times t, shape (n,): W depends on the pose alone, so only the positions are computed
     (numpy path; the compiled pass computes everything, which costs less than numpy's positions)."""
     motion = law(np.asarray(t, dtype=float))
-    if _use_kernel():
+    if _use_kernel() if kernel is None else kernel:
         return _evaluate_kernel(mech, motion, motion.config).det
     R, Q = platform_rotation_and_centre(motion, mech.params)
     r, k, h, _ = rod_geometry(mech, R, Q, motion.t)
@@ -356,6 +389,7 @@ def _refine(
     f_lo: np.ndarray,
     f_hi: np.ndarray,
     tol: float = 1e-12,
+    kernel: bool | None = None,
 ) -> np.ndarray:
     """Zeros of det W(t) in brackets [t_lo, t_hi] with det values f_lo, f_hi of opposite signs, shape (n,) [s];
     each within tol / 2 of a sign change of det W.
@@ -373,7 +407,7 @@ def _refine(
     ts[:, 0], ts[:, -1] = t_lo, t_hi
     fs = np.empty_like(ts)
     fs[:, 0], fs[:, -1] = f_lo, f_hi
-    fs[:, 1:-1] = _det_at(mech, law, ts[:, 1:-1].reshape(-1)).reshape(n, _NODES)
+    fs[:, 1:-1] = _det_at(mech, law, ts[:, 1:-1].reshape(-1), kernel).reshape(n, _NODES)
     rows = np.arange(n)
     i = np.argmax(np.sign(fs[:, :-1]) * np.sign(fs[:, 1:]) <= 0, axis=1)  # the first interval with a sign change
     a, b, fa, fb = ts[rows, i], ts[rows, i + 1], fs[rows, i], fs[rows, i + 1]
@@ -385,13 +419,13 @@ def _refine(
     guess = guess[np.isfinite(out[guess])]
     if guess.size:
         delta = 0.5 * tol
-        g = _det_at(mech, law, np.concatenate([out[guess] - delta, out[guess] + delta])).reshape(2, -1)
+        g = _det_at(mech, law, np.concatenate([out[guess] - delta, out[guess] + delta]), kernel).reshape(2, -1)
         hit = (g[0] == 0.0) | (g[1] == 0.0)
         out[guess[hit]] = np.where(g[0] == 0.0, out[guess] - delta, out[guess] + delta)[hit]
         good = hit | ((np.sign(g[0]) == np.sign(fa[guess])) & (np.sign(g[1]) == np.sign(fb[guess])))
         todo = np.sort(np.concatenate([todo, guess[~good]]))
     if todo.size:
-        out[todo] = _illinois(mech, law, a[todo], b[todo], fa[todo], fb[todo], tol)
+        out[todo] = _illinois(mech, law, a[todo], b[todo], fa[todo], fb[todo], tol, kernel=kernel)
     return out
 
 
@@ -442,6 +476,7 @@ def _illinois(
     f_hi: np.ndarray,
     tol: float,
     max_iter: int = 60,
+    kernel: bool | None = None,
 ) -> np.ndarray:
     """Zeros of det W(t) in brackets by the Illinois variant of regula falsi, all brackets at once (each
     iteration evaluates the new points of every unfinished bracket in one batched call); each returned
@@ -456,7 +491,7 @@ def _illinois(
         if not active.any():
             break
         k = np.flatnonzero(active)
-        f = _det_at(mech, law, t[k])
+        f = _det_at(mech, law, t[k], kernel)
         hit = f == 0.0
         active[k[hit]] = False
         upper = (np.sign(f) == np.sign(f_hi[k])) & ~hit
@@ -476,6 +511,7 @@ def inverse_dynamics(
     *,
     tol: Tolerances = DEFAULT_TOLERANCES,
     progress: Callable[[int, int], None] | None = None,
+    backend: str | None = None,
 ) -> ForceTrajectory:
     """The result of :func:`pus3sp.dynamics.reference.inverse_dynamics`, batched over samples (massless
     rods only).
@@ -484,9 +520,12 @@ def inverse_dynamics(
         motion: a :class:`MotionLaw` (sampled at ``t``, default its sample times) or a
             :class:`PlatformMotion` alone (see the reference engine for what a law adds).
         tol: the thresholds (the same in both engines).
+        backend: ``"numba"`` (the compiled pass) or ``"numpy"``, the same numbers (to round-off); None:
+            numba where it is installed. :func:`backend_for` chooses by the run's length.
 
     Raises:
-        InputError: rods with mass (use the reference engine); SingularityError without a law.
+        InputError: rods with mass (use the reference engine), an unknown backend or numba asked for
+            where it is absent; SingularityError without a law.
     """
     p = mech.params
     if p.m_rod != 0.0:
@@ -499,8 +538,9 @@ def inverse_dynamics(
     else:
         law, samples = None, motion
     check_locked_slide(samples, p.d0)
+    kernel = _kernel_wanted(backend)
     N = len(samples)
-    ev = _evaluate(mech, samples, samples.config)
+    ev = _evaluate(mech, samples, samples.config, kernel)
     cond, x, W, b = ev.cond, ev.x, ev.W, ev.b
     exact = cond > tol.singular_cond
     singular = np.full(N, "", dtype=object)
@@ -535,7 +575,14 @@ def inverse_dynamics(
     elif brackets.size:
         assert law is not None
         located = _refine(
-            mech, law, samples.t[brackets], samples.t[brackets + 1], det[brackets], det[brackets + 1], tol.instant_s
+            mech,
+            law,
+            samples.t[brackets],
+            samples.t[brackets + 1],
+            det[brackets],
+            det[brackets + 1],
+            tol.instant_s,
+            kernel,
         )
     # One batched evaluation of the systems at the removable samples' stencils and at the located instants.
     if rem.size or located.size:
@@ -545,7 +592,7 @@ def inverse_dynamics(
             times, weights = _stencils(law, samples.t[idx[rem]], samples.config[idx[rem]], tol)
         located_cfg = samples.config[brackets] if located.size else np.zeros(0, dtype=int)
         configs = np.concatenate([np.repeat(samples.config[idx[rem]], 5), located_cfg])
-        around = _evaluate_at(mech, law, np.concatenate([times.reshape(-1), located]), configs)
+        around = _evaluate_at(mech, law, np.concatenate([times.reshape(-1), located]), configs, kernel)
         n_st = times.size
         W_at, b_at = around.W, around.b
         for j in range(located.size):

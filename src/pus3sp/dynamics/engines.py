@@ -33,14 +33,22 @@ def inverse_dynamics(
     engine: str = "reference",
     tol: Tolerances = DEFAULT_TOLERANCES,
     progress: Callable[[int, int], None] | None = None,
+    backend: str | None = None,
 ) -> ForceTrajectory:
     """Forces along a motion (a :class:`MotionLaw`, sampled at ``t`` or its own times, or samples)
     by the engine ``"reference"`` or ``"fast"``; see :func:`pus3sp.dynamics.reference.inverse_dynamics`.
+    ``backend``: the fast engine's arithmetic, ``"numba"`` or ``"numpy"`` (None: numba where installed;
+    see :func:`pus3sp.dynamics.batched.backend_for`); the reference engine has none.
 
     Raises:
-        InputError: an unknown engine, or ``fast`` with rods of mass; and the engines' own errors.
+        InputError: an unknown engine, ``fast`` with rods of mass, a backend for the reference engine;
+            and the engines' own errors.
     """
     if engine not in ENGINES:
         raise InputError(f"engine = {engine!r}: choose one of {sorted(ENGINES)}")
     run: Callable[..., ForceTrajectory] = importlib.import_module(ENGINES[engine]).inverse_dynamics
+    if engine == "fast":
+        return run(mech, motion, t, tol=tol, progress=progress, backend=backend)
+    if backend is not None:
+        raise InputError(f"backend = {backend!r}: only the fast engine has backends (numba, numpy)")
     return run(mech, motion, t, tol=tol, progress=progress)

@@ -23,14 +23,14 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from pus3sp.dynamics.singularities import band_of
 from pus3sp.errors import InputError
 from pus3sp.model.slide_law import Regime, SlideLaw
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from pus3sp.simulation.forward import SimulationEvent, SimulationResult
     from pus3sp.studies.case_study import CaseStudyResult
 
@@ -79,7 +79,11 @@ _LEFT, _RIGHT, _BOTTOM, _TOP = 0.08, 0.70, 0.11, 0.90  # fixed margins: the lege
 
 
 def new_figure(width: float = 11.0, height: float = 4.5, rows: int = 1, cols: int = 1, **kw: Any) -> tuple[Figure, Any]:
-    """A figure with its axes on a fixed layout that leaves the right side for the legends."""
+    """A figure with its axes on a fixed layout that leaves the right side for the legends (matplotlib is
+    imported here, on the first figure, not with this module: listing file names needs no matplotlib)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False, **kw)
@@ -98,7 +102,9 @@ def encode(fig: Figure, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
     if fmt not in FIGURE_FORMATS:
         raise InputError(f"figure format {fmt!r}: choose one of {', '.join(FIGURE_FORMATS)}")
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
+    # PNG: zlib's fastest level; line art compresses almost as well (~10 % larger) at a fifth of the time
+    extra: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt], **extra)
     return buf.getvalue()
 
 
@@ -167,6 +173,11 @@ def _robust_limits(curves: list[np.ndarray]) -> tuple[float, float]:
     return float(lo - pad), float(hi + pad)
 
 
+#: The preload's line in Figs. 5 and 6. Legends name the curves as the CSV columns do (Fd1_N -> Fd1), in
+#: plain text: mathtext labels cost a parser and a layout per label, a third of drawing a figure.
+_F_PRE = "F_pre"
+
+
 def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> dict[str, np.ndarray]:
     f = result.forces
     band = f.singular[sel] == "parallel"  # not drawn: the forces are unbounded there
@@ -175,14 +186,14 @@ def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> d
         return np.where(band, np.nan, y)
 
     if kind == "Fd":
-        return {f"$F_{{d{k + 1}}}$ (actuator on slider {k + 1}, +z$_O$)": masked(f.Fd[sel, k]) for k in range(3)}
+        return {f"Fd{k + 1} (actuator on slider {k + 1}, +z_O)": masked(f.Fd[sel, k]) for k in range(3)}
     if kind == "F4":
-        curves = {f"$F_{a}$": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
-        curves["$F_{pre}$"] = np.full(int(sel.sum()), result.config.mechanism.F_pre)
+        curves = {f"F{a}": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
+        curves[_F_PRE] = np.full(int(sel.sum()), result.config.mechanism.F_pre)
         return curves
     return {
-        "$F_{ext}$ (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
-        "$F_{spring}$ (on the platform, along +w)": f.F_spring[sel],
+        "F_ext (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
+        "F_spring (on the platform, along +w)": f.F_spring[sel],
     }
 
 
@@ -212,7 +223,7 @@ def _singularity_marks(ax: Any, result: CaseStudyResult, t: np.ndarray, cfg: int
 
 def _curves_axes(ax: Any, t: np.ndarray, curves: dict[str, np.ndarray], bins: int, ylabel: str) -> None:
     for label, y in curves.items():
-        style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == "$F_{pre}$" else {"lw": 1.4}
+        style = {"color": "0.4", "ls": "--", "lw": 1.0} if label == _F_PRE else {"lw": 1.4}
         _plot(ax, t, y, bins, label=label, **style)
     ylo, yhi = _robust_limits(list(curves.values()))
     ax.set_ylim(ylo, yhi)
@@ -249,9 +260,9 @@ def _rods_figure(result: CaseStudyResult, title: str, dpi: int) -> Figure:
     band = f.singular == "parallel"
     fig, axes = new_figure(height=7.0, rows=2, sharex=True)
     bins = _bins(fig, dpi)
-    rods = {f"$f_{k + 1}$ (rod {k + 1}, > 0 compression)": np.where(band, np.nan, f.rod_force[:, k]) for k in range(3)}
+    rods = {f"f{k + 1} (rod {k + 1}, > 0 compression)": np.where(band, np.nan, f.rod_force[:, k]) for k in range(3)}
     _curves_axes(axes[0, 0], f.t, rods, bins, "rod force [N]")
-    moments = {f"$M_{a}$ (about Q, along {a})": np.where(band, np.nan, f.M4_Q[:, k]) for k, a in enumerate("uv")}
+    moments = {f"M{a} (about Q, along {a})": np.where(band, np.nan, f.M4_Q[:, k]) for k, a in enumerate("uv")}
     _curves_axes(axes[1, 0], f.t, moments, bins, "middle-leg moment\nabout Q, in {Q} [N m]")
     for ax in axes[:, 0]:
         _singularity_marks(ax, result, f.t, 0)

@@ -1,8 +1,9 @@
 """The case-study table: columns with units, frames and signs, written as CSV or Parquet plus a column
 dictionary.
 
-CSV (the default) is the package's one text format (:func:`csv_text`): floats as their shortest
-round-trip repr, non-finite values as empty cells, booleans as true/false. Parquet (``--format
+CSV (the default) is the package's one text format (:func:`csv_bytes`, pyarrow's CSV writer): floats
+as the shortest text that reads back as the same double, non-finite values as empty cells, booleans as
+true/false. Parquet (``--format
 parquet``, through pyarrow) holds the same values in binary columns: float64 with nulls where the CSV
 has empty cells, int64 configurations, booleans (the CSV's true/false), strings; each field carries its unit, frame and
 meaning from :data:`COLUMNS` in its metadata, and the file's schema metadata holds the whole column
@@ -13,6 +14,8 @@ small fraction of formatting CSV text: use it for long runs.
 from __future__ import annotations
 
 import json
+import os
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -156,32 +159,79 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
             )
 
 
-_NON_FINITE = frozenset({"nan", "inf", "-inf"})
+#: A text cell holding one of these is quoted (RFC 4180); no other cell ever is.
+_STRUCTURAL = re.compile(r'[,"\r\n]')
+#: Tables of at least this many rows are formatted in two halves on two threads (pyarrow releases the GIL).
+_SPLIT_ROWS = 50_000
 
 
-def _cells(values: np.ndarray) -> list[str]:
-    """One column as CSV cells: floats as their shortest round-trip repr, non-finite ones empty, booleans
-    as true/false, text quoted where it holds a comma or a quote."""
-    if values.dtype.kind == "f":
-        # repr of a list of floats is repr of each float, joined by ", " in C: one call for the column
-        cells = repr(values.tolist())[1:-1].split(", ") if values.size else []
-        if not np.all(np.isfinite(values)):
-            cells = ["" if c in _NON_FINITE else c for c in cells]
-        return cells
-    if values.dtype.kind == "b":
-        return ["true" if x else "false" for x in values.tolist()]
-    cells = [str(x) for x in values.tolist()]
-    if values.dtype.kind in "OUS":
-        cells = [f'"{c.replace(chr(34), chr(34) * 2)}"' if ("," in c or '"' in c or "\n" in c) else c for c in cells]
-    return cells
+def _quoted(name: str) -> str:
+    return f'"{name.replace(chr(34), chr(34) * 2)}"' if _STRUCTURAL.search(name) else name
 
 
-def csv_text(cols: dict[str, np.ndarray], header: bool = True) -> str:
-    """The package's one CSV format: a header of column names, floats exactly (shortest round-trip repr),
-    non-finite values as empty cells, booleans as true/false."""
-    lines = [",".join(cols)] if header else []
-    lines.extend(",".join(row) for row in zip(*(_cells(np.asarray(v)) for v in cols.values())))
-    return "\n".join(lines) + "\n"
+def _csv_arrays(cols: Mapping[str, np.ndarray]) -> tuple[list[str], list[Any], bool]:
+    """The columns as pyarrow arrays for the CSV writer: floats as float64 with nulls where they are not
+    finite (empty cells), booleans (true/false), integers, text; and whether any text cell needs quotes."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    names, arrays, quote = [], [], False
+    for name, values in cols.items():
+        v = np.asarray(values)
+        if v.dtype.kind == "f":
+            v = v.astype(np.float64, copy=False)
+            finite = np.isfinite(v)
+            arr = pa.array(v) if finite.all() else pa.array(v, mask=~finite)  # zero-copy without nulls
+        elif v.dtype.kind in "OUS":
+            arr = _text_array(v.astype(str))
+            quote = quote or bool(v.size and pc.any(pc.match_substring_regex(arr, _STRUCTURAL.pattern)).as_py())
+        else:
+            arr = pa.array(v)
+        names.append(str(name))
+        arrays.append(arr)
+    return names, arrays, quote
+
+
+def _csv_rows_bytes(table: Any, quote: bool) -> bytes:
+    """The rows of a pyarrow table as CSV bytes, without a header (pyarrow's writer, in C++ without the GIL)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    options = pacsv.WriteOptions(include_header=False, quoting_style="needed" if quote else "none")
+    sink = pa.BufferOutputStream()
+    pacsv.write_csv(table, sink, options)
+    return bytes(sink.getvalue())
+
+
+def csv_bytes(cols: Mapping[str, np.ndarray], header: bool = True) -> bytes:
+    """The package's one CSV format, as UTF-8 bytes: a header of the column names, then a line per row.
+
+    Cells: floats exactly (the shortest text that reads back as the same double: pyarrow's writer, whose
+    text may differ from Python's repr, e.g. ``1`` for ``1.0`` or ``1e-7`` for ``1e-07``, never in value);
+    non-finite values as empty cells; booleans as true/false; integers in decimal; text as it is, quoted
+    (RFC 4180) only where a cell of the table holds a comma, a quote or a line break (then every text
+    cell is quoted). Long tables are formatted in two halves on two threads.
+    """
+    import pyarrow as pa
+
+    names, arrays, quote = _csv_arrays(cols)
+    head = (",".join(_quoted(n) for n in names) + "\n").encode("utf-8") if header else b""
+    if not names:
+        return head
+    table = pa.Table.from_arrays(arrays, names=[f"c{k}" for k in range(len(names))])  # names may repeat
+    n = table.num_rows
+    if n < _SPLIT_ROWS or (os.cpu_count() or 1) < 2:
+        return head + _csv_rows_bytes(table, quote)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:
+        parts = list(pool.map(lambda part: _csv_rows_bytes(part, quote), (table.slice(0, n // 2), table.slice(n // 2))))
+    return head + b"".join(parts)
+
+
+def csv_text(cols: Mapping[str, np.ndarray], header: bool = True) -> str:
+    """:func:`csv_bytes` as text."""
+    return csv_bytes(cols, header).decode("utf-8")
 
 
 def format_csv(cols: dict[str, np.ndarray], header: bool = True) -> str:
@@ -292,13 +342,9 @@ def render_case_study_table(
     stem is ``case_study`` for the case study, ``inverse_dynamics`` for a motion from a file."""
     _check_format(fmt)
     cols = case_study_rows(result)
-    table: str | bytes = format_csv(cols) if fmt == "csv" else _checked_parquet(cols)
-    return {f"{stem}.{fmt}": table, f"{stem}_columns.json": columns_json()}
-
-
-def _checked_parquet(cols: dict[str, np.ndarray]) -> bytes:
     _check_finite(cols)
-    return parquet_bytes(cols)
+    table: str | bytes = csv_text(cols) if fmt == "csv" else parquet_bytes(cols)
+    return {f"{stem}.{fmt}": table, f"{stem}_columns.json": columns_json()}
 
 
 def stream_case_study_table(
@@ -307,16 +353,28 @@ def stream_case_study_table(
     """Write the case-study table to ``path`` chunk by chunk (bounded memory): CSV text, or Parquet with
     one row group per chunk. Returns the singular instants of all chunks. Write into a staging folder
     (:class:`~pus3sp.output.atomic.OutputFolder`): a failure leaves a partial file there, never in the
-    output folder. ``on_chunk(n)`` is called with each chunk's sample count."""
+    output folder. ``on_chunk(n)`` is called with each chunk's sample count.
+
+    CSV: each chunk's text is formatted and written on a second thread while the next chunk is computed
+    (pyarrow's writer and the batched engine both run without the GIL), one chunk in flight at a time."""
     _check_format(fmt)
     instants: list[SingularInstant] = []
     if fmt == "csv":
-        with open(path, "w", encoding="utf-8", newline="") as fh:
+        from concurrent.futures import Future, ThreadPoolExecutor
+
+        with open(path, "wb") as fh, ThreadPoolExecutor(1) as formatter:
+            pending: Future[int] | None = None
             for k, chunk in enumerate(chunks):
-                fh.write(format_csv(case_study_rows(chunk), header=(k == 0)))
+                cols = case_study_rows(chunk)
+                _check_finite(cols)
+                if pending is not None:
+                    pending.result()  # in order, and at most one chunk's text in memory
+                pending = formatter.submit(lambda c=cols, h=(k == 0): fh.write(csv_bytes(c, header=h)))
                 instants.extend(chunk.forces.singularities)
                 if on_chunk is not None:
                     on_chunk(len(chunk.forces))
+            if pending is not None:
+                pending.result()
         return instants
     import pyarrow.parquet as pq
 

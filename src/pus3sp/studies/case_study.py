@@ -67,11 +67,14 @@ def with_switch_values(result: CaseStudyResult) -> CaseStudyResult:
 def forces_at_switch(result: CaseStudyResult) -> tuple[ForceTrajectory, ForceTrajectory]:
     """Forces at t_switch under the configuration-1 law (left limit) and the configuration-2 law (right).
 
-    Both are exact values at t_switch (limits where the pose is singular), not neighbouring samples.
+    Both are exact values at t_switch (limits where the pose is singular), not neighbouring samples. The
+    fast engine computes these single samples with numpy (compiling or loading numba never pays for one).
     """
     t = np.array([result.config.case_study.t_switch])
+    engine = result.forces.engine
+    backend = "numpy" if engine == "fast" else None
     left, right = (
-        inverse_dynamics(result.mechanism, result.law.with_config(cfg), t, engine=result.forces.engine)
+        inverse_dynamics(result.mechanism, result.law.with_config(cfg), t, engine=engine, backend=backend)
         for cfg in (1, 2)
     )
     return left, right

@@ -59,9 +59,14 @@ def n_samples(config: RunConfig) -> int:
 
 
 def compute_chunk(
-    config: RunConfig, spec: ChunkSpec, mech: Mechanism | None = None, tol: Tolerances = DEFAULT_TOLERANCES
+    config: RunConfig,
+    spec: ChunkSpec,
+    mech: Mechanism | None = None,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    backend: str | None = None,
 ) -> CaseStudyResult:
-    """The case study's samples [spec.start, spec.stop) by the batched engine."""
+    """The case study's samples [spec.start, spec.stop) by the batched engine (``backend``: see
+    :func:`pus3sp.dynamics.batched.inverse_dynamics`)."""
     mech = mech or build_mechanism(config.mechanism)
     cs = config.case_study
     law = CaseStudyLaw(cs, mech.params)
@@ -69,7 +74,7 @@ def compute_chunk(
     while True:
         lo, hi = max(0, spec.start - margin), min(spec.n, spec.stop + margin)
         motion = law.sample(law.sample_slice(lo, hi))
-        ft = inverse_dynamics(mech, law, motion.t, tol=tol)
+        ft = inverse_dynamics(mech, law, motion.t, tol=tol, backend=backend)
         open_lo = lo > 0 and ft.cond[0] > tol.band_cond
         open_hi = hi < spec.n and ft.cond[-1] > tol.band_cond
         if not (open_lo or open_hi) or margin >= MAX_MARGIN:
@@ -88,9 +93,11 @@ def cached_mechanism(params: MechanismParams) -> Mechanism:
     return build_mechanism(params)
 
 
-def chunk_task(config: RunConfig, spec: ChunkSpec) -> tuple[PlatformMotion, ForceTrajectory]:
+def chunk_task(
+    config: RunConfig, spec: ChunkSpec, backend: str | None = None
+) -> tuple[PlatformMotion, ForceTrajectory]:
     """One chunk as a task: its motion and forces (plain arrays; the Pinocchio model stays in the worker)."""
-    result = compute_chunk(config, spec, cached_mechanism(config.mechanism))
+    result = compute_chunk(config, spec, cached_mechanism(config.mechanism), backend=backend)
     return result.motion, result.forces
 
 
@@ -101,8 +108,10 @@ def iter_case_study(
     jobs: int = 1,
     margin: int | None = None,
     engine: Engine | None = None,
+    backend: str | None = None,
 ) -> Iterator[CaseStudyResult]:
-    """Yield the case study chunk by chunk, in order.
+    """Yield the case study chunk by chunk, in order (``backend``: the batched engine's, ``"numba"`` or
+    ``"numpy"``, None: numba where installed; :func:`pus3sp.dynamics.batched.backend_for` chooses by length).
 
     The chunks run on ``engine`` if given, else on :func:`pus3sp.studies.cluster.connect` ``(jobs)``: this
     process when ``jobs`` is 1, a local Dask cluster of ``jobs`` worker processes otherwise (closed when
@@ -115,7 +124,7 @@ def iter_case_study(
     own = engine is None
     runner = connect(jobs) if engine is None else engine
     try:
-        for motion, forces in runner.imap(chunk_task, ((config, spec) for spec in specs)):
+        for motion, forces in runner.imap(chunk_task, ((config, spec, backend) for spec in specs)):
             yield CaseStudyResult(config, mech, motion, forces)
     finally:
         if own:

@@ -1,0 +1,147 @@
+"""The package's one CSV format (pyarrow's writer): every float reads back as the same double, flagged
+(non-finite) values are empty cells, and the other cells keep the text of the formatter it replaced."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+
+from pus3sp import cli
+from pus3sp.output import tables
+from pus3sp.output.tables import COLUMNS, case_study_rows, csv_bytes, csv_text, render_case_study_table
+
+#: Doubles at the edges of the format: zeros of both signs, the subnormal extremes, the normal limits,
+#: values whose shortest text is short or long, powers of ten around the switch to exponent notation.
+SPECIALS = [
+    0.0,
+    -0.0,
+    5e-324,
+    -5e-324,
+    2.225073858507201e-308,  # the largest subnormal
+    2.2250738585072014e-308,  # the smallest normal
+    1.7976931348623157e308,
+    -1.7976931348623157e308,
+    0.1,
+    1 / 3,
+    2.0999999999999996,
+    1e-7,
+    1e-5,
+    1e15,
+    1e16,
+    1e22,
+    1e23,
+    2.0**53 + 2,
+    123456789012345678.0,
+]
+
+
+def _old_cells(values: np.ndarray) -> list[str]:
+    """The cells of the formatter before pyarrow's (Python's repr; the specification of the text of every
+    cell that is not a float, and of the values of those that are)."""
+    if values.dtype.kind == "f":
+        return [repr(x) if x == x and abs(x) != float("inf") else "" for x in values.tolist()]
+    if values.dtype.kind == "b":
+        return ["true" if x else "false" for x in values.tolist()]
+    cells = [str(x) for x in values.tolist()]
+    if values.dtype.kind in "OUS":
+        cells = [f'"{c.replace(chr(34), chr(34) * 2)}"' if ("," in c or '"' in c or "\n" in c) else c for c in cells]
+    return cells
+
+
+def _doubles(rng, n: int) -> np.ndarray:
+    """n doubles with uniformly random bit patterns (every exponent, subnormals included), the finite ones,
+    and the specials."""
+    x = rng.integers(0, 2**64, n, dtype=np.uint64).view(np.float64)
+    return np.concatenate([x[np.isfinite(x)], SPECIALS])
+
+
+def _column(text: str, k: int = 0) -> list[str]:
+    return [row[k] for row in csv.reader(io.StringIO(text))][1:]
+
+
+@pytest.mark.parametrize("n", [1000, 120_000], ids=["one thread", "two halves on two threads"])
+def test_every_finite_double_reads_back_bit_identical(rng, n):
+    """float() (correctly rounded, independent of the writer) of every cell gives the double's exact bits:
+    the sign of -0.0, subnormals and both ends of the exponent range included."""
+    values = _doubles(rng, n)
+    back = np.array([float(c) for c in _column(csv_text({"x": values}))])
+    assert np.array_equal(back.view(np.uint64), values.view(np.uint64))
+
+
+def test_non_finite_values_are_empty_cells():
+    values = np.array([1.5, np.nan, np.inf, -np.inf, -2.0])
+    assert _column(csv_text({"x": values, "k": np.arange(5)})) == ["1.5", "", "", "", "-2"]
+
+
+def test_the_header_booleans_integers_and_text_keep_their_previous_text():
+    cols = {
+        "t_s": np.array([0.0, 0.5, 1.0]),
+        "config": np.array([1, 2, 2]),
+        "ok": np.array([True, False, True]),
+        "singular": np.array(["", "parallel", "removable"]),
+        "law_consistent": np.array(["true", "false", "true"]),
+    }
+    lines = csv_text(cols).split("\n")
+    assert lines[0] == "t_s,config,ok,singular,law_consistent" and lines[-1] == ""
+    for k, name in enumerate(cols):
+        if name != "t_s":
+            assert [line.split(",")[k] for line in lines[1:-1]] == _old_cells(cols[name]), name
+
+
+def test_text_with_a_comma_a_quote_or_a_line_break_is_quoted_and_reads_back():
+    words = np.array(["a,b", 'x"y', "plain", "two\nlines", ""])
+    text = csv_text({"label": words, "x": np.arange(5.0)})
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == ["label", "x"]
+    assert [r[0] for r in rows[1:]] == list(words)
+
+
+def test_a_table_without_rows_is_its_header():
+    assert csv_bytes({"a": np.zeros(0), "b": np.zeros(0, dtype=int)}) == b"a,b\n"
+    assert csv_bytes({"a": np.zeros(3)}, header=False) == b"0\n0\n0\n"
+
+
+def test_the_case_study_csv_holds_the_previous_formatters_values(case_study):
+    """Same header, the same text in every non-float cell, and every float cell the same double (or empty
+    where it was empty) as the repr-based formatter gave."""
+    cols = case_study_rows(case_study)
+    text = render_case_study_table(case_study, "csv")["case_study.csv"]
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == list(COLUMNS)
+    for k, (name, values) in enumerate(cols.items()):
+        got, old = [r[k] for r in rows[1:]], _old_cells(np.asarray(values))
+        if np.asarray(values).dtype.kind == "f":
+            assert [c == "" for c in got] == [c == "" for c in old], name
+            a = np.array([float(c) for c in got if c])
+            b = np.array([float(c) for c in old if c])
+            assert np.array_equal(a.view(np.uint64), b.view(np.uint64)), name
+        else:
+            assert got == old, name
+
+
+def test_the_streamed_csv_is_the_in_memory_csv(tmp_path, monkeypatch):
+    """Chunks written by the writer thread land in order, with one header: the file equals the table
+    of the same run held in memory."""
+    from pus3sp.studies import long_run
+
+    monkeypatch.setitem(long_run.iter_case_study.__kwdefaults__, "chunk", 150)
+    args = ["case-study", "--engine", "fast", "--dt", "0.01"]
+    assert cli.main([*args, "--stream", "--out", str(tmp_path / "s")]) == 0
+    assert cli.main([*args, "--out", str(tmp_path / "w")]) == 0
+    streamed = (tmp_path / "s" / "case_study.csv").read_bytes()
+    assert streamed == (tmp_path / "w" / "case_study.csv").read_bytes()
+    assert streamed.count(b"t_s,") == 1
+
+
+def test_a_non_finite_value_on_an_unflagged_sample_is_refused(case_study):
+    from pus3sp.errors import Pus3spError
+
+    bad = case_study_rows(case_study)
+    k = int(np.flatnonzero(bad["singular"] == "")[0])
+    bad["Fd1_N"] = bad["Fd1_N"].copy()
+    bad["Fd1_N"][k] = np.nan
+    with pytest.raises(Pus3spError, match="Fd1_N"):
+        tables.format_csv(bad)
