@@ -155,3 +155,32 @@ def test_batched_stencils_are_those_of_derivative_stencil(mech, case_study):
     for j in range(t.size):
         ref_t, ref_w = derivative_stencil(law, float(t[j]), int(config[j]), DEFAULT_TOLERANCES)
         assert np.array_equal(times[j], ref_t) and np.array_equal(weights[j], ref_w), t[j]
+
+
+def test_the_backend_is_chosen_by_the_runs_length():
+    assert batched.backend_for(batched.KERNEL_MIN_SAMPLES - 1)[0] == "numpy"
+    expected = "numba" if _kernel.AVAILABLE else "numpy"
+    assert batched.backend_for(batched.KERNEL_MIN_SAMPLES)[0] == expected
+
+
+def test_the_numpy_backend_never_runs_the_compiled_pass(mech, monkeypatch):
+    """backend="numpy" holds for every evaluation of a run: the samples, the stencils of the removable
+    instants and the location of the parallel ones (a fine grid has all three)."""
+    law = CaseStudyLaw(LAWS["case study"], mech.params)
+    default = batched.inverse_dynamics(mech, law)
+
+    def compiled(*args, **kwargs):
+        raise AssertionError("the compiled pass ran")
+
+    monkeypatch.setattr(batched, "_evaluate_kernel", compiled)
+    result = batched.inverse_dynamics(mech, law, backend="numpy")
+    assert {s.kind for s in result.singularities} >= {"removable", "parallel"}
+    _same(result, default)
+
+
+def test_an_unknown_backend_is_refused(mech):
+    from pus3sp.errors import InputError
+
+    law = CaseStudyLaw(LAWS["case study"], mech.params)
+    with pytest.raises(InputError, match="backend = 'gpu'"):
+        batched.inverse_dynamics(mech, law, backend="gpu")

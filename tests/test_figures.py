@@ -106,3 +106,15 @@ def test_parallel_rendering_gives_the_bytes_of_serial_rendering(case_study, monk
     parallel = figures.render_figures(case_study)
     monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
     assert figures.render_figures(case_study) == parallel
+
+
+def test_the_figure_worker_draws_the_bytes_of_drawing_here(case_study, monkeypatch):
+    """The figures drawn by the process forked before the computation (the forces pickled to it) are the
+    figures drawn in this process, and where there is one core it draws them here."""
+    here = figures.render_figures(case_study)
+    with figures.FigureWorker() as worker:
+        pending = worker.submit(case_study.forces, case_study.config)
+        assert pending() == here
+    monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
+    with figures.FigureWorker() as worker:
+        assert worker.submit(case_study.forces, case_study.config)() == here

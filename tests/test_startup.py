@@ -33,3 +33,33 @@ def test_the_version_is_the_packages():
     from pus3sp._version import __version__ as source
 
     assert __version__ == source and __version__.count(".") == 2
+
+
+def _modules_after(code: str) -> set[str]:
+    """The top-level packages imported by a fresh process that runs ``code``."""
+    probe = f"{code}\nimport sys\nprint('MODULES:' + ','.join(sorted({{m.split('.')[0] for m in sys.modules}})))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(out.stdout.strip().splitlines()[-1].removeprefix("MODULES:").split(","))
+
+
+def test_listing_the_case_study_files_imports_no_matplotlib():
+    """The case study names its possible files before computing (its output folder's check): the figures'
+    names come without matplotlib, which is imported on the first figure only."""
+    code = "from pus3sp.output.figures import FIGURE_FORMATS, figure_names\n[figure_names(f) for f in FIGURE_FORMATS]"
+    assert "matplotlib" not in _modules_after(code)
+
+
+def test_a_short_fast_case_study_runs_on_numpy_without_loading_numba(tmp_path):
+    """Below the threshold numba is never imported (loading it would cost more than it saves), and the
+    summary records the backend and why."""
+    import json
+
+    from pus3sp.dynamics.batched import KERNEL_MIN_SAMPLES
+
+    out = tmp_path / "o"
+    args = ["case-study", "--engine", "fast", "--dt", "0.05", "--out", str(out)]
+    code = f"from pus3sp import cli\ncli.main({args!r})"
+    assert "numba" not in _modules_after(code)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["engine"] == "fast" and summary["engine_backend"] == "numpy"
+    assert f"81 samples < {KERNEL_MIN_SAMPLES}" in summary["engine_backend_reason"]

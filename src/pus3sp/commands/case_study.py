@@ -109,10 +109,27 @@ def _full(
     backend: dict[str, str],
 ) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
-    and the file names."""
-    from pus3sp.output.figures import render_figures
+    and the file names. The figures are drawn by a process forked first (it imports matplotlib while
+    this one computes) while this one renders the table and the summary."""
+    from pus3sp.output.figures import FigureWorker
     from pus3sp.output.summary import build_summary, summary_json
     from pus3sp.output.tables import render_case_study_table
+
+    with FigureWorker() as figures:
+        result = _compute(config, engine, jobs, backend["engine_backend"])
+        drawn = figures.submit(result.forces, result.config, fig_fmt, dpi)
+        summary = {**build_summary(result), **backend}
+        rendered: dict[str, str | bytes] = {
+            **render_case_study_table(result, fmt),
+            SUMMARY: summary_json(summary),
+            **drawn(),
+        }
+    write_files(stage, rendered)
+    return result, summary, list(rendered)
+
+
+def _compute(config: RunConfig, engine: str, jobs: int, backend: str) -> CaseStudyResult:
+    """The case study in memory, by either engine, with a progress bar."""
     from pus3sp.studies.case_study import run_case_study, with_switch_values
 
     with progress_bar(f"inverse dynamics ({engine} engine)") as update:
@@ -120,20 +137,11 @@ def _full(
             from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
             total, chunks = n_samples(config), []
-            for chunk in iter_case_study(config, jobs=jobs, backend=backend["engine_backend"]):
+            for chunk in iter_case_study(config, jobs=jobs, backend=backend):
                 chunks.append(chunk)
                 update(sum(len(c.motion) for c in chunks), total)
-            result = with_switch_values(concatenate(chunks))
-        else:
-            result = run_case_study(config, progress=update)
-    summary = {**build_summary(result), **backend}
-    rendered: dict[str, str | bytes] = {
-        **render_case_study_table(result, fmt),
-        SUMMARY: summary_json(summary),
-        **render_figures(result, fig_fmt, dpi),
-    }
-    write_files(stage, rendered)
-    return result, summary, list(rendered)
+            return with_switch_values(concatenate(chunks))
+        return run_case_study(config, progress=update)
 
 
 def _stream(config: RunConfig, stage: Path, jobs: int, fmt: str, backend: dict[str, str]) -> int:

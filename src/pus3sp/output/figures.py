@@ -15,11 +15,16 @@ next to the singularities; curves leaving the axes are clipped and the plot says
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
 import io
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,6 +36,8 @@ from pus3sp.model.slide_law import Regime, SlideLaw
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from pus3sp.dynamics.results import ForceTrajectory
+    from pus3sp.params import RunConfig
     from pus3sp.simulation.forward import SimulationEvent, SimulationResult
     from pus3sp.studies.case_study import CaseStudyResult
 
@@ -178,8 +185,7 @@ def _robust_limits(curves: list[np.ndarray]) -> tuple[float, float]:
 _F_PRE = "F_pre"
 
 
-def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> dict[str, np.ndarray]:
-    f = result.forces
+def _case_study_curves(f: ForceTrajectory, config: RunConfig, sel: np.ndarray, kind: str) -> dict[str, np.ndarray]:
     band = f.singular[sel] == "parallel"  # not drawn: the forces are unbounded there
 
     def masked(y: np.ndarray) -> np.ndarray:
@@ -189,7 +195,7 @@ def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> d
         return {f"Fd{k + 1} (actuator on slider {k + 1}, +z_O)": masked(f.Fd[sel, k]) for k in range(3)}
     if kind == "F4":
         curves = {f"F{a}": masked(f.F4_Q[sel, k]) for k, a in enumerate("uvw")}
-        curves[_F_PRE] = np.full(int(sel.sum()), result.config.mechanism.F_pre)
+        curves[_F_PRE] = np.full(int(sel.sum()), config.mechanism.F_pre)
         return curves
     return {
         "F_ext (along w at Q; < 0 presses towards S)": masked(f.F_ext[sel]),
@@ -197,9 +203,11 @@ def _case_study_curves(result: CaseStudyResult, sel: np.ndarray, kind: str) -> d
     }
 
 
-def _singularity_marks(ax: Any, result: CaseStudyResult, t: np.ndarray, cfg: int) -> None:
-    f = result.forces
+def _singularity_marks(ax: Any, f: ForceTrajectory, t: np.ndarray, cfg: int) -> None:
+    """Parallel bands shaded with a line at the instant, other instants dotted (one artist for all the
+    lines of a kind: an axvline each costs a Line2D each)."""
     first_band = True
+    parallel, other = [], []
     for s in f.singularities:
         if cfg and s.config != cfg:
             continue
@@ -213,10 +221,15 @@ def _singularity_marks(ax: Any, result: CaseStudyResult, t: np.ndarray, cfg: int
                 alpha=0.18,
                 label="parallel singularity: flagged band, not drawn" if first_band else None,
             )
-            ax.axvline(s.t_s, color="tab:red", lw=0.8)
+            parallel.append(s.t_s)
             first_band = False
         else:
-            ax.axvline(s.t_s, color="0.3", ls=":", lw=1.0)
+            other.append(s.t_s)
+    on_x = ax.get_xaxis_transform()  # x in data, y in axes fractions: from the bottom to the top
+    if parallel:
+        ax.vlines(parallel, 0.0, 1.0, transform=on_x, colors="tab:red", lw=0.8)
+    if other:
+        ax.vlines(other, 0.0, 1.0, transform=on_x, colors="0.3", linestyles=":", lw=1.0)
     if any(s.kind == "removable" and (not cfg or s.config == cfg) for s in f.singularities):
         ax.plot([], [], color="0.3", ls=":", lw=1.0, label="removable singularity (continuous limit)")
 
@@ -236,27 +249,31 @@ def _curves_axes(ax: Any, t: np.ndarray, curves: dict[str, np.ndarray], bins: in
 
 def case_study_figure(result: CaseStudyResult, name: str, dpi: int = DEFAULT_DPI) -> Figure:
     """One of the case-study figures (a key of :data:`FIGURES`)."""
+    return forces_figure(result.forces, result.config, name, dpi)
+
+
+def forces_figure(f: ForceTrajectory, config: RunConfig, name: str, dpi: int = DEFAULT_DPI) -> Figure:
+    """One of the case-study figures (a key of :data:`FIGURES`) from the forces of a run and its parameters
+    (what a figure needs of a :class:`CaseStudyResult`: plain arrays, which pickle)."""
     title, cfg, kind = FIGURES[figure_name(name, "png")]
-    f = result.forces
     if kind == "rods":
-        return _rods_figure(result, title, dpi)
+        return _rods_figure(f, config, title, dpi)
     sel = f.config == cfg
     t = f.t[sel]
     fig, axes = new_figure()
     ax = axes[0, 0]
     bins = _bins(fig, dpi)
     ylabel = "force [N]" if kind != "F4" else "force of the middle leg\non the platform, in {Q} [N]"
-    _curves_axes(ax, t, _case_study_curves(result, sel, kind), bins, ylabel)
-    _singularity_marks(ax, result, t, cfg)
+    _curves_axes(ax, t, _case_study_curves(f, config, sel, kind), bins, ylabel)
+    _singularity_marks(ax, f, t, cfg)
     ax.set_xlabel("t [s]")
     ax.set_title(title, fontsize=10)
     legend_outside(ax)
     return fig
 
 
-def _rods_figure(result: CaseStudyResult, title: str, dpi: int) -> Figure:
+def _rods_figure(f: ForceTrajectory, config: RunConfig, title: str, dpi: int) -> Figure:
     """Fig. 8: the rods' axial forces and the moment of the middle leg's force about Q, over the run."""
-    f = result.forces
     band = f.singular == "parallel"
     fig, axes = new_figure(height=7.0, rows=2, sharex=True)
     bins = _bins(fig, dpi)
@@ -265,8 +282,8 @@ def _rods_figure(result: CaseStudyResult, title: str, dpi: int) -> Figure:
     moments = {f"M{a} (about Q, along {a})": np.where(band, np.nan, f.M4_Q[:, k]) for k, a in enumerate("uv")}
     _curves_axes(axes[1, 0], f.t, moments, bins, "middle-leg moment\nabout Q, in {Q} [N m]")
     for ax in axes[:, 0]:
-        _singularity_marks(ax, result, f.t, 0)
-        ax.axvline(result.config.case_study.t_switch, color="k", lw=0.8, ls="-.")
+        _singularity_marks(ax, f, f.t, 0)
+        ax.axvline(config.case_study.t_switch, color="k", lw=0.8, ls="-.")
     axes[0, 0].plot([], [], color="k", lw=0.8, ls="-.", label="switch to configuration 2")
     axes[1, 0].set_xlabel("t [s]")
     axes[0, 0].set_title(title, fontsize=10)
@@ -277,9 +294,87 @@ def _rods_figure(result: CaseStudyResult, title: str, dpi: int) -> Figure:
 
 def render_figures(result: CaseStudyResult, fmt: str = "png", dpi: int = DEFAULT_DPI) -> dict[str, bytes]:
     """The case-study figures as bytes in the format ``fmt``, by file name (nothing is written)."""
-    names = [n for n, (_, cfg, _) in FIGURES.items() if not cfg or np.any(result.forces.config == cfg)]
-    jobs = [(case_study_figure, (result, n, dpi)) for n in names]
-    return dict(zip((figure_name(n, fmt) for n in names), render_all(jobs, fmt, dpi)))
+    return render_forces_figures(result.forces, result.config, fmt, dpi)
+
+
+def render_forces_figures(
+    f: ForceTrajectory, config: RunConfig, fmt: str = "png", dpi: int = DEFAULT_DPI
+) -> dict[str, bytes]:
+    """:func:`render_figures` from the forces and the parameters alone (see :func:`forces_figure`)."""
+    names = [n for n, (_, cfg, _) in FIGURES.items() if not cfg or np.any(f.config == cfg)]
+    order = sorted(names, key=lambda n: FIGURES[n][1] != 0)  # Fig. 8 (two axes, twice the work) first
+    drawn = dict(zip(order, render_all([(forces_figure, (f, config, n, dpi)) for n in order], fmt, dpi)))
+    return {figure_name(n, fmt): drawn[n] for n in names}
+
+
+def _die_with_parent() -> None:
+    """In a forked drawing process: Ctrl-C and SIGTERM are the parent's to handle (the parent ends its
+    pool; no traceback from here), and on Linux the process ends with its parent, even a killed one."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def _prepare_drawing() -> None:
+    """A drawing process's start: matplotlib imported and its fonts and tick machinery loaded by drawing a
+    small figure once (the first figure of a process costs half as much again as the next ones)."""
+    _die_with_parent()
+    with contextlib.suppress(Exception):  # a warm-up only: a real failure shows on the real figures
+        fig, axes = new_figure(2.0, 2.0)
+        axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="x")
+        legend_outside(axes[0, 0])
+        axes[0, 0].set_title("x", fontsize=10)
+        encode(fig)
+
+
+def _noop() -> None:
+    return None
+
+
+class FigureWorker:
+    """The case-study figures drawn beside the run: ``with FigureWorker() as worker:`` forks a process that
+    imports matplotlib while this one computes; ``pending = worker.submit(forces, config, fmt, dpi)``
+    hands it the forces (plain arrays, pickled) and returns at once, so that this process writes the
+    tables while it draws (:func:`render_forces_figures`, in two forked processes of its own);
+    ``pending()`` waits for the figures, by file name. Leaving the block ends the process (after the
+    figure it is drawing, if any). Where fork is unavailable or there is one core, ``pending()`` draws the
+    figures in this process: the same bytes either way."""
+
+    def __init__(self) -> None:
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> FigureWorker:
+        if (os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods():
+            self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"), initializer=_prepare_drawing)
+            self._pool.submit(_noop)  # start it now: it prepares while this process computes
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def submit(
+        self, f: ForceTrajectory, config: RunConfig, fmt: str = "png", dpi: int = DEFAULT_DPI
+    ) -> Callable[[], dict[str, bytes]]:
+        if fmt not in FIGURE_FORMATS:
+            raise InputError(f"figure format {fmt!r}: choose one of {', '.join(FIGURE_FORMATS)}")
+        here = functools.partial(render_forces_figures, f, config, fmt, dpi)
+        if self._pool is None:
+            return here
+        try:
+            future = self._pool.submit(render_forces_figures, f, config, fmt, dpi)
+        except BrokenProcessPool:  # the process died (e.g. killed for memory): draw here instead
+            return here
+
+        def result() -> dict[str, bytes]:
+            try:
+                return future.result()
+            except BrokenProcessPool:
+                return here()
+
+        return result
 
 
 _JOBS: list[tuple[Callable[..., Figure], tuple[Any, ...]]] = []
@@ -300,7 +395,7 @@ def render_all(
         return [encode(make(*args), fmt, dpi) for make, args in jobs]
     _JOBS[:] = list(jobs)
     try:
-        with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
+        with ProcessPoolExecutor(2, mp_context=mp.get_context("fork"), initializer=_die_with_parent) as pool:
             return list(pool.map(_render_job, range(len(jobs)), [fmt] * len(jobs), [dpi] * len(jobs)))
     finally:
         _JOBS.clear()
