@@ -24,6 +24,19 @@ What the engines compute:
   reference engine on the first 401 case-study samples (over all 4001 samples, which hold more singular
   instants to locate, it was 173 us against 5.3 us per RNEA call: 34 calls).
 
+Whole processes and ratios (what each includes):
+
+* ``case_study_<engine>_s`` and ``case_study_<engine>_to_import_pinocchio``: ``pus3sp case-study`` (default
+  4001 samples, CSV, six PNG figures) start to exit, run in turn with ``python -c "import pinocchio"``
+  (A B A B ..., one warm-up each), the ratio pair by pair. The fast engine runs on numpy at this length
+  (``backend_for``: numba only from ``KERNEL_MIN_SAMPLES``), and summary.json says so.
+* ``write_<fmt>``, ``compute_big`` and ``write_<fmt>_to_compute``: writing the streamed table of the
+  largest run from computed chunks (rows, joint law, formatting, disk) and computing it without output,
+  one of each per repetition, the ratio run by run.
+* ``stream_csv_s``, ``stream_parquet_s``, ``stream_csv_to_parquet`` (not with --quick): the whole
+  ``case-study --engine fast --stream --dt 4e-6`` process (1e6 samples), CSV against ``--format parquet``,
+  interleaved, the ratio pair by pair.
+
 The last line is exactly ``per_sample_us=<x> rnea_us=<y> ratio=<x/y> generic_us=<z> generic_ratio=<z/y>``.
 """
 
@@ -124,6 +137,29 @@ def _process_seconds(cmd: list[str], repeat: int, cwd: str) -> dict[str, float]:
     return _repeat(once, repeat)
 
 
+def _interleaved(cmd_a: list[str], cmd_b: list[str], repeat: int, cwd: str) -> tuple[list[float], list[float]]:
+    """Wall times of two whole processes run in turn, A B A B ... (one warm-up each first), so that each
+    ratio A/B compares runs that saw the same machine."""
+    env = _env()
+
+    def once(cmd: list[str]) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=cwd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    once(cmd_a)
+    once(cmd_b)
+    a, b = [], []
+    for _ in range(repeat):
+        a.append(once(cmd_a))
+        b.append(once(cmd_b))
+    return a, b
+
+
+def _ratios(a: list[float], b: list[float]) -> dict[str, float]:
+    return stats([x / y for x, y in zip(a, b)])
+
+
 def _phases(engine: str) -> dict[str, float]:
     """The parts of one ``pus3sp case-study`` run in this (fresh) process [s]: imports, compute, tables and
     summary, figures, writing."""
@@ -131,17 +167,19 @@ def _phases(engine: str) -> dict[str, float]:
     import pinocchio  # noqa: F401
 
     from pus3sp.commands import case_study as cmd
+    from pus3sp.dynamics.batched import backend_for
     from pus3sp.output.figures import render_figures
     from pus3sp.output.summary import build_summary, summary_json
     from pus3sp.output.tables import render_case_study_table
     from pus3sp.params import RunConfig
     from pus3sp.studies.case_study import run_case_study, with_switch_values
-    from pus3sp.studies.long_run import concatenate, iter_case_study
+    from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
     t1 = time.perf_counter()
     config = RunConfig()
     if engine == "fast":
-        result = with_switch_values(concatenate(list(iter_case_study(config))))
+        backend = backend_for(n_samples(config))[0]
+        result = with_switch_values(concatenate(list(iter_case_study(config, backend=backend))))
     else:
         result = run_case_study(config)
     t2 = time.perf_counter()
@@ -182,6 +220,29 @@ def _compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def _writing(config: Any, repeat: int) -> tuple[dict[str, list[float]], str]:
+    """Writing the streamed table as CSV and as Parquet from computed chunks (rows, joint law, formatting,
+    disk) and computing it (no output), one of each per repetition, interleaved, so that each ratio to the
+    compute sees one machine [s]; and the backend the command would use for this length."""
+    from pus3sp.dynamics.batched import backend_for
+    from pus3sp.output.tables import stream_case_study_table
+    from pus3sp.studies.long_run import iter_case_study, n_samples
+
+    backend = backend_for(n_samples(config))[0]
+    chunks = list(iter_case_study(config, backend=backend))
+    written: dict[str, list[float]] = {"csv": [], "parquet": [], "compute": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt in ("csv", "parquet"):  # warm-up: pyarrow's modules imported before any timing
+            stream_case_study_table(chunks[:1], Path(tmp) / f"t.{fmt}", fmt)
+        for _ in range(repeat):
+            for fmt in ("csv", "parquet"):
+                path = Path(tmp) / f"t.{fmt}"
+                written[fmt].append(_timed(lambda fmt=fmt, path=path: stream_case_study_table(chunks, path, fmt)))
+            computed = iter_case_study(config, backend=backend)
+            written["compute"].append(_timed(lambda computed=computed: sum(1 for _ in computed)))
+    return written, backend
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
     import pinocchio as pin
@@ -191,7 +252,6 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     from pus3sp.model.mechanism import build_mechanism
     from pus3sp.model.slide_law import SlideLaw, classify_inverse_dynamics
     from pus3sp.motion.laws import CaseStudyLaw
-    from pus3sp.output.tables import stream_case_study_table
     from pus3sp.params import RunConfig
     from pus3sp.studies.long_run import iter_case_study
 
@@ -268,19 +328,27 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
             )
             row(f"throughput_{size}_{jobs}", f"throughput, {size:.0e} samples, --jobs {jobs}", "samples/s", s)
     big = sizes[-1]
-    chunks = list(iter_case_study(config_with(big)))
-    with tempfile.TemporaryDirectory() as tmp:
-        for fmt in ("csv", "parquet"):
-            path = Path(tmp) / f"t.{fmt}"
-            s = _repeat(lambda fmt=fmt, path=path: _timed(lambda: stream_case_study_table(chunks, path, fmt)), rep)
-            row(f"write_{fmt}", f"writing the table, {big:.0e} samples, {fmt} (rows, law, format, disk)", "s", s)
-    chunks.clear()
+    written, big_backend = _writing(config_with(big), rep)
+    for fmt in ("csv", "parquet"):
+        row(
+            f"write_{fmt}",
+            f"writing the table, {big:.0e} samples, {fmt} (rows, law, format, disk)",
+            "s",
+            stats(written[fmt]),
+        )
     row(
         "compute_big",
-        f"computing it, {big:.0e} samples, --jobs 1 (no output)",
+        f"computing it, {big:.0e} samples, --jobs 1 (no output; {big_backend})",
         "s",
-        _repeat(lambda: _timed(lambda: sum(1 for _ in iter_case_study(config_with(big)))), rep),
+        stats(written["compute"]),
     )
+    for fmt in ("csv", "parquet"):
+        row(
+            f"write_{fmt}_to_compute",
+            f"  writing {fmt} / computing (run by run)",
+            "-",
+            _ratios(written[fmt], written["compute"]),
+        )
 
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
@@ -304,12 +372,25 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         )
         for engine in ("reference", "fast"):
             cmd = [py, "-m", "pus3sp.cli", "case-study", "--engine", engine, "--out", str(Path(tmp) / engine)]
+            a, b = _interleaved(cmd, [py, "-c", "import pinocchio"], rep, tmp)
+            row(f"case_study_{engine}_s", f"whole process: pus3sp case-study --engine {engine}", "s", stats(a))
             row(
-                f"case_study_{engine}_s",
-                f"whole process: pus3sp case-study --engine {engine}",
-                "s",
-                _process_seconds(cmd, rep, tmp),
+                f"case_study_{engine}_to_import_pinocchio",
+                '  its ratio to python -c "import pinocchio" (interleaved, run by run)',
+                "-",
+                _ratios(a, b),
             )
+        if not args.quick:  # the streamed 1e6-sample run, CSV against Parquet, as whole processes
+            stream = [py, "-m", "pus3sp.cli", "case-study", "--engine", "fast", "--stream", "--dt", "4e-6"]
+            a, b = _interleaved(
+                [*stream, "--out", str(Path(tmp) / "csv")],
+                [*stream, "--format", "parquet", "--out", str(Path(tmp) / "parquet")],
+                rep,
+                tmp,
+            )
+            row("stream_csv_s", "whole process: case-study --stream --dt 4e-6 (1e6 samples), CSV", "s", stats(a))
+            row("stream_parquet_s", "whole process: the same, --format parquet", "s", stats(b))
+            row("stream_csv_to_parquet", "  CSV / Parquet (interleaved, run by run)", "-", _ratios(a, b))
     for engine in ("reference", "fast"):
         for part, s in _phase_stats(engine, rep).items():
             row(f"part_{engine}_{part}", f"  case-study --engine {engine}, part: {part}", "s", s)
