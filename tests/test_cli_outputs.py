@@ -163,7 +163,8 @@ def test_a_sample_spacing_that_misses_the_switch_or_the_end_is_refused(tmp_path,
 
         with open(tmp_path / "o" / "case_study.csv", newline="") as fh:
             times = [r["t_s"] for r in csv.DictReader(fh)]
-        assert "2.0" in times and times[-1] == "4.0" and "2.0000000000000004" not in times
+        values = [float(x) for x in times]  # the CSV's numbers (its text: the shortest that reads back)
+        assert 2.0 in values and values[-1] == 4.0 and 2.0000000000000004 not in values
         assert all(len(x) <= 8 for x in times)  # no float noise such as 2.0999999999999996
     else:
         assert code == 2

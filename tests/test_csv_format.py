@@ -62,7 +62,7 @@ def _column(text: str, k: int = 0) -> list[str]:
     return [row[k] for row in csv.reader(io.StringIO(text))][1:]
 
 
-@pytest.mark.parametrize("n", [1000, 120_000], ids=["one thread", "two halves on two threads"])
+@pytest.mark.parametrize("n", [1000, 20_000], ids=["one thread", "two halves on two threads"])
 def test_every_finite_double_reads_back_bit_identical(rng, n):
     """float() (correctly rounded, independent of the writer) of every cell gives the double's exact bits:
     the sign of -0.0, subnormals and both ends of the exponent range included."""

@@ -161,8 +161,9 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
 
 #: A text cell holding one of these is quoted (RFC 4180); no other cell ever is.
 _STRUCTURAL = re.compile(r'[,"\r\n]')
-#: Tables of at least this many rows are formatted in two halves on two threads (pyarrow releases the GIL).
-_SPLIT_ROWS = 50_000
+#: Tables of at least this many rows (a streamed chunk: 20 000) are formatted in two halves on two threads
+#: (pyarrow formats without the GIL).
+_SPLIT_ROWS = 8_192
 
 
 def _quoted(name: str) -> str:
