@@ -118,3 +118,44 @@ def test_the_figure_worker_draws_the_bytes_of_drawing_here(case_study, monkeypat
     monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
     with figures.FigureWorker() as worker:
         assert worker.submit(case_study.forces, case_study.config)() == here
+
+
+def _processes_naming(text: str) -> list[int]:
+    """Ids of the live processes whose command line holds ``text`` (a forked child keeps its parent's)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes()
+                state = (entry / "stat").read_text().split(")")[-1].split()[0]
+            except OSError:
+                continue
+            if text.encode() in cmdline and state != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="reads /proc")
+def test_a_killed_run_leaves_no_drawing_process_behind(tmp_path):
+    """SIGKILL right after the drawing process is forked: it ends with its parent (even one killed before
+    the drawing process first ran), and so do the processes it forks."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pus3sp.cli", "case-study", "--dt", "0.001", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while len(_processes_naming(str(out))) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)  # until the drawing process exists
+    proc.kill()
+    proc.wait()
+    while _processes_naming(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_naming(str(out)) == []

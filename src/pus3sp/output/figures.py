@@ -22,6 +22,8 @@ import io
 import multiprocessing as mp
 import os
 import signal
+import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -307,19 +309,32 @@ def render_forces_figures(
     return {figure_name(n, fmt): drawn[n] for n in names}
 
 
-def _die_with_parent() -> None:
-    """In a forked drawing process: Ctrl-C and SIGTERM are the parent's to handle (the parent ends its
-    pool; no traceback from here), and on Linux the process ends with its parent, even a killed one."""
+def _die_with_parent(parent: int) -> None:
+    """In a process forked by ``parent`` to draw: Ctrl-C and SIGTERM are the parent's to handle (the
+    parent ends its pool; no traceback from here), and the process ends with its parent, even a killed
+    one: on Linux by the kernel (PR_SET_PDEATHSIG), elsewhere by a thread that watches the parent; a
+    parent that died before this ran (a kill right after the fork) ends it at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    watched_by_kernel = False
     with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        watched_by_kernel = ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM)) == 0
+    if os.getppid() != parent:
+        os._exit(0)
+    if not watched_by_kernel:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
-def _prepare_drawing() -> None:
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+def _prepare_drawing(parent: int) -> None:
     """A drawing process's start: matplotlib imported and its fonts and tick machinery loaded by drawing a
     small figure once (the first figure of a process costs half as much again as the next ones)."""
-    _die_with_parent()
+    _die_with_parent(parent)
     with contextlib.suppress(Exception):  # a warm-up only: a real failure shows on the real figures
         fig, axes = new_figure(2.0, 2.0)
         axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="x")
@@ -346,7 +361,9 @@ class FigureWorker:
 
     def __enter__(self) -> FigureWorker:
         if (os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods():
-            self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"), initializer=_prepare_drawing)
+            self._pool = ProcessPoolExecutor(
+                1, mp_context=mp.get_context("fork"), initializer=_prepare_drawing, initargs=(os.getpid(),)
+            )
             self._pool.submit(_noop)  # start it now: it prepares while this process computes
         return self
 
@@ -395,7 +412,8 @@ def render_all(
         return [encode(make(*args), fmt, dpi) for make, args in jobs]
     _JOBS[:] = list(jobs)
     try:
-        with ProcessPoolExecutor(2, mp_context=mp.get_context("fork"), initializer=_die_with_parent) as pool:
+        fork = mp.get_context("fork")
+        with ProcessPoolExecutor(2, mp_context=fork, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
             return list(pool.map(_render_job, range(len(jobs)), [fmt] * len(jobs), [dpi] * len(jobs)))
     finally:
         _JOBS.clear()
