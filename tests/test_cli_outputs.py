@@ -159,7 +159,8 @@ def test_a_sample_spacing_that_divides_the_switch_and_the_end_gives_clean_grid_t
     assert cli.main(["case-study", "--dt", "0.0008", "--out", str(tmp_path / "o")]) == 0
     with open(tmp_path / "o" / "case_study.csv", newline="") as fh:
         times = [r["t_s"] for r in csv.DictReader(fh)]
-    assert "2.0" in times and times[-1] == "4.0" and "2.0000000000000004" not in times
+    values = [float(x) for x in times]  # the CSV's numbers (its text: the shortest that reads back)
+    assert 2.0 in values and values[-1] == 4.0 and 2.0000000000000004 not in values
     assert all(len(x) <= 8 for x in times)  # no float noise such as 2.0999999999999996
 
 

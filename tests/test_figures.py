@@ -59,9 +59,14 @@ def test_legends_sit_outside_the_axes(case_study, name):
 def test_fig8_shows_the_rod_forces_and_the_middle_legs_moment(case_study):
     fig = case_study_figure(case_study, "fig8_rod_forces_and_middle_leg_moment.png")
     top, bottom = fig.axes[:2]
-    assert len([line for line in top.get_lines() if line.get_label().startswith("$f_")]) == 3
-    moments = {line.get_label()[:4] for line in bottom.get_lines() if line.get_label().startswith("$M")}
-    assert moments == {"$M_u", "$M_v"}
+    # the legend names the curves as the CSV columns do (f1_N -> f1, Mu_Nm_Q -> Mu)
+    assert sorted(line.get_label().split(" ")[0] for line in top.get_lines() if line.get_label()[0] == "f") == [
+        "f1",
+        "f2",
+        "f3",
+    ]
+    moments = {line.get_label().split(" ")[0] for line in bottom.get_lines() if line.get_label()[0] == "M"}
+    assert moments == {"Mu", "Mv"}
 
 
 @pytest.mark.parametrize(("fmt", "magic"), [("svg", b"<?xml"), ("pdf", b"%PDF")])
@@ -101,3 +106,56 @@ def test_parallel_rendering_gives_the_bytes_of_serial_rendering(case_study, monk
     parallel = figures.render_figures(case_study)
     monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
     assert figures.render_figures(case_study) == parallel
+
+
+def test_the_figure_worker_draws_the_bytes_of_drawing_here(case_study, monkeypatch):
+    """The figures drawn by the process forked before the computation (the forces pickled to it) are the
+    figures drawn in this process, and where there is one core it draws them here."""
+    here = figures.render_figures(case_study)
+    with figures.FigureWorker() as worker:
+        pending = worker.submit(case_study.forces, case_study.config)
+        assert pending() == here
+    monkeypatch.setattr(figures.os, "cpu_count", lambda: 1)
+    with figures.FigureWorker() as worker:
+        assert worker.submit(case_study.forces, case_study.config)() == here
+
+
+def _processes_naming(text: str) -> list[int]:
+    """Ids of the live processes whose command line holds ``text`` (a forked child keeps its parent's)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes()
+                state = (entry / "stat").read_text().split(")")[-1].split()[0]
+            except OSError:
+                continue
+            if text.encode() in cmdline and state != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="reads /proc")
+def test_a_killed_run_leaves_no_drawing_process_behind(tmp_path):
+    """SIGKILL right after the drawing process is forked: it ends with its parent (even one killed before
+    the drawing process first ran), and so do the processes it forks."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pus3sp.cli", "case-study", "--dt", "0.001", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while len(_processes_naming(str(out))) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)  # until the drawing process exists
+    proc.kill()
+    proc.wait()
+    while _processes_naming(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_naming(str(out)) == []

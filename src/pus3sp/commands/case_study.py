@@ -35,7 +35,7 @@ SUGGEST_PARQUET_SAMPLES = 200_000
 
 
 def _known_names() -> list[str]:
-    """Every file name a case-study run may write (any table or figure format)."""
+    """Every file name a case-study run may write (any table or figure format); imports no matplotlib."""
     from pus3sp.output.figures import FIGURE_FORMATS, figure_names
 
     return [CSV, PARQUET, COLUMNS, SUMMARY, *(n for fmt in FIGURE_FORMATS for n in figure_names(fmt))]
@@ -71,13 +71,14 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         )
     fmt = getattr(args, "format", "csv")
     fig_fmt, dpi = getattr(args, "figure_format", "png"), getattr(args, "dpi", 110)
+    backend = _backend(args.engine, n)
     folder = OutputFolder(args.out, _known_names())
     t0 = time.perf_counter()
     with folder as stage:
         if args.stream:
-            n = _stream(config, stage, plan, fmt)
+            n = _stream(config, stage, plan, fmt, backend)
         else:
-            result, summary, names = _full(config, args.engine, plan, stage, fmt, fig_fmt, dpi)
+            result, summary, names = _full(config, args.engine, plan, stage, fmt, fig_fmt, dpi, backend)
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
@@ -110,14 +111,49 @@ def _jobs_plan(jobs: int, n: int) -> WorkerPlan:
     return plan
 
 
+def _backend(engine: str, n: int) -> dict[str, str]:
+    """summary.json's ``engine_backend`` and ``engine_backend_reason``: for the fast engine, numpy or numba
+    chosen by the run's length (:func:`pus3sp.dynamics.batched.backend_for`)."""
+    if engine != "fast":
+        return {"engine_backend": "pinocchio", "engine_backend_reason": "the reference engine: Pinocchio per sample"}
+    from pus3sp.dynamics.batched import backend_for
+
+    name, reason = backend_for(n)
+    return {"engine_backend": name, "engine_backend_reason": reason}
+
+
 def _full(
-    config: RunConfig, engine: str, plan: WorkerPlan, stage: Path, fmt: str, fig_fmt: str, dpi: int
+    config: RunConfig,
+    engine: str,
+    plan: WorkerPlan,
+    stage: Path,
+    fmt: str,
+    fig_fmt: str,
+    dpi: int,
+    backend: dict[str, str],
 ) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
-    and the file names."""
-    from pus3sp.output.figures import render_figures
+    and the file names. The figures are drawn by a process forked first (it imports matplotlib while
+    this one computes) while this one renders the table and the summary."""
+    from pus3sp.output.figures import FigureWorker
     from pus3sp.output.summary import build_summary, summary_json
     from pus3sp.output.tables import render_case_study_table
+
+    with FigureWorker() as figures:
+        result = _compute(config, engine, plan.workers, backend["engine_backend"])
+        drawn = figures.submit(result.forces, result.config, fig_fmt, dpi)
+        summary = {**build_summary(result), **backend, "jobs_plan": plan.as_dict()}
+        rendered: dict[str, str | bytes] = {
+            **render_case_study_table(result, fmt),
+            SUMMARY: summary_json(summary),
+            **drawn(),
+        }
+    write_files(stage, rendered)
+    return result, summary, list(rendered)
+
+
+def _compute(config: RunConfig, engine: str, jobs: int, backend: str) -> CaseStudyResult:
+    """The case study in memory, by either engine, with a progress bar."""
     from pus3sp.studies.case_study import run_case_study, with_switch_values
 
     with progress_bar(f"inverse dynamics ({engine} engine)") as update:
@@ -125,30 +161,22 @@ def _full(
             from pus3sp.studies.long_run import concatenate, iter_case_study, n_samples
 
             total, chunks = n_samples(config), []
-            for chunk in iter_case_study(config, jobs=plan.workers):
+            for chunk in iter_case_study(config, jobs=jobs, backend=backend):
                 chunks.append(chunk)
                 update(sum(len(c.motion) for c in chunks), total)
-            result = with_switch_values(concatenate(chunks))
-        else:
-            result = run_case_study(config, progress=update)
-    summary = {**build_summary(result), "jobs_plan": plan.as_dict()}
-    rendered: dict[str, str | bytes] = {
-        **render_case_study_table(result, fmt),
-        SUMMARY: summary_json(summary),
-        **render_figures(result, fig_fmt, dpi),
-    }
-    write_files(stage, rendered)
-    return result, summary, list(rendered)
+            return with_switch_values(concatenate(chunks))
+        return run_case_study(config, progress=update)
 
 
-def _stream(config: RunConfig, stage: Path, plan: WorkerPlan, fmt: str = "csv") -> int:
+def _stream(config: RunConfig, stage: Path, plan: WorkerPlan, fmt: str, backend: dict[str, str]) -> int:
     """Write the long run's table chunk by chunk (CSV text or Parquet row groups), its column dictionary
     and a summary; returns the sample count."""
     from pus3sp.output.summary import provenance, samples_added, summary_json
     from pus3sp.output.tables import columns_json, stream_case_study_table
     from pus3sp.studies.long_run import iter_case_study, n_samples
 
-    instants = stream_case_study_table(iter_case_study(config, jobs=plan.workers), stage / TABLES[fmt], fmt)
+    chunks = iter_case_study(config, jobs=plan.workers, backend=backend["engine_backend"])
+    instants = stream_case_study_table(chunks, stage / TABLES[fmt], fmt)
     (stage / COLUMNS).write_text(columns_json(), encoding="utf-8")
     summary = {
         "samples": n_samples(config),
@@ -161,6 +189,7 @@ def _stream(config: RunConfig, stage: Path, plan: WorkerPlan, fmt: str = "csv") 
             {"t_s": s.t_s, "kind": str(s.kind), "config": s.config, "inconsistency": s.inconsistency} for s in instants
         ],
         **provenance("fast", config),
+        **backend,
     }
     (stage / SUMMARY).write_text(summary_json(summary), encoding="utf-8")
     return int(summary["samples"])
