@@ -142,18 +142,18 @@ def test_a_signal_during_the_swap_leaves_the_new_set_whole_and_exits_0(tmp_path,
 def test_a_signal_before_the_swap_still_keeps_the_previous_set(tmp_path, capsys, monkeypatch):
     """The other side of the point of no return: a signal while the files are staged is exit 130 and the
     previous set stays as it was."""
-    from pus3sp.output import figures
+    from pus3sp.output import tables
 
     out = tmp_path / "out"
     out.mkdir()
     (out / "summary.json").write_text("previous run")
-    render = figures.render_figures
+    render = tables.render_case_study_table
 
     def render_during_a_signal(*args: object, **kwargs: object) -> object:
         os.kill(os.getpid(), signal.SIGTERM)
         return render(*args, **kwargs)
 
-    monkeypatch.setattr(figures, "render_figures", render_during_a_signal)
+    monkeypatch.setattr(tables, "render_case_study_table", render_during_a_signal)
     assert cli.main([*FAST, "--out", str(out)]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["summary.json"]
