@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "pus3sp"
 APPLICATION = ("pus3sp.model", "pus3sp.dynamics", "pus3sp.motion", "pus3sp.studies", "pus3sp.simulation")
 #: The core may import these leaves of the package, and nothing else of it outside pus3sp.closedchain.
-CORE_MAY_IMPORT = ("pus3sp.errors", "pus3sp.tolerances", "pus3sp.vectors", "pus3sp.deprecation")
+CORE_MAY_IMPORT = ("pus3sp.errors", "pus3sp.tolerances", "pus3sp.vectors", "pus3sp.deprecation", "pus3sp.resources")
 MAX_CORE_LINES = 700
 
 

@@ -34,6 +34,7 @@ from pus3sp.closedchain.systems import KnownForces, cut_component_names
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError, UndeterminedError
+from pus3sp.resources import require_memory
 from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 if TYPE_CHECKING:  # ForceSystems is served from here only as a moved name (below), with its warning
@@ -171,6 +172,18 @@ class ChainForces:
         )
 
 
+def bytes_per_sample(chain: ClosedChain, n_unknown: int) -> float:
+    """An upper estimate of the memory [bytes] the engine holds per sample at its peak: the joint wrenches'
+    cut maps C (6 x nc per tree joint, twice), the loop Jacobians and force systems (nv x (nc + na), four
+    times over: J, A, their pseudo-inverses and SVD work), the placements and wrenches (24 per joint, twice)
+    and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in doubles. Measured with tracemalloc
+    against it: 2.5 kB of 4.1 kB (four-bar), 38.9 kB of 64 kB (Delta)
+    (tests/test_closedchain_memory.py)."""
+    nv, nc, nj = int(chain.model.nv), int(chain.nc), int(chain.model.njoints)
+    doubles = 2 * nj * 6 * nc + 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
+    return 8.0 * doubles
+
+
 def trajectory_inverse_dynamics(
     chain: ClosedChain,
     motion: JointMotion | ChainStates,
@@ -217,6 +230,13 @@ def trajectory_inverse_dynamics(
         raise InputError(f"motion is a {type(motion).__name__}: expected a JointMotion or ChainStates")
     if q0 is not None and np.shape(q0) != (chain.model.nq,):
         raise InputError(f"q0 has shape {np.shape(q0)}; expected ({chain.model.nq},) (nq of the chain)")
+    n_unknown = len(chain.actuated) if unknown is None else len(unknown)
+    require_memory(
+        len(motion.t),
+        bytes_per_sample(chain, n_unknown),
+        f"the closed-chain engine over {len(motion.t):.3g} samples (it holds them all at once)",
+        "sample the motion more coarsely, or run it in parts",
+    )
     if (ordering := time_order(motion.t)) is not None:  # singular instants are located in time order
         order, back = ordering
         if isinstance(motion, ChainStates):
