@@ -112,12 +112,13 @@ def test_a_failed_run_into_new_nested_folders_leaves_none_of_them(tmp_path, caps
     assert not (tmp_path / "new1").exists()
 
 
-@pytest.mark.parametrize(("sig", "after_s"), [(signal.SIGINT, 0.5), (signal.SIGTERM, 1.5)])
-def test_an_interrupt_exits_130_and_keeps_the_previous_set(previous, tmp_path, sig, after_s):
-    """Ctrl-C 0.5 s after start (during the imports or the computation), or SIGTERM once the command runs
-    (Python's default SIGTERM action applies until pus3sp.cli.main installs its handler, so on a loaded
-    machine 0.5 s could still be interpreter start-up): exit 130 with 'interrupted', the previous output
-    folder exactly as it was, no staging folder left.
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_exits_130_and_keeps_the_previous_set(previous, tmp_path, sig):
+    """Ctrl-C or SIGTERM while the command computes (sent once its staging folder exists, i.e. once the run
+    has begun writing: waiting on that state, not on the clock, since interpreter start-up and the imports
+    take from 0.3 s to several seconds on a loaded machine, and before pus3sp.cli.main runs Python's own
+    default actions apply): exit 130 with 'interrupted', the previous output folder exactly as it was, no
+    staging folder left.
 
     Run as the installed ``pus3sp`` script, as users run it: under ``python -m`` CPython exits through
     SIGINT (returncode -2, still 130 to a shell) once a KeyboardInterrupt has passed through an exec()
@@ -133,9 +134,13 @@ def test_an_interrupt_exits_130_and_keeps_the_previous_set(previous, tmp_path, s
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(after_s)
+    deadline = time.monotonic() + 240.0  # a failure bound only: the test waits on the folder, not the clock
+    while not any(p.name.startswith(".out.pus3sp-staging-") for p in tmp_path.iterdir()):
+        assert proc.poll() is None, "the run ended before its staging folder was seen"
+        assert time.monotonic() < deadline, "no staging folder appeared"
+        time.sleep(0.005)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=240)
     assert proc.returncode == 130, err
     assert _one_line_no_traceback(err) == "pus3sp: interrupted"
     assert _snapshot(out) == before
