@@ -19,7 +19,7 @@ from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.closure import ClosureSolver
 from pus3sp.closedchain.continuation import closure_near
 from pus3sp.closedchain.layout import coordinate_indices, coordinate_owners, to_q
-from pus3sp.closedchain.linalg import Pseudo, complement
+from pus3sp.closedchain.linalg import Pseudo, column_scaled, complement, smallest_scaled_sigma
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.closedchain.singular import (
@@ -116,17 +116,6 @@ def taylor_guesses(states: ChainStates, n: np.ndarray, t: np.ndarray) -> np.ndar
     expansion in the joint coordinates (a guess for the state completion there)."""
     h = (t - states.t[n])[:, None]
     return to_q(chain_layout(states.chain), states.x[n] + h * states.v[n] + 0.5 * h * h * states.a[n])
-
-
-def smallest_scaled_sigma(J: np.ndarray) -> np.ndarray:
-    """The smallest singular value (M,) of each J (M, rows, cols) with its columns scaled to unit norm (0 where
-    a column vanishes or there are fewer rows than columns: the columns are then dependent)."""
-    norms = np.linalg.norm(J, axis=1)
-    B = J / np.where(norms > 0.0, norms, 1.0)[:, None, :]
-    if B.shape[1] < B.shape[2]:
-        return np.zeros(B.shape[0])
-    sigma = np.linalg.svd(B, compute_uv=False)[:, -1]
-    return np.where(np.all(norms > 0.0, axis=1), sigma, 0.0)
 
 
 def _scaled_passive(systems: ForceSystems, pp: Pseudo | None) -> np.ndarray:
@@ -353,18 +342,20 @@ def _touches(
         return [], []
     roots, sub = t_min[keep], (start[0][keep], start[1][keep], start[2][keep])
     _, sigma_dep, X = problem.sigmas_at(roots, sub)
-    at = problem.at(roots, to_q(chain_layout(problem.chain), X))
-    r0 = int(systems.unknown.size + systems.passive.size)
+    fold = sigma_dep <= TOUCH_SIGMA
     found: list[ChainSingularity] = []
     branches: list[BranchPoint] = []
-    for i, t_s in enumerate(roots.tolist()):
-        if sigma_dep[i] <= TOUCH_SIGMA:
-            found.append(ChainSingularity(float(t_s), SingularKind.PARALLEL, float("nan")))
-            branches.append(_branch_point(problem, states, float(t_s), X[i]))
-            continue
-        incons = inconsistency(at.A(i), at.b[i], problem.tol.rcond, max_rank=r0 - 1)
-        kind = SingularKind.REMOVABLE if incons < problem.tol.consistency else SingularKind.PARALLEL
-        found.append(ChainSingularity(float(t_s), kind, incons))
+    for i in np.flatnonzero(fold).tolist():  # no state, hence no force system, is determined at a fold
+        found.append(ChainSingularity(float(roots[i]), SingularKind.PARALLEL, float("nan")))
+        branches.append(_branch_point(problem, states, float(roots[i]), X[i]))
+    rest = np.flatnonzero(~fold)
+    if rest.size:
+        at = problem.at(roots[rest], to_q(chain_layout(problem.chain), X[rest]))
+        r0 = int(systems.unknown.size + systems.passive.size)
+        for i, t_s in enumerate(roots[rest].tolist()):
+            incons = inconsistency(at.A(i), at.b[i], problem.tol.rcond, max_rank=r0 - 1)
+            kind = SingularKind.REMOVABLE if incons < problem.tol.consistency else SingularKind.PARALLEL
+            found.append(ChainSingularity(float(t_s), kind, incons))
     return found, branches
 
 
@@ -377,8 +368,7 @@ def _branch_point(problem: ForceProblem, states: ChainStates, t_s: float, x_fold
     dep = solver.dep
     Jd = solver.evaluate_one(x_fold)[1][:, dep]
     norms = np.linalg.norm(Jd, axis=0)
-    null = np.linalg.svd(Jd / np.where(norms > 0.0, norms, 1.0), full_matrices=True)[2][-1]
-    null = null / np.where(norms > 0.0, norms, 1.0)
+    null = np.linalg.svd(column_scaled(Jd), full_matrices=True)[2][-1] / np.where(norms > 0.0, norms, 1.0)
     cols = dep[np.abs(null) >= 0.1 * np.abs(null).max()]
     owner = coordinate_owners(problem.chain.model)
     names = tuple(dict.fromkeys(owner[int(c)] for c in cols))

@@ -17,6 +17,7 @@ from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.cuts import CutKinematics, cut_kinematics
 from pus3sp.closedchain.layout import SE3_DOUBLES, Layout, Placements, coordinate_rates, retract, to_q
 from pus3sp.closedchain.linalg import (
+    column_scaled,
     complement,
     newton_steps,
     pseudo_inverse,
@@ -191,10 +192,9 @@ class ClosureSolver:
     def dependent_cond2(self, J: np.ndarray) -> float:
         """The 2-norm condition number of the column-scaled dependent columns of J (nc, nv): one small SVD."""
         Jd = J[:, self.dep]
-        norms = np.linalg.norm(Jd, axis=0)
-        if not np.all(norms > 0.0):
+        if not np.all(np.linalg.norm(Jd, axis=0) > 0.0):
             return math.inf
-        s = np.linalg.svd(Jd / norms, compute_uv=False)
+        s = np.linalg.svd(column_scaled(Jd), compute_uv=False)
         return math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
 
     def dependent_cond(self, J: np.ndarray) -> float:

@@ -230,13 +230,6 @@ def trajectory_inverse_dynamics(
         raise InputError(f"motion is a {type(motion).__name__}: expected a JointMotion or ChainStates")
     if q0 is not None and np.shape(q0) != (chain.model.nq,):
         raise InputError(f"q0 has shape {np.shape(q0)}; expected ({chain.model.nq},) (nq of the chain)")
-    n_unknown = len(chain.actuated) if unknown is None else len(unknown)
-    require_memory(
-        len(motion.t),
-        bytes_per_sample(chain, n_unknown),
-        f"the closed-chain engine over {len(motion.t):.3g} samples (it holds them all at once)",
-        "sample the motion more coarsely, or run it in parts",
-    )
     if (ordering := time_order(motion.t)) is not None:  # singular instants are located in time order
         order, back = ordering
         if isinstance(motion, ChainStates):
@@ -256,6 +249,13 @@ def trajectory_inverse_dynamics(
             tol=tol,
         )
         return forces.take(back, given)
+    n_unknown = len(chain.actuated) if unknown is None else len(unknown)
+    require_memory(
+        len(motion.t),
+        bytes_per_sample(chain, n_unknown),
+        f"the closed-chain engine over {len(motion.t):.3g} samples (it holds them all at once)",
+        "sample the motion more coarsely, or run it in parts",
+    )
     model = chain.model
     names = list(chain.actuated) if unknown is None else list(unknown)
     if not names:
@@ -286,9 +286,11 @@ def trajectory_inverse_dynamics(
     check_actuation(mobility_of(chain, states.J[spread], states.independent, names, tol, len(states.free_motions)))
     problem = ForceProblem(chain, law_motion, U, tau_known, tol, all_loads)
     systems = problem.systems(states, wj)
-    held = holding_forces(systems, tol) if states.free_motions else ()
-    if held:  # what an idle free motion demands (within the data's round-off) is left out of the balance
-        systems = replace(systems, b=without_free_motions(systems))
+    held: tuple[tuple[tuple[str, ...], float], ...] = ()
+    if states.free_motions:  # what an idle free motion demands (within the data's round-off) is left out
+        basis = free_motion_basis(states)
+        held = holding_forces(systems, tol, basis)
+        systems = replace(systems, b=without_free_motions(systems, basis))
     solution = solve_force_systems(systems, tol)
     x, cond, pp, r0 = solution.x.copy(), solution.cond, solution.passive_pinv, solution.regular_rank
     determined = solution.determined.copy()
@@ -406,18 +408,21 @@ def free_motion_basis(states: ChainStates) -> tuple[np.ndarray, np.ndarray]:
     return dep, Vt[:, dep.size - nf :, :]
 
 
-def without_free_motions(systems: ForceSystems) -> np.ndarray:
+def without_free_motions(systems: ForceSystems, basis: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The demanded generalized forces b (N, nv) without their components along the held free motions: what
     no actuator and no cut can balance, and what holding an idle motion neglects (the spin of a rod between
-    two balls: its own inertia about its axis), reported by :func:`holding_forces`."""
-    dep, null = free_motion_basis(systems.states)
+    two balls: its own inertia about its axis), reported by :func:`holding_forces`. ``basis``: the states'
+    :func:`free_motion_basis`, if computed already."""
+    dep, null = free_motion_basis(systems.states) if basis is None else basis
     b = systems.b.copy()
     along = np.einsum("nfd,nd->nf", null, b[:, dep])
     b[:, dep] -= np.einsum("nfd,nf->nd", null, along)
     return b
 
 
-def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[str, ...], float], ...]:
+def holding_forces(
+    systems: ForceSystems, tol: Tolerances, basis: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[tuple[tuple[str, ...], float], ...]:
     """For each free motion the states hold, the largest generalized force [N m or N] that holding it still
     needs along the motion: the demanded generalized force b along the null space of the dependent joints'
     loop Jacobian (the loops' forces have no component there, J n = 0). Round-off of the data
@@ -428,7 +433,7 @@ def holding_forces(systems: ForceSystems, tol: Tolerances) -> tuple[tuple[tuple[
     """
     states = systems.states
     nf = len(states.free_motions)
-    dep, null = free_motion_basis(states)  # (N, nf, n_dep): the free motions at every sample
+    dep, null = free_motion_basis(states) if basis is None else basis  # (N, nf, n_dep) at every sample
     hold = np.linalg.norm(np.einsum("nfd,nd->nf", null, systems.b[:, dep]), axis=1)
     scale = max(1.0, float(np.max(np.abs(systems.b))))
     worst = float(np.max(hold))

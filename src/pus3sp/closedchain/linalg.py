@@ -130,6 +130,21 @@ def column_norms(B: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("nij,nij->nj", B, B))
 
 
+def column_scaled(B: np.ndarray) -> np.ndarray:
+    """B (..., m, n) with each column scaled to unit norm (a zero column left as it is)."""
+    norms = np.linalg.norm(B, axis=-2)
+    return B / np.where(norms > 0.0, norms, 1.0)[..., None, :]
+
+
+def smallest_scaled_sigma(J: np.ndarray) -> np.ndarray:
+    """The smallest singular value (M,) of each J (M, rows, cols) with its columns scaled to unit norm (0 where
+    a column vanishes or there are fewer rows than columns: the columns are then dependent)."""
+    if J.shape[1] < J.shape[2]:
+        return np.zeros(J.shape[0])
+    sigma = np.linalg.svd(column_scaled(J), compute_uv=False)[:, -1]
+    return np.where(np.all(np.linalg.norm(J, axis=1) > 0.0, axis=1), sigma, 0.0)
+
+
 def norm1(B: np.ndarray) -> np.ndarray:
     """1-norms (largest absolute column sum) of B (N, m, n), (N,)."""
     return np.max(np.einsum("nij->nj", np.abs(B)), axis=1)

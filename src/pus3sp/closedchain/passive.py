@@ -19,6 +19,7 @@ lists them as such, and the command reports them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,3 +97,13 @@ def passive_forces(chain: ClosedChain, states: ChainStates, elements: PassiveEle
             omega = np.einsum("nij,nj->ni", rel, states.v)
             tau += -c * np.einsum("nij,ni->nj", rel, omega)
     return tau
+
+
+def passive_known_forces(
+    chain: ClosedChain, elements: PassiveElements | None
+) -> Callable[[ChainStates], np.ndarray] | None:
+    """The passive elements as the engine's known generalized forces (``tau_known``: states -> (N, nv) [N m or
+    N]), or None where there are none (``elements`` None: left out, as ``--no-passive`` asks)."""
+    if elements is None or not (elements.tree or elements.cuts):
+        return None
+    return lambda states: passive_forces(chain, states, elements)

@@ -20,7 +20,7 @@ import numpy as np
 
 from pus3sp.closedchain.loads import read_loads
 from pus3sp.closedchain.motion import read_joint_motion
-from pus3sp.closedchain.passive import passive_elements, passive_forces
+from pus3sp.closedchain.passive import passive_elements, passive_known_forces
 from pus3sp.closedchain.singular import SingularKind
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.errors import ModelError, MotionError
@@ -489,11 +489,7 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with folder as stage:
         passive = None if getattr(args, "no_passive", False) else passive_elements(chain)
-        known = (
-            None
-            if passive is None or not (passive.tree or passive.cuts)
-            else (lambda st: passive_forces(chain, st, passive))
-        )
+        known = passive_known_forces(chain, passive)
         link_loads = () if getattr(args, "loads", None) is None else read_loads(args.loads)
         forces = trajectory_inverse_dynamics(
             chain, motion, unknown=actuated, wrench_joints="all", q0=q0, tau_known=known, loads=link_loads

@@ -420,15 +420,10 @@ def chain_view_forces(chain: ClosedChain, motion: JointMotion, passive: bool = T
         ModelError: the file declares no actuated joint, or the actuators do not match the motion.
     """
     from pus3sp.closedchain.forces import trajectory_inverse_dynamics
-    from pus3sp.closedchain.passive import passive_elements, passive_forces
+    from pus3sp.closedchain.passive import passive_elements, passive_known_forces
     from pus3sp.errors import ModelError
 
     if not chain.actuated:
         raise ModelError("the file declares no actuated joint (no <transmission>, no motor): no force to draw")
-    elements = passive_elements(chain) if passive else None
-    known = (
-        None
-        if elements is None or not (elements.tree or elements.cuts)
-        else (lambda st: passive_forces(chain, st, elements))
-    )
+    known = passive_known_forces(chain, passive_elements(chain) if passive else None)
     return trajectory_inverse_dynamics(chain, motion, unknown=chain.actuated, wrench_joints="all", tau_known=known)
