@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -279,4 +280,9 @@ def test_ten_motors_and_a_motion_of_ten_joints_are_refused_naming_the_spring_joi
     args = ["closed-chain", "--model", str(cassie_file), "--motion", str(motion), "--out", str(tmp_path / "o")]
     assert main([*args, "--actuated", ",".join(MOTORS)]) == 2
     err = capsys.readouterr().err
-    assert "free motion" in err and "knee-shin-joint" in err and "prescribe each" in err
+    assert "free motion" in err and "prescribe each" in err
+    # one motion per leg, each named by its own leg's joints (the sparse basis), not two mixtures of both legs
+    named = re.findall(r"\[('[^\]]*')\] needs up to", err)
+    assert len(named) == 2
+    for side, joints in zip(("right", "left"), sorted(named, key=lambda j: "left" in j)):
+        assert f"'{side}-knee-shin-joint'" in joints and ("left" if side == "right" else "right") not in joints

@@ -164,22 +164,24 @@ def test_a_loop_planar_only_to_its_datas_rounding_closes_on_its_other_rows_with_
     np.testing.assert_allclose(tilted.u, planar.u, atol=1e-6 * scale)
 
 
-def straight_fourbar(coupler: float | None = None) -> str:
+def straight_fourbar(coupler: float | None = None, rocker: float | None = None) -> str:
     """The library's four-bar written with every link along the ground line at zero (every joint angle 0):
-    the loop is open there (C on the coupler at x = a + b, on the rocker at x = d + c)."""
+    the loop is open there (C on the coupler at x = a + b, on the rocker at x = d + c); ``coupler`` and
+    ``rocker`` replace those links' lengths [m]."""
     w = UrdfWriter("straight_fourbar")
     w.link("ground")
     b = P.coupler.length if coupler is None else coupler
+    c = P.rocker.length if rocker is None else rocker
     for name, link, length in (
         ("crank_link", P.crank, P.crank.length),
         ("coupler_link", P.coupler, b),
-        ("rocker_link", P.rocker, P.rocker.length),
+        ("rocker_link", P.rocker, c),
     ):
         w.link(name, mass=link.mass, com=(link.r, 0, 0), inertia=bar_inertia(link.mass, length, P.width, link.I))
     w.joint("crank", "revolute", "ground", "crank_link", (0, 0, 0), None, AXIS)
     w.joint("coupler", "revolute", "crank_link", "coupler_link", (P.crank.length, 0, 0), None, AXIS)
     w.joint("rocker", "revolute", "ground", "rocker_link", (P.ground, 0, 0), None, AXIS)
-    w.loop_joint("C", "spherical", "coupler_link", (b, 0, 0), "rocker_link", (P.rocker.length, 0, 0))
+    w.loop_joint("C", "spherical", "coupler_link", (b, 0, 0), "rocker_link", (c, 0, 0))
     w.transmission("crank")
     return w.text()
 
@@ -224,7 +226,9 @@ def test_a_fourbar_assembled_from_its_open_file_pose_gives_the_textbook_crank_to
 
 
 def test_a_loop_that_cannot_close_names_the_loop_and_its_gap():
-    chain = load_closed_chain(straight_fourbar(coupler=0.05), assemble=True)  # a coupler too short to reach
+    """Crank and coupler reach 0.07-0.17 m from the crank's pivot, the rocker's end lies 0.39-0.41 m from it:
+    no configuration closes C."""
+    chain = load_closed_chain(straight_fourbar(coupler=0.05, rocker=0.01), assemble=True)
     with pytest.raises(ClosureError, match=r"loop 'C' is \d\.\d+e-\d+ m open"):
         trajectory_inverse_dynamics(chain, motion(*crank_law()[:1], T, crank_law()[1]))
 

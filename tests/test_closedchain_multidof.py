@@ -156,7 +156,8 @@ def test_a_spin_that_gravity_drives_is_refused_naming_it_and_how_to_prescribe_it
     spin needs a force, so the run is refused."""
     from pus3sp.errors import ModelError
 
-    with pytest.raises(ModelError, match=r"free motion\(s\) carried by \[.*'coupler'.*\].*not idle; prescribe"):
+    refusal = r"free motion\(s\).*not idle.*\['coupler'.*\] needs up to .*multi-dof joints only"
+    with pytest.raises(ModelError, match=refusal):
         trajectory_inverse_dynamics(ball_coupler_fourbar(0.01), motion(["crank"], T, LAW))
 
 

@@ -597,8 +597,9 @@ CLOSED_CHAIN_DESCRIPTION = """Inverse dynamics of any closed chain (docs/closedc
 
 The model (--model) is a URDF tree whose loops are cut by <loop_joint> elements (type spherical,
 fixed for a weld, revolute or prismatic with an <axis>) and whose actuated joints are named by
-<transmission> elements, an MJCF with <equality> connect/weld, or an SDF; its zero configuration
-must be assembled. The number of independent joints and of actuators must equal the chain's
+<transmission> elements, an MJCF with <equality> connect/weld, an SDF, or a URDF with a robot.yaml;
+a pose whose loops are open is assembled at the first sample (from --initial, else the file's pose),
+so the motion must start where the loops can close. The number of independent joints and of actuators must equal the chain's
 mobility (checked; exit 2 otherwise).
 The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing

@@ -24,10 +24,11 @@ from pus3sp.closedchain.loads import ExternalWrench
 from pus3sp.closedchain.motion import JointMotion, read_joint_motion
 from pus3sp.closedchain.singular import ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import solve_systems
-from pus3sp.closedchain.states import ChainStates, complete_states, states_at
+from pus3sp.closedchain.states import Assembly, ChainStates, assemble, complete_states, states_at
 from pus3sp.closedchain.systems import ForceSystems, force_systems
 
 __all__ = [
+    "Assembly",
     "ChainForces",
     "ChainSingularity",
     "ChainStates",
@@ -36,6 +37,7 @@ __all__ = [
     "ForceSystems",
     "JointMotion",
     "SingularKind",
+    "assemble",
     "complete_states",
     "constraint_models",
     "force_systems",

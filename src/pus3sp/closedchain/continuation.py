@@ -14,7 +14,7 @@ import numpy as np
 
 from pus3sp.closedchain.closure import ClosureSolver, polish
 from pus3sp.closedchain.cuts import CutKinematics
-from pus3sp.closedchain.layout import Layout
+from pus3sp.closedchain.layout import Layout, coordinate_owners
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.errors import ClosureError, UndeterminedError
 from pus3sp.tolerances import DEFAULT_TOLERANCES
@@ -38,6 +38,11 @@ MAX_MOVE = 0.2
 
 
 TRUST_FRACTION = 0.25
+
+
+#: Sizes of the perturbations [rad, or that fraction of the mechanism's size in m] from which the loops are
+#: closed when the start pose is a stationary point of the gap (:func:`closed_anywhere`).
+PERTURBATIONS = (0.05, 0.2)
 
 
 MIN_CORRECTION = 1e-3
@@ -207,7 +212,7 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
             undetermined |= isinstance(error, UndeterminedError)
     starts = [start]
     try:  # every joint free: close the loops wherever they close nearest the start (the independent joints too)
-        starts.append(_closed_anywhere(solver, start, where))
+        starts.append(closed_anywhere(solver, start, where))
     except ClosureError:
         pass
     for origin in starts[::-1]:  # from the closed configuration first, then from the start itself
@@ -221,19 +226,60 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
             except ClosureError:
                 continue
     cls = UndeterminedError if undetermined else ClosureError
+    if len(starts) > 1:  # the loops close, but not with the motion's first values reached from there
+        owner = coordinate_owners(solver.chain.model)
+        wanted = ", ".join(f"{owner[int(i)]} = {float(v):.6g}" for i, v in zip(ind, x_ind))
+        closed = ", ".join(f"{owner[int(i)]} = {float(starts[1][i]):.6g}" for i in ind)
+        raise cls(
+            f"the closure is not met at the first sample: {where}: the loops close (every joint free, nearest the "
+            f"start pose) at {closed} [rad or m], but not at the motion's first values {wanted} reached from there "
+            "(past a boundary of the workspace, or in another assembly mode): start the motion at reachable "
+            "values, or choose the mode with --initial"
+        ) from None
     raise cls(f"the closure is not met at the first sample: {error}") from None
 
 
-def _closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np.ndarray:
-    """A closed configuration near ``start`` with every joint free (Levenberg-Marquardt, then minimum-norm Newton
-    on all coordinates): what a file whose loops are far open needs before its independent joints are moved."""
+def closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np.ndarray:
+    """A closed configuration near ``start`` with every joint free (full minimum-norm Newton steps, else
+    Levenberg-Marquardt then Newton on all coordinates): what a file whose loops are far open needs before its
+    independent joints are moved. A start where the gap is a stationary point of |phi| (every link of a
+    four-bar along one line: no joint's motion changes the gap at first order) is left by a deterministic
+    perturbation of every coordinate (``PERTURBATIONS`` rad, or that fraction of the mechanism's size in m)."""
     tol = replace(DEFAULT_TOLERANCES, loop=solver.loop_tol, redundancy=solver.redundancy)
     free = ClosureSolver(solver.chain, solver.L, np.zeros(0, dtype=int), tol, ws=solver.ws, projection=True)
-    try:
-        return free.full_steps(start, where)
-    except ClosureError:
-        x, _ = free.newton(free.damped(start, where), np.zeros(0), where, max_iter=100)
-        return x
+    L = solver.L
+    pattern = np.sin(2.399963 * np.arange(1, L.nv + 1))  # the golden angle: no two coordinates alike
+    model = solver.chain.model
+    turns = np.zeros(L.nv, dtype=bool)  # revolute angles: reported within (-pi, pi], as the same pose
+    for j in range(1, model.njoints):  # lengths: scaled to the mechanism
+        kind, iv = model.joints[j].shortname(), int(model.idx_vs[j])
+        if "Prismatic" in kind or kind in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+            pattern[iv] *= L.scale
+        elif "FreeFlyer" in kind:
+            pattern[iv : iv + 3] *= L.scale
+        elif "Revolute" in kind or kind in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+            turns[iv] = True
+    error = ClosureError(f"{where}: the loops cannot be closed")
+    for size in (0.0, *PERTURBATIONS):
+        x0 = start if size == 0.0 else free.moved(start, size * pattern)
+        try:
+            return wrapped(free.full_steps(x0, where), turns)
+        except ClosureError:
+            pass
+        try:
+            x, _ = free.newton(free.damped(x0, where), np.zeros(0), where, max_iter=100)
+            return wrapped(x, turns)
+        except ClosureError as exc:
+            if size == 0.0:
+                error = exc
+    raise error
+
+
+def wrapped(x: np.ndarray, turns: np.ndarray) -> np.ndarray:
+    """x (nv,) with the coordinates of ``turns`` (a mask) brought within (-pi, pi] (whole turns removed)."""
+    out = x.copy()
+    out[turns] = np.remainder(x[turns] + np.pi, -2 * np.pi) + np.pi
+    return out
 
 
 def hermite_guess(motion: JointMotion, xs: np.ndarray, vs: np.ndarray, anchors: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
 from pus3sp.closedchain.cuts import wrench_bases
-from pus3sp.closedchain.layout import coordinate_indices
+from pus3sp.closedchain.layout import coordinate_indices, coordinate_owners
 from pus3sp.closedchain.linalg import complement
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad
 from pus3sp.closedchain.mobility import check_actuation, mobility_of
@@ -423,30 +423,64 @@ def without_free_motions(systems: ForceSystems, basis: tuple[np.ndarray, np.ndar
 def holding_forces(
     systems: ForceSystems, tol: Tolerances, basis: tuple[np.ndarray, np.ndarray] | None = None
 ) -> tuple[tuple[tuple[str, ...], float], ...]:
-    """For each free motion the states hold, the largest generalized force [N m or N] that holding it still
-    needs along the motion: the demanded generalized force b along the null space of the dependent joints'
-    loop Jacobian (the loops' forces have no component there, J n = 0). Round-off of the data
-    (``tol.redundancy`` of the largest demanded force, at least 1) is idle: it is held and reported.
+    """For each free motion the states hold (``ChainStates.free_motions``, in order), its joints and the largest
+    generalized force that holding it still needs along the motion [N m or N, conjugate to the rate of its pivot
+    coordinate]: the demanded generalized force b along the motion (the loops' forces do no work on it, J n =
+    0), the motion being the sparse basis vector that moves its pivot at unit rate at each sample.
+
+    Holding a motion drops that force from the balance, so it is held only where the force is below what the
+    model's data determine: ``tol.redundancy`` (1e-6: a file's numbers carry about six significant digits) of
+    the largest demanded generalized force (at least 1). A rod between two balls spins idle when its axis is a
+    principal axis of its inertia; a file's rounded numbers leave it idle to that precision.
 
     Raises:
-        ModelError: a free motion that needs more to hold, naming its joints, the force, and how to prescribe it.
+        ModelError: a free motion that needs more to hold, naming its joints, the force, and the options that
+            prescribe it (its pivot joint added to --independent and --actuated).
     """
     states = systems.states
-    nf = len(states.free_motions)
+    motions = states.free_motions
     dep, null = free_motion_basis(states) if basis is None else basis  # (N, nf, n_dep) at every sample
-    hold = np.linalg.norm(np.einsum("nfd,nd->nf", null, systems.b[:, dep]), axis=1)
+    b = systems.b[:, dep]
+    if all(fm.pivot >= 0 for fm in motions):
+        at = [int(np.flatnonzero(dep == fm.pivot)[0]) for fm in motions]
+        sparse = np.linalg.pinv(null[:, :, at]) @ null  # (N, nf, n_dep), unit rate of each pivot
+        hold = np.abs(np.einsum("nfd,nd->nf", sparse, b))
+    else:
+        hold = np.repeat(np.linalg.norm(np.einsum("nfd,nd->nf", null, b), axis=1)[:, None], len(motions), axis=1)
     scale = max(1.0, float(np.max(np.abs(systems.b))))
-    worst = float(np.max(hold))
-    joints = tuple(j for fm in states.free_motions for j in fm.joints)
-    if worst > tol.redundancy * scale:
-        n = int(np.argmax(hold))
-        raise ModelError(
-            f"the prescribed joints {list(states.independent)} leave {nf} free motion(s) carried by {list(joints)}, "
-            f"and holding them needs a generalized force of up to {worst:.3e} (N m or N) at t = {float(states.t[n])!r} "
-            "s: they are not idle; prescribe each (add one of its joints to --independent, and to --actuated "
-            "where a force must hold it)"
+    worst = np.max(hold, axis=0)
+    busy = [k for k in range(len(motions)) if worst[k] > tol.redundancy * scale]
+    if busy:
+        chain = states.chain
+        model, owner = chain.model, coordinate_owners(chain.model)
+        pivots = [motions[k].joint(chain) if motions[k].pivot >= 0 else motions[k].joints[0] for k in busy]
+        one = [int(model.nvs[model.getJointId(p)]) == 1 for p in pivots]
+        at_t = [float(states.t[int(np.argmax(hold[:, k]))]) for k in busy]
+        each = "; ".join(
+            f"{list(motions[k].joints)} needs up to {worst[k]:.3e} at t = {t!r} s"
+            + ("" if ok else " (carried by multi-dof joints only: no joint of --independent can prescribe it)")
+            for k, t, ok in zip(busy, at_t, one)
         )
-    return tuple((fm.joints, worst) for fm in states.free_motions)
+        named = [p for p, ok in zip(pivots, one) if ok]
+        actuated = list(dict.fromkeys(owner[int(i)] for i in systems.unknown))
+        how = (
+            f"; prescribe each by one of its joints, e.g. --independent {','.join([*states.independent, *named])} "
+            f"--actuated {','.join([*actuated, *named])}"
+            if named
+            else ""
+        )
+        rest = (
+            ""
+            if all(one)
+            else "; a spin carried only by balls is prescribed by writing one of its balls as revolute joints, or "
+            "made idle by a centre of mass on its axis and an inertia symmetric about it"
+        )
+        raise ModelError(
+            f"the prescribed joints {list(states.independent)} leave {len(motions)} free motion(s); {len(busy)} of "
+            f"them are not idle (holding them needs a generalized force, N m or N, above {tol.redundancy:g} of the "
+            f"largest, {scale:.3e}): {each}{how}{rest}"
+        )
+    return tuple((fm.joints, float(w)) for fm, w in zip(motions, worst))
 
 
 def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:

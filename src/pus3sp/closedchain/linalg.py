@@ -226,3 +226,28 @@ def project_out(R: np.ndarray, y: np.ndarray) -> np.ndarray:
     if R.shape[-1] == 0:
         return y
     return y - np.einsum("...ir,...r->...i", R, np.einsum("...ir,...i->...r", R, y))
+
+
+def sparse_null_basis(null: np.ndarray, prefer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A basis of the row space of ``null`` (k, n) in reduced row echelon form: the rows B (k, n) and their
+    pivot columns (k,), with ``B[:, pivots] = I``. Pivots are chosen greedily by size (complete pivoting), among
+    the ``prefer`` columns (a mask (n,)) where one is within a tenth of the largest. Where the space is spanned
+    by vectors of disjoint supports (rods spinning independently), these rows are those vectors."""
+    B = np.array(null, dtype=float, copy=True)
+    k, n = B.shape
+    pivots = np.zeros(k, dtype=int)
+    free = np.ones(n, dtype=bool)
+    for i in range(k):
+        size = np.abs(B[i:]) * free
+        best = float(size.max()) if size.size else 0.0
+        if best <= 0.0:
+            raise ValueError("the rows of null are linearly dependent")
+        if prefer is not None and np.any(size[:, prefer] >= 0.1 * best):
+            size = size * np.where(prefer, 1.0, 0.0)
+        r, c = (int(x) for x in np.unravel_index(int(np.argmax(size)), size.shape))
+        B[[i, i + r]] = B[[i + r, i]]
+        B[i] /= B[i, c]
+        others = np.arange(k) != i
+        B[others] -= np.outer(B[others, c], B[i])
+        pivots[i], free[c] = c, False
+    return B, pivots

@@ -16,6 +16,7 @@ the tree; model a free body by a chain of such joints.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -32,6 +33,7 @@ from pus3sp.closedchain.continuation import (
     STRIDE,
     History,
     bridge,
+    closed_anywhere,
     continuous_rates,
     first_sample,
     full_rates,
@@ -55,7 +57,14 @@ from pus3sp.closedchain.layout import (
     rotations,
     to_q,
 )
-from pus3sp.closedchain.linalg import Pseudo, complement, project_out, pseudo_inverse, redundant_directions
+from pus3sp.closedchain.linalg import (
+    Pseudo,
+    complement,
+    project_out,
+    pseudo_inverse,
+    redundant_directions,
+    sparse_null_basis,
+)
 from pus3sp.closedchain.motion import JointMotion, sample_label, time_order
 from pus3sp.closedchain.workspace import Workspace, chain_layout, default_workspace, position_pass, velocity_pass
 from pus3sp.errors import ClosureError, InputError, ModelError, UndeterminedError
@@ -464,17 +473,18 @@ def max_row_rank(J: np.ndarray, rtol: float) -> int:
     return int(np.max(np.sum(s > rtol * np.maximum(s[:, :1], np.finfo(float).tiny), axis=1)))
 
 
-def configuration_of(chain: ClosedChain, values: Mapping[str, float]) -> np.ndarray:
-    """A configuration q (nq,): the file's pose with the given joints' values (name -> value [rad or m]; a
-    ball's or free body's coordinates as ``<joint>_rx``, ``_ry``, ``_rz`` (rotation vector) and
-    ``<joint>_x``, ``_y``, ``_z`` (origin)), e.g. to choose the assembly mode a motion starts from.
+def configuration_of(chain: ClosedChain, values: Mapping[str, float], q: np.ndarray | None = None) -> np.ndarray:
+    """A configuration q (nq,): the file's pose (or ``q``, shape (nq,)) with the given joints' values
+    (name -> value [rad or m]; a ball's or free body's coordinates as ``<joint>_rx``, ``_ry``, ``_rz``
+    (rotation vector) and ``<joint>_x``, ``_y``, ``_z`` (origin)), e.g. to choose the assembly mode a motion
+    starts from.
 
     Raises:
         ModelError: a name that is no joint (or coordinate) of the chain, listing the valid ones.
     """
     model = chain.model
     L = chain_layout(chain)
-    x = from_q(L, pin.neutral(model)[None])[0]
+    x = from_q(L, (pin.neutral(model) if q is None else np.asarray(q, dtype=float))[None])[0]
     columns: dict[str, int] = {}
     for j in range(1, model.njoints):
         iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
@@ -497,27 +507,41 @@ class FreeMotion:
     Attributes:
         joints: the joints that carry it (those with a share of at least a tenth of the largest).
         direction: its direction in the velocity space (nv,), unit, at the first sample.
+        pivot: the v index of the coordinate that this motion moves and no other free motion does (the free
+            motions are the sparse basis with one such coordinate each: two rods spinning are two motions of
+            two joints each, not two mixtures of four); prescribing this coordinate's joint removes it.
     """
 
     joints: tuple[str, ...]
     direction: np.ndarray
+    pivot: int = -1
+
+    def joint(self, chain: ClosedChain) -> str:
+        """The name of the joint that owns :attr:`pivot`: the one to add to ``--independent``."""
+        return coordinate_owners(chain.model)[self.pivot]
 
 
 def free_motions_of(chain: ClosedChain, J: np.ndarray, dep: np.ndarray, rtol: float) -> tuple[FreeMotion, ...]:
     """The free motions at a configuration: the null space of the dependent columns of J (nc, nv) (singular
-    values below ``rtol`` of the largest), each named by the joints carrying it."""
+    values below ``rtol`` of the largest), as its sparse basis (:func:`sparse_null_basis`, pivots preferably on
+    one-coordinate joints, which ``--independent`` can name), each named by the joints carrying it."""
     model = chain.model
     Jd = J[:, dep]
     _, s, Vt = np.linalg.svd(Jd, full_matrices=True)
     rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    if rank == dep.size:
+        return ()
     owner = coordinate_owners(model)
+    one_dof = np.array([int(model.nvs[model.getJointId(owner[int(i)])]) == 1 for i in dep])
+    B, pivots = sparse_null_basis(Vt[rank:], one_dof)
     out = []
-    for row in Vt[rank:]:
+    for row, pivot in zip(B, pivots):
+        row = np.where(np.abs(row) > 1e-12 * np.abs(row).max(), row, 0.0)
         d = np.zeros(model.nv)
-        d[dep] = row
+        d[dep] = row / np.linalg.norm(row)
         weight = np.abs(d)
         names = tuple(dict.fromkeys(owner[int(i)] for i in np.flatnonzero(weight >= 0.1 * weight.max())))
-        out.append(FreeMotion(names, d))
+        out.append(FreeMotion(names, d, int(dep[pivot])))
     return tuple(out)
 
 
@@ -529,3 +553,80 @@ def minimum_norm_inverse(B: np.ndarray, rtol: float) -> Pseudo:
     keep = s > rtol * s[:, :1]
     smallest = np.min(np.where(keep, s, np.inf), axis=1)
     return Pseudo(np.ones(B.shape[::2]), np.linalg.pinv(B, rcond=rtol), s[:, 0] / smallest)
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """A configuration that closes the chain's loops, found from a start pose (self-assembly).
+
+    Attributes:
+        chain: the chain.
+        q: the configuration (nq,).
+        held: the joints held at the values given (the others moved to close the loops).
+        residual: max |phi| at ``q`` [m or rad] on the rows the closure must meet (a loop redundant to within
+            the data's round-off leaves its defect, as in ``ChainStates.closure_defect``).
+        start_gap: max |phi| at the start pose [m or rad].
+    """
+
+    chain: ClosedChain = field(repr=False)
+    q: np.ndarray
+    held: tuple[str, ...]
+    residual: float
+    start_gap: float
+
+    def is_valid(self, tol: Tolerances = DEFAULT_TOLERANCES) -> bool:
+        """True when the loops are closed to ``tol.loop``."""
+        return bool(math.isfinite(self.residual) and self.residual <= tol.loop)
+
+    def values(self) -> dict[str, float]:
+        """The one-coordinate joints' values at :attr:`q` [rad or m], by name: e.g. a motion's first row."""
+        model = self.chain.model
+        return {
+            str(model.names[j]): float(self.q[int(model.idx_qs[j])])
+            for j in range(1, model.njoints)
+            if int(model.nqs[j]) == 1
+        }
+
+
+def assemble(
+    chain: ClosedChain,
+    q: np.ndarray | None = None,
+    *,
+    hold: Mapping[str, float] | None = None,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+) -> Assembly:
+    """Close the chain's loops from the start pose ``q`` (nq,) (default the file's), holding the one-coordinate
+    joints of ``hold`` (name -> value [rad or m]) at those values: full minimum-norm Newton steps, then
+    Levenberg-Marquardt, then a homotopy from where the loops close with every joint free (the engine's first
+    sample). Without ``hold`` every joint may move; the configuration reached is the assembly mode nearest the
+    start that these steps find (another start can give another mode).
+
+    Raises:
+        InputError: ``q`` of the wrong shape.
+        ModelError: a name in ``hold`` that is no one-coordinate joint.
+        ClosureError: the loops cannot be closed from there, naming the loop and its gap.
+    """
+    model = chain.model
+    if q is not None and np.shape(q) != (model.nq,):
+        raise InputError(f"q has shape {np.shape(q)}; expected ({model.nq},) (nq of the chain)")
+    start = pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    held = tuple(hold or {})
+    if held:
+        start = configuration_of(chain, dict(hold or {}), start)
+    L = chain_layout(chain)
+    ind = coordinate_indices(chain, held, "held") if held else np.zeros(0, dtype=int)
+    solver = ClosureSolver(chain, L, ind, tol, projection=True)
+    x0 = from_q(L, start[None])[0]
+    gap = float(np.abs(solver.evaluate_one(x0)[0]).max()) if L.nc else 0.0
+    if not L.nc:
+        return Assembly(chain, start.copy(), held, 0.0, 0.0)
+    if held:
+        values = x0[ind][None]
+        motion = JointMotion.from_function(
+            held, np.zeros(1), lambda t: (values, np.zeros_like(values), np.zeros_like(values))
+        )
+        x, _ = first_sample(solver, x0, motion)
+    else:
+        x = closed_anywhere(solver, x0, "the start pose")
+    phi, J = solver.evaluate_one(x)
+    return Assembly(chain, to_q(L, x[None])[0], held, float(np.abs(solver.meetable(phi, J)).max()), gap)
