@@ -10,8 +10,9 @@ every joint free) and moves every motor by ``amplitude * sin(2 pi t)`` over half
 ``--extra`` (the spins the motors leave free, as the run names them) are prescribed at their assembled
 values and actuated too.
 
-The independent computation uses Pinocchio and numpy only, not pus3sp: the tree from
-``pin.buildModelFromUrdf`` and the loop frames from the yaml. At each sample of pus3sp's configurations
+The independent computation uses Pinocchio and numpy only, not pus3sp's engine: the tree from
+``pin.buildModelFromUrdf`` (from pus3sp's reader where the yaml replaces joints: ``joint_name``) and the
+loop frames from the yaml. At each sample of pus3sp's configurations
 it checks the closure (the frames' placements), builds the loop Jacobian J (world-aligned frame Jacobians,
 side A minus side B; linear rows only for a ``3d`` pair), the velocities and accelerations of the
 dependent joints from the prescribed ones (least squares, the drift from the frames' classical
@@ -37,10 +38,9 @@ WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def independent_forces(
-    urdf: Path, pairs: list[tuple[str, str, str]], names: list[str], Q: dict[str, np.ndarray], law: tuple
+    model: pin.Model, pairs: list[tuple[str, str, str]], names: list[str], Q: dict[str, np.ndarray], law: tuple
 ) -> tuple[np.ndarray, float]:
     """(N, k) actuator forces for the prescribed joints ``names`` (same order), and the largest closure gap."""
-    model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     ind = np.array([model.idx_vs[model.getJointId(n)] for n in names])
     dep = np.setdiff1d(np.arange(model.nv), ind)
@@ -99,9 +99,6 @@ def main(argv: list[str] | None = None) -> int:
     warnings.simplefilter("ignore")
     urdf = args.robot / "robot.urdf"
     spec = yaml.safe_load((args.robot / "robot.yaml").read_text())
-    if spec.get("joint_name"):
-        print(f"{args.robot.name}: replaces joints ({spec['joint_type']}); this check reads plain URDF joints only")
-        return 2
     pairs = [(a, b, kind) for (a, b), kind in zip(spec["closed_loop"], spec["type"])]
     chain = load_closed_chain(urdf, assemble=True)
     extra = [j for j in args.extra.split(",") if j]
@@ -124,12 +121,15 @@ def main(argv: list[str] | None = None) -> int:
     for j in range(1, model.njoints):
         iq, nq = model.idx_qs[j], model.nqs[j]
         Q[str(model.names[j])] = states.q[:, iq : iq + nq]
-    u_ind, gap = independent_forces(urdf, pairs, names, Q, law(t))
+    # the tree: Pinocchio's own URDF parser, unless the yaml replaces joints (then pus3sp's reader's tree)
+    tree = chain.model if spec.get("joint_name") else pin.buildModelFromUrdf(str(urdf))
+    u_ind, gap = independent_forces(tree, pairs, names, Q, law(t))
     peak = float(np.max(np.abs(u_ind)))
     diff = float(np.nanmax(np.abs(result.u - u_ind)))
     held = ", ".join(f"{list(j)} {h:.2e}" for j, h in result.held_free_motions) or "none"
     print(
-        f"{args.robot.name}: {len(names)} prescribed and actuated, {len(t)} samples, valid {result.is_valid()}, "
+        f"{args.robot.name} ({'tree from pus3sp' if spec.get('joint_name') else 'tree from Pinocchio'}): "
+        f"{len(names)} prescribed and actuated, {len(t)} samples, valid {result.is_valid()}, "
         f"peak |u| {peak:.6g} N m, max |u - u_independent| {diff:.3e} ({diff / peak:.2e} of the peak), "
         f"closure gap {gap:.1e} m or rad, balance residual {float(np.max(result.dynamics_residual)):.1e}, "
         f"held free motions: {held}"
