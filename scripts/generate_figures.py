@@ -39,6 +39,13 @@ MANIFEST = FIGURES_DIR / "manifest.json"
 RTOL, ATOL = 1e-6, 1e-9
 EXAMPLE_MOTION = "docs/examples/tilt_and_turn.csv"
 TWISTED = "docs/twisted_design.toml"
+CASSIE_MOTION = "docs/examples/cassie_squat.csv"
+#: Cassie's SDF as example-robot-data ships it (the test extra): resolved when the command runs
+CASSIE = "cassie_v2.sdf"
+CASSIE_JOINTS = ",".join(
+    [f"{s}-{j}" for s in ("left", "right") for j in ("roll-op", "yaw-op", "pitch-op", "knee-op", "foot-op")]
+    + ["left-knee-shin-joint", "right-knee-shin-joint"]
+)
 
 #: run name -> (command line after ``pus3sp``, with OUT for the output folder; input files it reads)
 RUNS: dict[str, tuple[list[str], list[str]]] = {
@@ -46,7 +53,30 @@ RUNS: dict[str, tuple[list[str], list[str]]] = {
     "example_file": (["inverse-dynamics", "--motion", EXAMPLE_MOTION, "--out", "OUT"], [EXAMPLE_MOTION]),
     "workspace": (["workspace", "--out", "OUT"], []),
     "workspace_twisted": (["workspace", "--config", TWISTED, "--out", "OUT"], [TWISTED]),
+    "cassie": (
+        [
+            *("closed-chain", "--model", CASSIE, "--motion", CASSIE_MOTION),
+            *("--actuated", CASSIE_JOINTS, "--no-passive", "--out", "OUT"),
+        ],
+        [CASSIE_MOTION],
+    ),
 }
+
+
+def cassie_sdf() -> str:
+    """The path of example-robot-data's cassie_v2.sdf (the test extra installs it under cmeel.prefix)."""
+    import importlib.util
+    import site
+
+    relative = Path("cmeel.prefix/share/example-robot-data/robots/cassie_description/robots/cassie_v2.sdf")
+    roots = set(site.getsitepackages())
+    spec = importlib.util.find_spec("cmeel")
+    if spec is not None and spec.submodule_search_locations:
+        roots |= {str(Path(p).parent) for p in spec.submodule_search_locations}
+    for root in sorted(roots):
+        if (Path(root) / relative).is_file():
+            return str(Path(root) / relative)
+    raise SystemExit("example-robot-data is not installed (pip install -e '.[test]'): Cassie's figure needs it")
 
 
 def _table(out: Path, name: str) -> dict[str, list[str]]:
@@ -110,6 +140,13 @@ def _lock_map(out: Path) -> dict[str, np.ndarray]:
     return {"lock_margin_N_drawn": np.clip(lm, -lim, lim), "colour_limit_N": np.array([lim]), **_motion(out, 1)}
 
 
+def _chain_forces(out: Path) -> dict[str, np.ndarray]:
+    """The actuator forces a closed-chain figure draws, over the samples that carry them."""
+    cols = _table(out, "inverse_dynamics.csv")
+    use = np.array(cols["singular"]) == ""
+    return {c: _floats(cols[c])[use] for c in cols if c == "t_s" or c.startswith("tau_")}
+
+
 FD, F4, EXT = ("Fd1_N", "Fd2_N", "Fd3_N"), ("Fu_N_Q", "Fv_N_Q", "Fw_N_Q"), ("F_ext_N", "F_spring_N")
 #: docs/figures name -> (run, the file the run writes, the data the figure draws)
 FIGURES: dict[str, tuple[str, str, Callable[[Path], dict[str, np.ndarray]]]] = {
@@ -146,6 +183,7 @@ FIGURES: dict[str, tuple[str, str, Callable[[Path], dict[str, np.ndarray]]]] = {
     "workspace_singular_prototype.png": ("workspace", "workspace_singular_config1.png", _singular_map(0)),
     "workspace_lock_margin_prototype.png": ("workspace", "workspace_lock_margin.png", _lock_map),
     "workspace_singular_twisted.png": ("workspace_twisted", "workspace_singular_config1.png", _singular_map(0)),
+    "cassie_squat_actuator_forces.png": ("cassie", "actuator_forces.png", _chain_forces),
 }
 
 
@@ -180,7 +218,9 @@ def run_all(work: Path) -> dict[str, Path]:
     folders = {}
     for name, (argv, _inputs) in RUNS.items():
         out = work / name
-        args = [str(out) if a == "OUT" else (str(ROOT / a) if a in (EXAMPLE_MOTION, TWISTED) else a) for a in argv]
+        paths = {"OUT": str(out), CASSIE: cassie_sdf() if CASSIE in argv else CASSIE}
+        paths.update({a: str(ROOT / a) for a in (EXAMPLE_MOTION, TWISTED, CASSIE_MOTION)})
+        args = [paths.get(a, a) for a in argv]
         with contextlib.redirect_stdout(io.StringIO()):
             code = main(args)
         if code != 0:

@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -286,3 +287,27 @@ def test_ten_motors_and_a_motion_of_ten_joints_are_refused_naming_the_spring_joi
     assert len(named) == 2
     for side, joints in zip(("right", "left"), sorted(named, key=lambda j: "left" in j)):
         assert f"'{side}-knee-shin-joint'" in joints and ("left" if side == "right" else "right") not in joints
+
+
+def test_the_view_of_cassie_draws_its_23_meshes_and_an_arrow_per_actuator(cassie, forces):
+    """The SDF's 23 <visual> meshes (model:// URIs resolved to example-robot-data's STL files) are each sent
+    to meshcat as a mesh file, and the scene has one torque arrow per actuator (12) besides the cut forces."""
+    import umsgpack
+
+    from pus3sp.viewer.generic import build_chain_scene
+    from pus3sp.viewer.html_export import recording_visualizer
+
+    few = forces.take(np.arange(0, len(forces), 20), None)
+    vis, window = recording_visualizer()
+    info = build_chain_scene(vis, cassie, few.states, forces=few)
+    meshes = []
+    for c in window.commands:
+        if c.type == "set_object":
+            meshes += [
+                g for g in umsgpack.unpackb(c.packed)["object"].get("geometries", []) if g["type"] == "_meshfile"
+            ]
+    assert len(cassie.visual_model.geometryObjects) == 23 and not cassie.missing_meshes
+    assert len(meshes) == 23
+    assert {Path(g.meshPath).name for g in cassie.visual_model.geometryObjects} >= {"pelvis.stl", "knee.stl"}
+    kinds = [f.kind for f in info.forces]
+    assert kinds.count("actuator_torque") == 12 and kinds.count("cut_force") == 4

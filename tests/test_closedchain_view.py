@@ -447,6 +447,25 @@ def test_view_of_a_chain_without_actuators_draws_it_and_says_there_is_no_force(t
     assert "declares no actuated joint" in err and "Force arrows: off" in err
 
 
+def test_view_actuated_names_the_joints_whose_arrows_a_file_without_actuators_draws(tmp_path, capsys):
+    """The same file with --actuated crank: the forces are computed (no note that there is none), and each of
+    the 11 samples has two arrows: the crank's torque and the cut's force."""
+    urdf = _fourbar_without_visuals(tmp_path, FourBarParams())
+    urdf.write_text(re.sub(r"<transmission\b.*?</transmission>", "", urdf.read_text(), flags=re.S))
+    motion = _motion(tmp_path / "m.csv", np.linspace(0, 1, 11), {"q_crank": np.linspace(0, 1, 11)})
+    page = tmp_path / "x.html"
+    argv = ["view", "--urdf", str(urdf), "--motion", str(motion), "--actuated", "crank", "--html", str(page)]
+    assert main([*argv, "--dt", "0.1"]) == 0
+    err = capsys.readouterr().err
+    assert "declares no actuated joint" not in err and "Force arrows: off" not in err
+    assert "(2 arrows x 11 samples)" in err
+
+
+def test_view_actuated_without_a_model_is_exit_2(tmp_path, capsys):
+    assert main(["view", "--actuated", "crank", "--html", str(tmp_path / "x.html")]) == 2
+    assert "--actuated, --loops and --no-passive go with --model" in capsys.readouterr().err
+
+
 def test_each_colour_of_a_chains_page_means_one_thing():
     """Arrows, cut markers, rods and joint spheres: distinct meanings, no two colours alike."""
     from pus3sp.viewer.generic import CHAIN_ARROWS, CHAIN_COLOURS

@@ -309,6 +309,18 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     _add_model_option(p, "animate this closed chain instead (needs --motion)", type=Path)
     p.add_argument("--motion", type=Path, metavar="FILE", help="joint-space motion CSV for --model (as closed-chain)")
     p.add_argument(
+        "--actuated",
+        metavar="J1,J2,...",
+        default=None,
+        help="for --model: the joints whose force arrows are drawn (default: those the file declares actuated); "
+        "needed where the file declares none (SDF)",
+    )
+    p.add_argument(
+        "--no-passive",
+        action="store_true",
+        help="for --model: leave out the file's springs, dampers and friction from the forces drawn (as closed-chain)",
+    )
+    p.add_argument(
         "--loops",
         metavar="FILE",
         default=None,
@@ -599,8 +611,8 @@ The model (--model) is a URDF tree whose loops are cut by <loop_joint> elements 
 fixed for a weld, revolute or prismatic with an <axis>) and whose actuated joints are named by
 <transmission> elements, an MJCF with <equality> connect/weld, an SDF, or a URDF with a robot.yaml;
 a pose whose loops are open is assembled at the first sample (from --initial, else the file's pose),
-so the motion must start where the loops can close. The number of independent joints and of actuators must equal the chain's
-mobility (checked; exit 2 otherwise).
+so the motion must start where the loops can close. The number of independent joints and of
+actuators must equal the chain's mobility (checked; exit 2 otherwise).
 The motion CSV has t_s [s] and, for each independent joint J (the actuated ones, or
 --independent), q_J [rad or m] and optionally v_J and a_J (a quintic spline supplies missing
 derivatives). Writes DIR/inverse_dynamics.csv (t_s, tau_<actuated joint>, q_<tree joint>, cond,

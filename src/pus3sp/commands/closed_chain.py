@@ -372,7 +372,7 @@ def _read_motion(path, independent: tuple[str, ...], base, static: bool = False)
     )
 
 
-def _joint_list(chain, text: str, option: str, source: Path) -> tuple[str, ...]:
+def joint_list(chain: Any, text: str, option: str, source: Path) -> tuple[str, ...]:
     """The joint names of a comma-separated option, each a one-dof joint of the chain, none twice."""
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     if not names:
@@ -419,13 +419,13 @@ def setup_run(args: argparse.Namespace) -> RunSetup:
     chain = load_closed_chain(urdf, assemble=True, loops=getattr(args, "loops", None))
     gravity = _parse_gravity(args.gravity)
     chain.model.gravity = pin.Motion(gravity, np.zeros(3))
-    actuated = _joint_list(chain, args.actuated, "--actuated", urdf) if args.actuated else chain.actuated
+    actuated = joint_list(chain, args.actuated, "--actuated", urdf) if args.actuated else chain.actuated
     if not actuated:
         raise ModelError(
             f"{str(urdf)!r} declares no actuated joint (no <transmission>, no motor): name the joints whose force "
             "is solved for with --actuated J1,J2,..."
         )
-    independent = _joint_list(chain, args.independent, "--independent", urdf) if args.independent else actuated
+    independent = joint_list(chain, args.independent, "--independent", urdf) if args.independent else actuated
     base = None
     if getattr(args, "base", "fixed") == "free":
         from pus3sp.closedchain.base import with_free_base

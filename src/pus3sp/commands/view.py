@@ -35,6 +35,10 @@ def run_view(args: argparse.Namespace) -> int:
     """Run ``pus3sp view`` (the URL on stdout, messages on stderr); errors are raised."""
     if getattr(args, "urdf", None) is not None or getattr(args, "motion", None) is not None:
         return _run_chain_view(args)
+    if getattr(args, "actuated", None) or getattr(args, "loops", None) or getattr(args, "no_passive", False):
+        raise InputError(
+            "--actuated, --loops and --no-passive go with --model FILE --motion FILE (a closed chain to animate)"
+        )
     server = _server_options(args)
     config = load_config(args.config) if args.config is not None else RunConfig()
     options = SceneOptions(forces=args.forces, speed=args.speed)
@@ -120,18 +124,27 @@ def _run_chain_view(args: argparse.Namespace) -> int:
             f"{str(args.urdf)!r}: cannot draw it: its mesh(es) {list(chain.missing_meshes)} are not found (beside the "
             "file, in its folder's ancestors, or in PUS3SP_MODEL_PATH)"
         )
+    if getattr(args, "actuated", None):
+        from dataclasses import replace
+
+        from pus3sp.commands.closed_chain import joint_list
+
+        chain = replace(chain, actuated=joint_list(chain, args.actuated, "--actuated", Path(args.urdf)))
     motion = chain_view_motion(chain, args.motion, args.dt)
     notes: list[str] = []
     forces = None
     if args.forces and chain.actuated:
         try:
-            forces = chain_view_forces(chain, motion)
+            forces = chain_view_forces(chain, motion, passive=not getattr(args, "no_passive", False))
         except ModelError as exc:  # e.g. actuators that do not match the motion: the page could still show it
             raise ModelError(f"{exc} (--no-forces draws the motion without forces)") from None
         states = forces.states
     else:
         if args.forces:
-            notes.append(f"{args.urdf} declares no actuated joint (no <transmission>, no motor): no force to draw.")
+            notes.append(
+                f"{args.urdf} declares no actuated joint (no <transmission>, no motor): no force to draw "
+                "(--actuated J1,J2,... names them)."
+            )
             print(f"note: {notes[-1]}", file=sys.stderr)
         states = complete_states(chain, motion)
     title = f"pus3sp: {Path(args.urdf).name}"

@@ -12,6 +12,13 @@ from pus3sp.output.figures import encode, legend_outside, new_figure
 
 CHAIN_FIGURES = ("actuator_forces.png", "cut_forces.png", "conditioning.png")
 MIN_BAND_FRACTION = 0.005
+#: Past the colour cycle's ten colours, lines are told apart by their style (Cassie has 12 actuators).
+LINE_STYLES = ("-", "--", ":", "-.")
+
+
+def line_style(i: int) -> str:
+    """The style of the i-th line of a plot: solid for the first ten colours, then dashed, dotted, ..."""
+    return LINE_STYLES[(i // 10) % len(LINE_STYLES)]
 
 
 def _mark_instants(ax: Any, forces: Any) -> None:
@@ -35,7 +42,7 @@ def chain_figures(forces: Any, dpi: int = 110) -> dict[str, bytes]:
     fig, axes = new_figure()
     ax = axes[0, 0]
     for i, name in enumerate(forces.unknown):
-        ax.plot(t, forces.u[:, i], linewidth=1.0, label=f"tau_{name}")
+        ax.plot(t, forces.u[:, i], linewidth=1.0, linestyle=line_style(i), label=f"tau_{name}")
     _mark_instants(ax, forces)
     ax.set(
         xlabel="t [s]",
@@ -47,9 +54,10 @@ def chain_figures(forces: Any, dpi: int = 110) -> dict[str, bytes]:
     out["actuator_forces.png"] = encode(fig, "png", dpi)
     fig, axes = new_figure()
     ax = axes[0, 0]
-    for lj in forces.states.chain.loops:
+    for i, lj in enumerate(forces.states.chain.loops):
         w = forces.loop_wrench(lj.name, on="link2")[:, :3]
-        ax.plot(t, np.linalg.norm(np.nan_to_num(w), axis=1), linewidth=1.0, label=f"|{lj.name}| force")
+        norm = np.linalg.norm(np.nan_to_num(w), axis=1)
+        ax.plot(t, norm, linewidth=1.0, linestyle=line_style(i), label=f"|{lj.name}| force")
     _mark_instants(ax, forces)
     ax.set(xlabel="t [s]", ylabel="[N]", title="Cut forces: magnitude of link1's force on link2 (determined part)")
     ax.grid(True, alpha=0.3)
