@@ -608,7 +608,10 @@ world axes; empty cells where no number is determined; inverse_dynamics.parquet 
 parquet), its column dictionary, DIR/summary.json (singular instants, undetermined cut forces,
 residuals, sizing, and the inputs: `pus3sp simulate --replay DIR` drives the chain with the computed
 forces and reports how closely it follows the motion) and three figures, and prints the ranges of
-the forces, the singular instants and the sizing.
+the forces, the singular instants and the sizing. A motion too long to hold at once is refused
+(exit 2) with the memory it needs: --stream runs it in windows of samples sized to the memory
+available, writing the table chunk by chunk (the same rows and summary keys; figures from a
+decimated copy).
 """
 
 
@@ -686,7 +689,13 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         help="gravity in world axes [m/s^2] (default: 0 0 -9.81)",
     )
     _add_table_format(p)
-    p.set_defaults(func=_handler("pus3sp.commands.closed_chain:run_closed_chain"))
+    p.add_argument(
+        "--stream",
+        action="store_true",
+        help="long motions: compute in windows of samples sized to the available memory and write the table "
+        "chunk by chunk (bounded memory; the same rows, summary keys and report; figures from a decimated copy)",
+    )
+    p.set_defaults(func=_handler("pus3sp.commands.closed_chain_stream:run_command"))
 
 
 def build_parser() -> argparse.ArgumentParser:

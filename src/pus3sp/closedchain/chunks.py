@@ -34,7 +34,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from pus3sp import resources
+import pus3sp.resources as resources
 from pus3sp.closedchain.chain import ClosedChain
 from pus3sp.closedchain.forces import ChainForces, bytes_per_sample, trajectory_inverse_dynamics
 from pus3sp.closedchain.loads import ExternalWrench, LinkLoad

@@ -183,7 +183,7 @@ def _cut_column(component: str) -> str:
     return f"{loop}_{comp}_{'N' if comp[0] == 'f' else 'Nm'}"
 
 
-def _check_cells(cols: dict[str, np.ndarray], forces) -> None:
+def check_cells(cols: dict[str, np.ndarray], forces) -> None:
     """Empty cells only where the physics gives no number: the actuator forces of a sample flagged as
     carrying none; the joint values and residuals always have one."""
     from pus3sp.closedchain.singular import NO_FORCE_KINDS
@@ -472,8 +472,44 @@ def run_inputs(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def complete_summary(
+    summary: dict[str, Any], sizing: dict[str, Any], link_loads: Any, passive: Any, args: argparse.Namespace, fmt: str
+) -> None:
+    """Add to a run's :func:`build_summary` its sizing, loads, inputs, passive elements and table format."""
+    summary["sizing"] = sizing
+    summary["loads"] = [
+        {
+            "link": ld.link,
+            "point_m": list(ld.point),
+            "frame": ld.axes,
+            **(
+                {"force_N": list(ld.force), "torque_Nm": list(ld.torque)}
+                if ld.table is None
+                else {"table_samples": int(ld.table[0].size)}
+            ),
+        }
+        for ld in link_loads
+    ]
+    summary["inputs"] = run_inputs(args)
+    summary["passive"] = {
+        "applied": [] if passive is None else list(passive.applied),
+        "not_applied": [] if passive is None else list(passive.not_applied),
+        "off": passive is None,
+    }
+    summary["table_format"] = fmt
+
+
+def unbalanced_everywhere(actuated: Any, inconsistency: float, t: float) -> ModelError:
+    """The error of a run whose actuators balance the motion at no sample (largest inconsistency at t [s])."""
+    return ModelError(
+        f"the actuators {list(actuated)} cannot balance the motion at any sample (largest inconsistency "
+        f"{inconsistency:.3e} at t = {t!r} s): actuate the joints the motion drives (--actuated)"
+    )
+
+
 def run_closed_chain(args: argparse.Namespace) -> int:
-    """Run ``pus3sp closed-chain`` (errors are raised; the CLI maps them to exit codes)."""
+    """Run ``pus3sp closed-chain`` in one piece (errors are raised; the CLI maps them to exit codes; --stream:
+    :func:`pus3sp.commands.closed_chain_stream.run_command`)."""
     from pus3sp.closedchain.forces import trajectory_inverse_dynamics
     from pus3sp.output.atomic import OutputFolder, write_files
     from pus3sp.output.tables import table_bytes
@@ -481,7 +517,16 @@ def run_closed_chain(args: argparse.Namespace) -> int:
     setup = setup_run(args)
     chain, actuated, motion = setup.chain, setup.actuated, setup.motion
     q0, gravity, urdf = setup.q0, setup.gravity, Path(args.urdf)
+    from pus3sp.closedchain.forces import bytes_per_sample
     from pus3sp.output.chain_figures import CHAIN_FIGURES, chain_figures
+    from pus3sp.resources import require_memory
+
+    require_memory(
+        len(motion),
+        bytes_per_sample(chain, len(actuated)),
+        f"closed-chain over {len(motion):.3g} samples held at once",
+        "run it with --stream (the table written chunk by chunk in bounded memory)",
+    )
 
     fmt = getattr(args, "format", "csv")
     names = (TABLES[fmt], COLUMNS, SUMMARY, *CHAIN_FIGURES)
@@ -497,37 +542,14 @@ def run_closed_chain(args: argparse.Namespace) -> int:
         unbalanced = forces.singular == SingularKind.UNBALANCED.value
         if unbalanced.all():
             k = int(np.argmax(forces.inconsistency)) if forces.inconsistency is not None else 0
-            raise ModelError(
-                f"the actuators {list(actuated)} cannot balance the motion at any sample (largest inconsistency "
-                f"{float(forces.inconsistency[k]) if forces.inconsistency is not None else float('nan'):.3e} at "
-                f"t = {float(forces.t[k])!r} s): actuate the joints the motion drives (--actuated)"
-            )
+            worst = float(forces.inconsistency[k]) if forces.inconsistency is not None else float("nan")
+            raise unbalanced_everywhere(actuated, worst, float(forces.t[k]))
         cols = table_columns(forces, None if known is None else known(forces.states))
-        _check_cells(cols, forces)
+        check_cells(cols, forces)
         summary = build_summary(forces, str(urdf), str(args.motion), gravity, motion, getattr(args, "initial", None))
         from pus3sp.closedchain.sizing import actuator_sizing
 
-        summary["sizing"] = actuator_sizing(forces)
-        summary["loads"] = [
-            {
-                "link": ld.link,
-                "point_m": list(ld.point),
-                "frame": ld.axes,
-                **(
-                    {"force_N": list(ld.force), "torque_Nm": list(ld.torque)}
-                    if ld.table is None
-                    else {"table_samples": int(ld.table[0].size)}
-                ),
-            }
-            for ld in link_loads
-        ]
-        summary["inputs"] = run_inputs(args)
-        summary["passive"] = {
-            "applied": [] if passive is None else list(passive.applied),
-            "not_applied": [] if passive is None else list(passive.not_applied),
-            "off": passive is None,
-        }
-        summary["table_format"] = fmt
+        complete_summary(summary, actuator_sizing(forces), link_loads, passive, args, fmt)
         dictionary = column_dictionary(cols)
         meta = {n: (e["unit"], e["frame"], e["meaning"]) for n, e in dictionary.items()}
         write_files(

@@ -1,9 +1,12 @@
 """The figures of a ``pus3sp closed-chain`` run: actuator forces, cut forces and the conditioning against time,
 the singular instants marked (a parallel instant's flagged band shaded, never narrower than 0.5 % of the
-time axis so that it shows at any sampling; a removable instant dotted)."""
+time axis so that it shows at any sampling; a removable instant dotted). A streamed run draws them from a
+decimated copy held in bounded memory (:class:`DecimatedSeries`: each bucket of samples keeps its first and
+last sample and every series' smallest and largest, so that the curves' envelopes are those of all samples)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -12,6 +15,90 @@ from pus3sp.output.figures import encode, legend_outside, new_figure
 
 CHAIN_FIGURES = ("actuator_forces.png", "cut_forces.png", "conditioning.png")
 MIN_BAND_FRACTION = 0.005
+
+
+#: Buckets a streamed run's figures keep (a figure is about 700 pixels wide).
+FIGURE_BUCKETS = 2000
+
+
+@dataclass(frozen=True)
+class FigureSeries:
+    """What the figures draw: the times (M,) [s], the actuators' names and forces (M, na) [N m or N], each cut's
+    force magnitude (M,) [N] (link1's on link2, its determined part), the conditioning (M,) and the run's singular
+    instants (:class:`~pus3sp.closedchain.singular.ChainSingularity`)."""
+
+    t: np.ndarray
+    unknown: tuple[str, ...]
+    u: np.ndarray
+    cut_force: dict[str, np.ndarray]
+    cond: np.ndarray
+    singularities: tuple[Any, ...]
+
+
+def figure_series(forces: Any) -> FigureSeries:
+    """The series of a :class:`~pus3sp.closedchain.forces.ChainForces`, every sample."""
+    cut = {
+        lj.name: np.linalg.norm(np.nan_to_num(forces.loop_wrench(lj.name, on="link2")[:, :3]), axis=1)
+        for lj in forces.states.chain.loops
+    }
+    return FigureSeries(forces.t, tuple(forces.unknown), forces.u, cut, forces.cond, tuple(forces.singularities))
+
+
+class DecimatedSeries:
+    """The figures' series of a run of ``n_samples`` samples, gathered chunk by chunk (in time order) in
+    bounded memory: each bucket of ceil(n_samples / FIGURE_BUCKETS) samples keeps its first and last sample,
+    the smallest and largest of every series and its first sample without a value (a gap in the curve)."""
+
+    def __init__(self, n_samples: int, buckets: int = FIGURE_BUCKETS) -> None:
+        self.size = max(1, -(-int(n_samples) // buckets))
+        self.parts: list[FigureSeries] = []
+        self.instants: list[Any] = []
+
+    def add(self, forces: Any) -> None:
+        full = figure_series(forces)
+        self.instants += list(full.singularities)
+        series = [full.u[:, i] for i in range(full.u.shape[1])] + [*full.cut_force.values(), full.cond]
+        keep = _bucket_extremes(full.t.size, self.size, series)
+        self.parts.append(
+            FigureSeries(
+                full.t[keep],
+                full.unknown,
+                full.u[keep],
+                {k: v[keep] for k, v in full.cut_force.items()},
+                full.cond[keep],
+                (),
+            )
+        )
+
+    def series(self) -> FigureSeries:
+        first = self.parts[0]
+        return FigureSeries(
+            np.concatenate([p.t for p in self.parts]),
+            first.unknown,
+            np.concatenate([p.u for p in self.parts]),
+            {k: np.concatenate([p.cut_force[k] for p in self.parts]) for k in first.cut_force},
+            np.concatenate([p.cond for p in self.parts]),
+            tuple(self.instants),
+        )
+
+
+def _bucket_extremes(n: int, size: int, series: list[np.ndarray]) -> np.ndarray:
+    """The sorted sample indices (of n) each bucket of ``size`` keeps (see :class:`DecimatedSeries`)."""
+    starts = np.arange(0, n, size)
+    keep = [starts, np.minimum(starts + size, n) - 1]
+    pad = -(-n // size) * size
+    for x in series:
+        y = np.full(pad, np.nan)
+        y[:n] = x
+        rows = y.reshape(-1, size)
+        finite = np.isfinite(rows)
+        some = finite.any(axis=1)
+        low = np.where(finite, rows, np.inf).argmin(axis=1)
+        high = np.where(finite, rows, -np.inf).argmax(axis=1)
+        gap = (~finite).argmax(axis=1)
+        has_gap = (~finite[:, :size]).any(axis=1) & (starts + gap < n)
+        keep += [(starts + low)[some], (starts + high)[some], (starts + gap)[has_gap]]
+    return np.unique(np.concatenate(keep))
 
 
 def _mark_instants(ax: Any, forces: Any) -> None:
@@ -29,7 +116,10 @@ def _mark_instants(ax: Any, forces: Any) -> None:
 
 
 def chain_figures(forces: Any, dpi: int = 110) -> dict[str, bytes]:
-    """The run's figures (file name -> PNG bytes) from a :class:`~pus3sp.closedchain.forces.ChainForces`."""
+    """The run's figures (file name -> PNG bytes) from a :class:`~pus3sp.closedchain.forces.ChainForces`, or
+    from a :class:`FigureSeries`."""
+    if not isinstance(forces, FigureSeries):
+        forces = figure_series(forces)
     t = forces.t
     out: dict[str, bytes] = {}
     fig, axes = new_figure()
@@ -47,9 +137,8 @@ def chain_figures(forces: Any, dpi: int = 110) -> dict[str, bytes]:
     out["actuator_forces.png"] = encode(fig, "png", dpi)
     fig, axes = new_figure()
     ax = axes[0, 0]
-    for lj in forces.states.chain.loops:
-        w = forces.loop_wrench(lj.name, on="link2")[:, :3]
-        ax.plot(t, np.linalg.norm(np.nan_to_num(w), axis=1), linewidth=1.0, label=f"|{lj.name}| force")
+    for name, magnitude in forces.cut_force.items():
+        ax.plot(t, magnitude, linewidth=1.0, label=f"|{name}| force")
     _mark_instants(ax, forces)
     ax.set(xlabel="t [s]", ylabel="[N]", title="Cut forces: magnitude of link1's force on link2 (determined part)")
     ax.grid(True, alpha=0.3)

@@ -1,11 +1,13 @@
 """The printed summary of a ``pus3sp closed-chain`` run, laid out as the case study's
 (:mod:`pus3sp.output.report`): the range of every actuator force and cut force over the regular samples, the
 singular instants with their times and kinds, the residuals, the sizing of every actuator
-(:func:`pus3sp.closedchain.sizing.sizing_rows`) and the files written."""
+(:func:`pus3sp.closedchain.sizing.sizing_rows`) and the files written. A streamed run reports from running
+aggregates (:class:`RunningRanges`), the same numbers."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,22 +55,73 @@ def _unit_of(name: str, unit: str, sizing: Mapping[str, Any]) -> str:
     return unit
 
 
-def chain_report(
-    cols: Mapping[str, np.ndarray], summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
-) -> str:
-    """The report's text (what :func:`print_chain_report` prints)."""
+@dataclass(frozen=True)
+class TableRanges:
+    """What the report says of the table: its samples, first and last time [s], regular samples, and the
+    force columns (name, unit) with their ranges over the regular samples (:func:`force_ranges`)."""
+
+    samples: int
+    t_first: float
+    t_last: float
+    regular: int
+    columns: list[tuple[str, str]]
+    ranges: dict[str, tuple[float, float] | None]
+
+
+def table_ranges(cols: Mapping[str, np.ndarray], loops: Sequence[str]) -> TableRanges:
+    """The :class:`TableRanges` of a whole table."""
     t = np.asarray(cols["t_s"])
+    regular = int(np.count_nonzero(np.asarray(cols["singular"]) == ""))
+    return TableRanges(
+        int(t.size), float(t[0]), float(t[-1]), regular, force_columns(cols, loops), force_ranges(cols, loops)
+    )
+
+
+class RunningRanges:
+    """The :class:`TableRanges` of a table written chunk by chunk: ``add`` each chunk's columns, then ``result``
+    (a few numbers per column, never a sample)."""
+
+    def __init__(self, loops: Sequence[str]) -> None:
+        self.loops = list(loops)
+        self.parts: list[TableRanges] = []
+
+    def add(self, cols: Mapping[str, np.ndarray]) -> None:
+        self.parts.append(table_ranges(cols, self.loops))
+
+    def result(self) -> TableRanges:
+        first, last = self.parts[0], self.parts[-1]
+        ranges: dict[str, tuple[float, float] | None] = {}
+        for name, _ in first.columns:
+            spans = [p.ranges[name] for p in self.parts if p.ranges[name] is not None]
+            ranges[name] = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None  # type: ignore[misc]
+        return TableRanges(
+            sum(p.samples for p in self.parts),
+            first.t_first,
+            last.t_last,
+            sum(p.regular for p in self.parts),
+            first.columns,
+            ranges,
+        )
+
+
+def chain_report(
+    cols: Mapping[str, np.ndarray] | TableRanges, summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
+) -> str:
+    """The report's text (what :func:`print_chain_report` prints), from the table's columns or their
+    :class:`TableRanges`."""
     loops = [lp["name"] for lp in summary["loops"]]
+    table = cols if isinstance(cols, TableRanges) else table_ranges(cols, loops)
     sizing = summary.get("sizing", {})
-    actuators = [n[4:] for n, _ in force_columns(cols, loops) if n.startswith("tau_")]
+    actuators = [n[4:] for n, _ in table.columns if n.startswith("tau_")]
     lines = [
-        f"pus3sp closed-chain: {t.size} samples, t = {t[0]:g}..{t[-1]:g} s, actuators {actuators}, "
-        f"{summary['base']} base (computed in {elapsed_s:.1f} s)",
+        f"pus3sp closed-chain: {table.samples} samples, t = {table.t_first:g}..{table.t_last:g} s, actuators "
+        f"{actuators}, {summary['base']} base (computed in {elapsed_s:.1f} s)",
         "",
     ]
-    regular = int(np.count_nonzero(np.asarray(cols["singular"]) == ""))
+    regular = table.regular
     lines.append(f"{'quantity':<28} {'unit':<5} {'min':>14} {'max':>14}")
-    for (name, unit), (_, span) in zip(force_columns(cols, loops), force_ranges(cols, loops).items()):
+    for name, unit in table.columns:
+        span = table.ranges[name]
         shown = _unit_of(name, unit, sizing)
         if span is None:
             if not regular:
@@ -78,8 +131,8 @@ def chain_report(
         else:
             lines.append(f"{name:<28} {shown:<5} {span[0]:>14.{DIGITS}g} {span[1]:>14.{DIGITS}g}")
     lines.append(
-        f"(ranges over the {regular} regular samples of {t.size}, those the singular column leaves empty; cut "
-        "forces on link2's body from link1's, world axes; 'undetermined': no motion determines the component)"
+        f"(ranges over the {regular} regular samples of {table.samples}, those the singular column leaves empty; "
+        "cut forces on link2's body from link1's, world axes; 'undetermined': no motion determines the component)"
     )
     lines.append("")
     lines.append("singular instants:" + ("" if summary["singularities"] else " none"))
@@ -129,7 +182,7 @@ def chain_report(
 
 
 def print_chain_report(
-    cols: Mapping[str, np.ndarray], summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
+    cols: Mapping[str, np.ndarray] | TableRanges, summary: Mapping[str, Any], files: Sequence[Path], elapsed_s: float
 ) -> None:
     """Print the run's summary (module docstring) to standard output."""
     print(chain_report(cols, summary, files, elapsed_s), end="")

@@ -396,3 +396,62 @@ def stream_case_study_table(
         if writer is not None:
             writer.close()
     return instants
+
+
+class TableWriter:
+    """Any table written chunk by chunk to ``path`` (bounded memory): CSV (the header with the first chunk; each
+    chunk's text formatted by :func:`csv_bytes` on a second thread while the next is computed, one chunk in
+    flight) or Parquet (one row group per chunk, the schema and column dictionary ``meta`` of the first). A
+    context manager; every chunk has the first one's columns. Write into a staging folder
+    (:class:`~pus3sp.output.atomic.OutputFolder`): a failure leaves a partial file there, never in the output."""
+
+    def __init__(self, path: Path, fmt: str = "csv") -> None:
+        _check_format(fmt)
+        self.path, self.fmt = path, fmt
+        self.names: list[str] | None = None
+        self._fh: Any = None
+        self._pool: Any = None
+        self._pending: Any = None
+        self._parquet: Any = None
+        self._schema: Any = None
+
+    def __enter__(self) -> TableWriter:
+        if self.fmt == "csv":
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._fh = open(self.path, "wb")  # closed in __exit__
+            self._pool = ThreadPoolExecutor(1)
+        return self
+
+    def write(self, cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, str, str]]) -> None:
+        """Append the rows of ``cols`` (the same columns, in the same order, as the first chunk's)."""
+        first = self.names is None
+        if first:
+            self.names = list(cols)
+        elif list(cols) != self.names:
+            raise ValueError(f"a chunk's columns {list(cols)} differ from the table's {self.names}")
+        if self.fmt == "csv":
+            if self._pending is not None:
+                self._pending.result()  # in order, and at most one chunk's text in memory
+            fh = self._fh
+            self._pending = self._pool.submit(lambda c=dict(cols), h=first: fh.write(csv_bytes(c, header=h)))
+            return
+        import pyarrow.parquet as pq
+
+        table = _arrow_table(cols, meta)
+        if self._parquet is None:
+            self._schema = table.schema
+            self._parquet = pq.ParquetWriter(str(self.path), table.schema, **_writer_options(table.schema))
+        self._parquet.write_table(table.cast(self._schema))
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if self._pending is not None:
+                self._pending.result()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown()
+            if self._fh is not None:
+                self._fh.close()
+            if self._parquet is not None:
+                self._parquet.close()
