@@ -156,3 +156,41 @@ def test_a_machine_that_cannot_hold_the_fewest_samples_is_refused_naming_the_mem
     monkeypatch.setattr(pus3sp.resources, "available_memory_bytes", lambda: 1000)
     with pytest.raises(InputError, match="would need about"):
         chunk_size(chain, 1)
+
+
+def test_a_chunk_boundary_lies_next_to_the_dead_centre(chunks):
+    """The windows chosen put a boundary (a chunk's last sample) within 16 samples of the dead centre (sample
+    200), never on it or within CUT_MARGIN of it."""
+    from pus3sp.closedchain.chunks import CUT_MARGIN
+
+    ends = np.cumsum([len(c) for c in chunks])[:-1] - 1
+    gap = np.abs(ends - 200)
+    assert gap.min() <= 16 and gap.min() > CUT_MARGIN
+
+
+def test_a_window_with_every_sample_flagged_has_no_quiet_sample_to_end_at(one_shot):
+    from dataclasses import replace
+
+    from pus3sp.closedchain.chunks import quiet_cut
+
+    flagged = replace(one_shot, singular=np.full(len(one_shot), "indeterminate", dtype=object).astype(str))
+    assert quiet_cut(flagged, 0) is None
+
+
+def test_a_window_ends_beyond_a_singular_samples_stencil_reach(one_shot):
+    """With the samples spaced 1e-5 s, finer than a one-sided derivative stencil's reach (40 fd steps = 4e-4 s:
+    40 samples), a window of 236 samples of the dead-centre run does not end within 40 samples before the
+    flagged sample 200 (the next window, starting HALO before its end, would take another stencil there than
+    one run) nor after it (no room left for the reach in this window): it ends before sample 160."""
+    from dataclasses import replace
+
+    from pus3sp.closedchain.chunks import quiet_cut
+
+    dense = replace(
+        one_shot,
+        states=replace(one_shot.states, t=1e-5 * np.arange(len(one_shot))),
+        singularities=(),
+        branch_points=(),
+    )
+    c = quiet_cut(dense.take(np.arange(0, 236), None), 0)
+    assert c is not None and c + 40 < 200
