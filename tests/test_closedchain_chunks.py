@@ -194,3 +194,22 @@ def test_a_window_ends_beyond_a_singular_samples_stencil_reach(one_shot):
     )
     c = quiet_cut(dense.take(np.arange(0, 236), None), 0)
     assert c is not None and c + 40 < 200
+
+
+def test_a_window_without_a_quiet_sample_is_doubled(chain, motion, one_shot, monkeypatch):
+    """Where the first window offers no sample to end at, the run takes one twice as long from the same start:
+    the samples still come once each, flagged as in one run."""
+    import pus3sp.closedchain.chunks as chunks
+
+    calls: list[int] = []
+    real = chunks.quiet_cut
+
+    def first_refused(forces, lowest, tol=chunks.DEFAULT_TOLERANCES):
+        calls.append(len(forces))
+        return None if len(calls) == 1 else real(forces, lowest, tol)
+
+    monkeypatch.setattr(chunks, "quiet_cut", first_refused)
+    parts = list(chunks.inverse_dynamics_in_chunks(chain, motion, chunk_samples=100))
+    assert calls[:2] == [100, 200]
+    assert np.array_equal(_joined(parts, "t"), motion.t)
+    assert np.array_equal(_joined(parts, "singular"), one_shot.singular)

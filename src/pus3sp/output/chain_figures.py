@@ -95,8 +95,8 @@ def _bucket_extremes(n: int, size: int, series: list[np.ndarray]) -> np.ndarray:
         some = finite.any(axis=1)
         low = np.where(finite, rows, np.inf).argmin(axis=1)
         high = np.where(finite, rows, -np.inf).argmax(axis=1)
-        gap = (~finite).argmax(axis=1)
-        has_gap = (~finite[:, :size]).any(axis=1) & (starts + gap < n)
+        gap = (~finite).argmax(axis=1)  # the first sample without a value (or the padding after the last)
+        has_gap = (~finite).any(axis=1) & (starts + gap < n)
         keep += [(starts + low)[some], (starts + high)[some], (starts + gap)[has_gap]]
     return np.unique(np.concatenate(keep))
 

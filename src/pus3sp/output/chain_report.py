@@ -92,8 +92,8 @@ class RunningRanges:
         first, last = self.parts[0], self.parts[-1]
         ranges: dict[str, tuple[float, float] | None] = {}
         for name, _ in first.columns:
-            spans = [p.ranges[name] for p in self.parts if p.ranges[name] is not None]
-            ranges[name] = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None  # type: ignore[misc]
+            spans = [span for p in self.parts if (span := p.ranges[name]) is not None]
+            ranges[name] = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
         return TableRanges(
             sum(p.samples for p in self.parts),
             first.t_first,
