@@ -163,7 +163,7 @@ def test_a_motion_too_long_to_hold_is_refused_up_front_suggesting_stream(tmp_pat
 
 
 def test_the_streamed_window_follows_the_memory_available(tmp_path, monkeypatch):
-    """With 1 MB available the window is what half of it affords (~80 samples), and the run still completes."""
+    """With 1 MB available the window is what half of it affords (123 samples of 4.06 kB), and the run completes."""
     import pus3sp.resources
 
     model, motion = _write_inputs(tmp_path)
