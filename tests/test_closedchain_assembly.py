@@ -10,6 +10,8 @@ C = a e(theta2) + b e(theta2 + theta3) from the crank's pivot, C = d x + c e(the
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,3 +99,41 @@ def test_the_sparse_null_basis_prefers_the_columns_it_is_told_to():
     row = np.array([[1.0, 0.5, 0.0]]) / math.sqrt(1.25)
     _, pivots = sparse_null_basis(row, prefer=np.array([False, True, True]))
     assert pivots.tolist() == [1]
+
+
+def _assemble_cli(tmp_path, urdf_text: str, *extra: str) -> tuple[int, Path]:
+    from pus3sp.cli import main
+
+    urdf = tmp_path / "m.urdf"
+    urdf.write_text(urdf_text, encoding="utf-8")
+    out = tmp_path / "initial.csv"
+    return main(["assemble", "--model", str(urdf), "--out", str(out), *extra]), out
+
+
+def test_the_assemble_command_writes_joint_values_that_close_the_loop(tmp_path, capsys):
+    """The one-row CSV holds every joint's value; they close C by the planar geometry, and the printed line
+    gives the residual and the crank's value."""
+    from pus3sp.closedchain.motion import read_joint_values
+
+    code, out = _assemble_cli(tmp_path, straight_fourbar())
+    assert code == 0
+    values = read_joint_values(out)
+    assert set(values) == {"crank", "coupler", "rocker"}
+    assert planar_gap(values) <= 1e-12
+    assert f"crank = {values['crank']:.9g}" in capsys.readouterr().out
+
+
+def test_the_assemble_command_holds_the_joints_of_hold(tmp_path):
+    from pus3sp.closedchain.motion import read_joint_values
+
+    hold = tmp_path / "hold.csv"
+    hold.write_text("q_crank\n1.0\n", encoding="utf-8")
+    code, out = _assemble_cli(tmp_path, straight_fourbar(), "--hold", str(hold))
+    values = read_joint_values(out)
+    assert code == 0 and values["crank"] == 1.0 and planar_gap(values) <= 1e-12
+
+
+def test_the_assemble_command_refuses_a_loop_that_cannot_close_naming_it(tmp_path, capsys):
+    code, out = _assemble_cli(tmp_path, straight_fourbar(coupler=0.05, rocker=0.01))
+    assert code == 2 and not out.exists()
+    assert re.search(r"loop 'C' is \d\.\d+e-\d+ m open", capsys.readouterr().err)

@@ -628,6 +628,40 @@ decimated copy).
 """
 
 
+def _add_assemble(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "assemble",
+        help="close a chain's loops from its file pose and write the joint values there",
+        description="Close the loops of a chain whose file pose leaves them open (every joint free, or the "
+        "joints of --hold held; the assembly mode nearest the start pose that Newton's steps and "
+        "Levenberg-Marquardt find) and write OUT.csv: one row of q_<joint> for every one-dof joint [rad or m], "
+        "which closed-chain --initial reads and whose independent joints' values are where a motion can start. "
+        "Prints the residual reached and the actuated joints' values. Exit 2 where the loops cannot be closed "
+        "(naming the loop and its gap).",
+    )
+    _add_model_option(p, "the chain", required=True)
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="the one-row CSV of joint values to write")
+    p.add_argument(
+        "--loops",
+        metavar="FILE",
+        default=None,
+        help="a robot.yaml for a plain URDF (by default a robot.yaml beside the URDF is read)",
+    )
+    p.add_argument(
+        "--initial",
+        metavar="FILE",
+        default=None,
+        help="a one-row CSV of q_<joint> values: the start pose (default: the file's pose)",
+    )
+    p.add_argument(
+        "--hold",
+        metavar="FILE",
+        default=None,
+        help="a one-row CSV of q_<joint> values of one-dof joints held there while the others close the loops",
+    )
+    p.set_defaults(func=_handler("pus3sp.commands.assemble:run_assemble"))
+
+
 def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "closed-chain",
@@ -725,6 +759,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_case_study,
         _add_inverse_dynamics,
         _add_closed_chain,
+        _add_assemble,
         _add_urdf,
         _add_mjcf,
         _add_view,
