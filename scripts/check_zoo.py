@@ -8,9 +8,10 @@ Usage::
 as published). The motion starts where the loops close nearest the file's pose (pus3sp's self-assembly,
 every joint free) and moves every motor by ``amplitude * sin(2 pi t)`` over half a second; the joints of
 ``--extra`` (the spins the motors leave free, as the run names them) are prescribed at their assembled
-values and actuated too.
+values and actuated too. The motion and the configurations are pus3sp's (its self-assembly and state
+completion; the closure of each configuration is checked here).
 
-The independent computation uses Pinocchio and numpy only, not pus3sp's engine: the tree from
+The independent computation of the forces uses Pinocchio and numpy only, not pus3sp's engine: the tree from
 ``pin.buildModelFromUrdf`` (from pus3sp's reader where the yaml replaces joints: ``joint_name``) and the
 loop frames from the yaml. At each sample of pus3sp's configurations
 it checks the closure (the frames' placements), builds the loop Jacobian J (world-aligned frame Jacobians,
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("robot", type=Path, help="a zoo robot's folder (robot.urdf and robot.yaml)")
     p.add_argument("--extra", default="", help="joints prescribed and actuated besides the motors")
-    p.add_argument("--amplitude", type=float, default=0.01, help="motor amplitude [rad]")
+    p.add_argument("--amplitude", type=float, default=0.01, help="motor amplitude [rad or m]")
     p.add_argument("--samples", type=int, default=51)
     args = p.parse_args(argv)
     warnings.simplefilter("ignore")
@@ -103,9 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     chain = load_closed_chain(urdf, assemble=True)
     extra = [j for j in args.extra.split(",") if j]
     names = [*chain.actuated, *extra]
-    q0 = assemble(chain).q
+    assembly = assemble(chain)
+    q0, values = assembly.q, assembly.values()
     model = chain.model
-    start = np.array([q0[model.idx_qs[model.getJointId(n)]] for n in names])
+    start = np.array([values[n] for n in names])
     amp = np.where(np.arange(len(names)) < len(chain.actuated), args.amplitude, 0.0)
     w = 2 * math.pi
 
@@ -130,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{args.robot.name} ({'tree from pus3sp' if spec.get('joint_name') else 'tree from Pinocchio'}): "
         f"{len(names)} prescribed and actuated, {len(t)} samples, valid {result.is_valid()}, "
-        f"peak |u| {peak:.6g} N m, max |u - u_independent| {diff:.3e} ({diff / peak:.2e} of the peak), "
+        f"peak |u| {peak:.6g} N m or N, max |u - u_independent| {diff:.3e} ({diff / peak:.2e} of the peak), "
         f"closure gap {gap:.1e} m or rad, balance residual {float(np.max(result.dynamics_residual)):.1e}, "
         f"held free motions: {held}"
     )

@@ -137,3 +137,34 @@ def test_the_assemble_command_refuses_a_loop_that_cannot_close_naming_it(tmp_pat
     code, out = _assemble_cli(tmp_path, straight_fourbar(coupler=0.05, rocker=0.01))
     assert code == 2 and not out.exists()
     assert re.search(r"loop 'C' is \d\.\d+e-\d+ m open", capsys.readouterr().err)
+
+
+def test_the_sparse_null_basis_of_overlapping_motions_spans_the_same_space_with_unit_pivots():
+    """Motions sharing a coordinate (span{(1,1,0,0), (0,1,1,0)}) have no basis of disjoint supports; the basis
+    still spans the same space (each row a combination of the given ones) and is the identity at its pivots."""
+    given = np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 1.0, 1.0, 0.0]])
+    basis, pivots = sparse_null_basis(np.linalg.qr(given.T)[0].T)
+    np.testing.assert_allclose(basis[:, pivots], np.eye(2), atol=1e-15)
+    coefficients = np.linalg.lstsq(given.T, basis.T, rcond=None)[0]
+    np.testing.assert_allclose(given.T @ coefficients, basis.T, atol=1e-14)
+
+
+def test_holding_a_ball_coordinate_is_refused_naming_the_one_dof_joints():
+    """A ball's rotation-vector component is no joint that can be held alone (the other two would move it)."""
+    from pus3sp.errors import ModelError
+    from test_closedchain_multidof import ball_coupler_fourbar
+
+    with pytest.raises(ModelError, match=r"'coupler_rz' is not a one-dof joint.*\['crank', 'rocker'\]"):
+        assemble(ball_coupler_fourbar(), hold={"coupler_rz": 0.3})
+
+
+def test_the_values_of_an_assembly_with_a_ball_give_back_its_configuration():
+    """Every coordinate's value, a ball's as its rotation vector: configuration_of (what --initial reads) turns
+    them back into the assembled q (to round-off; the quaternion's sign is the same)."""
+    from pus3sp.closedchain.states import configuration_of
+    from test_closedchain_multidof import ball_coupler_fourbar
+
+    chain = ball_coupler_fourbar()
+    result = assemble(chain, hold={"crank": 0.7})
+    assert {"coupler_rx", "coupler_ry", "coupler_rz"} <= set(result.values())
+    np.testing.assert_allclose(configuration_of(chain, result.values()), result.q, atol=1e-14)

@@ -10,6 +10,7 @@ Newton's law asks of the whole mechanism, sum m (a_G - g), from Pinocchio's cent
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -116,10 +117,11 @@ def test_a_ball_mount_shares_the_worlds_force_with_the_weld_so_the_weld_force_is
     assert np.all(np.isfinite(forces.u))
 
 
-def ball_coupler_fourbar(com_offset: float = 0.0) -> ClosedChain:
+def ball_coupler_fourbar(com_offset: float = 0.0, axis: int = 2) -> ClosedChain:
     """The library four-bar with the coupler hung from the crank by a ball joint instead of a revolute: the
     loop still closes at C, and the coupler can spin about its own axis B-C (a free motion the crank leaves).
-    ``com_offset`` moves the coupler's centre of mass off that axis [m] (then gravity drives the spin)."""
+    ``com_offset`` moves the coupler's centre of mass off that axis [m], along its frame's ``axis`` (2: z, in
+    the mechanism's plane; 1: y, out of it, where the weight has a moment about B-C)."""
     fixed = build_fourbar()
     src = fixed.model
     model = pin.Model()
@@ -130,7 +132,7 @@ def ball_coupler_fourbar(com_offset: float = 0.0) -> ClosedChain:
         ids[j] = model.addJoint(ids[src.parents[j]], joint, src.jointPlacements[j], str(src.names[j]))
         Y = src.inertias[j]
         if str(src.names[j]) == "coupler" and com_offset:
-            Y = pin.Inertia(Y.mass, Y.lever + np.array([0.0, 0.0, com_offset]), Y.inertia)
+            Y = pin.Inertia(Y.mass, Y.lever + com_offset * np.eye(3)[axis], Y.inertia)
         model.appendBodyToJoint(ids[j], Y, pin.SE3.Identity())
     for f in src.frames:
         if f.type == pin.FrameType.BODY:
@@ -151,14 +153,36 @@ def test_a_coupler_spinning_between_two_balls_is_named_held_and_gives_the_revolu
     np.testing.assert_allclose(forces.u, fixed_forces.u, atol=1e-9)
 
 
-def test_a_spin_that_gravity_drives_is_refused_naming_it_and_how_to_prescribe_it():
-    """1 cm off the axis the coupler's weight (1 kg) has a moment of up to 0.098 N m about it: holding the
-    spin needs a force, so the run is refused."""
+def test_a_spin_that_gravity_drives_is_refused_with_the_weights_moment_about_the_rod():
+    """At rest, 1 cm out of the plane (along y, the joints' axis), the coupler's weight m g (1 kg) has the moment
+    m g e |cos phi| about its axis B-C (phi: the axis' angle from the horizontal x): the force holding the spin
+    (along the ball's unit rotation about that axis) is that moment, measured with B and C from Pinocchio's
+    placements, and the run is refused, the spin carried by the ball alone."""
+    from pus3sp.closedchain import complete_states
     from pus3sp.errors import ModelError
 
-    refusal = r"free motion\(s\).*not idle.*\['coupler'.*\] needs up to .*multi-dof joints only"
-    with pytest.raises(ModelError, match=refusal):
-        trajectory_inverse_dynamics(ball_coupler_fourbar(0.01), motion(["crank"], T, LAW))
+    e, m, g = 0.01, build_fourbar().model.inertias[2].mass, 9.81
+    chain = ball_coupler_fourbar(e, axis=1)
+    t = np.linspace(0.0, 0.1, 3)
+
+    def rest(s):
+        z = np.zeros((np.size(s), 1))
+        return z + 0.6, z, z
+
+    states = complete_states(chain, motion(["crank"], t, rest), hold_free_motions=True)
+    data = chain.model.createData()
+    pin.forwardKinematics(chain.model, data, states.q[0])
+    B = data.oMi[chain.model.getJointId("coupler")].translation
+    lj = chain.loops[0]
+    C = (data.oMi[chain.constraints[0].joint1_id] * chain.constraints[0].joint1_placement).translation
+    assert abs(np.linalg.norm(C - B) - 0.42) <= 1e-12 and lj.name == "C"  # closed: |BC| is the coupler's length
+    moment = m * g * e * abs(C[0] - B[0]) / np.linalg.norm(C - B)
+    with pytest.raises(
+        ModelError, match=r"not idle.*\['coupler'\] needs up to ([0-9.e+-]+) .*multi-dof joints only"
+    ) as info:
+        trajectory_inverse_dynamics(chain, motion(["crank"], t, rest))
+    reported = float(re.search(r"needs up to ([0-9.e+-]+) ", str(info.value)).group(1))
+    assert reported == pytest.approx(moment, rel=1e-3)  # the message prints 4 digits
 
 
 def test_a_free_base_held_still_gives_the_fixed_torque_and_the_base_wrench_of_newtons_law():

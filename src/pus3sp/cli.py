@@ -633,9 +633,10 @@ def _add_assemble(sub: argparse._SubParsersAction) -> None:
         "assemble",
         help="close a chain's loops from its file pose and write the joint values there",
         description="Close the loops of a chain whose file pose leaves them open (every joint free, or the "
-        "joints of --hold held; the assembly mode nearest the start pose that Newton's steps and "
-        "Levenberg-Marquardt find) and write OUT.csv: one row of q_<joint> for every one-dof joint [rad or m], "
-        "which closed-chain --initial reads and whose independent joints' values are where a motion can start. "
+        "joints of --hold held; the configuration Newton's full steps, then Levenberg-Marquardt, reach from the "
+        "start pose: a local search) and write OUT.csv: one row of q_<coordinate> [rad or m] (a one-dof joint's "
+        "name; a ball's rotation vector <joint>_rx .. _rz), which closed-chain --initial reads back into the same "
+        "configuration and whose independent joints' values are where a motion can start. "
         "Prints the residual reached and the actuated joints' values. Exit 2 where the loops cannot be closed "
         "(naming the loop and its gap).",
     )

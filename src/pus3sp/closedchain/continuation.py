@@ -8,13 +8,14 @@ motion's law. The other samples start from the cubic Hermite interpolant of the 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import replace
 
 import numpy as np
 
 from pus3sp.closedchain.closure import ClosureSolver, polish
 from pus3sp.closedchain.cuts import CutKinematics
-from pus3sp.closedchain.layout import Layout, coordinate_owners
+from pus3sp.closedchain.layout import Layout, coordinate_names
 from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.errors import ClosureError, UndeterminedError
 from pus3sp.tolerances import DEFAULT_TOLERANCES
@@ -210,12 +211,21 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
         except ClosureError as far_error:
             error = far_error
             undetermined |= isinstance(error, UndeterminedError)
-    starts = [start]
-    try:  # every joint free: close the loops wherever they close nearest the start (the independent joints too)
-        starts.append(closed_anywhere(solver, start, where))
-    except ClosureError:
-        pass
-    for origin in starts[::-1]:  # from the closed configuration first, then from the start itself
+    closed: list[np.ndarray] = []
+
+    def origins() -> Iterator[np.ndarray]:
+        """Closed configurations (every joint free) from the start, then from perturbed starts (the first may
+        be a singular pose, a slider-crank stretched straight, that no path of the independent joints
+        leaves), then the start itself."""
+        for size in (0.0, *PERTURBATIONS):
+            try:
+                closed.append(closed_anywhere(solver, start, where, (size,)))
+            except ClosureError:
+                continue
+            yield closed[-1]
+        yield start
+
+    for origin in origins():
         for steps in (4, 16, 64):
             x = origin.copy()
             try:
@@ -226,31 +236,36 @@ def first_sample(solver: ClosureSolver, start: np.ndarray, motion: JointMotion) 
             except ClosureError:
                 continue
     cls = UndeterminedError if undetermined else ClosureError
-    if len(starts) > 1:  # the loops close, but not with the motion's first values reached from there
-        owner = coordinate_owners(solver.chain.model)
-        wanted = ", ".join(f"{owner[int(i)]} = {float(v):.6g}" for i, v in zip(ind, x_ind))
-        closed = ", ".join(f"{owner[int(i)]} = {float(starts[1][i]):.6g}" for i in ind)
+    if closed:  # the loops close, but not with the motion's first values reached from there
+        names = coordinate_names(solver.chain.model)
+        wanted = ", ".join(f"{names[int(i)]} = {float(v):.6g}" for i, v in zip(ind, x_ind))
+        there = ", ".join(f"{names[int(i)]} = {float(closed[0][i]):.6g}" for i in ind)
         raise cls(
-            f"the closure is not met at the first sample: {where}: the loops close (every joint free, nearest the "
-            f"start pose) at {closed} [rad or m], but not at the motion's first values {wanted} reached from there "
-            "(past a boundary of the workspace, or in another assembly mode): start the motion at reachable "
-            "values, or choose the mode with --initial"
+            f"the closure is not met at the first sample: {where}: the loops close (every joint free, from the "
+            f"start pose) at {there} [rad or m], but the motion's first values {wanted} are not reached from "
+            "there along a straight path of the prescribed joints (they may lie past a boundary of the workspace, "
+            "in another assembly mode, or beyond a singular configuration on the way): start the motion at "
+            "reachable values, or choose the start pose (--initial; q0 in Python)"
         ) from None
     raise cls(f"the closure is not met at the first sample: {error}") from None
 
 
-def closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np.ndarray:
+def closed_anywhere(
+    solver: ClosureSolver, start: np.ndarray, where: str, sizes: tuple[float, ...] | None = None
+) -> np.ndarray:
     """A closed configuration near ``start`` with every joint free (full minimum-norm Newton steps, else
     Levenberg-Marquardt then Newton on all coordinates): what a file whose loops are far open needs before its
     independent joints are moved. A start where the gap is a stationary point of |phi| (every link of a
     four-bar along one line: no joint's motion changes the gap at first order) is left by a deterministic
-    perturbation of every coordinate (``PERTURBATIONS`` rad, or that fraction of the mechanism's size in m)."""
+    perturbation of every coordinate (``PERTURBATIONS`` rad, or that fraction of the mechanism's size in m;
+    ``sizes``: the perturbations tried, 0 for none, default none then ``PERTURBATIONS``). Revolute angles come
+    back within pi of the start's (whole turns removed)."""
     tol = replace(DEFAULT_TOLERANCES, loop=solver.loop_tol, redundancy=solver.redundancy)
     free = ClosureSolver(solver.chain, solver.L, np.zeros(0, dtype=int), tol, ws=solver.ws, projection=True)
     L = solver.L
     pattern = np.sin(2.399963 * np.arange(1, L.nv + 1))  # the golden angle: no two coordinates alike
     model = solver.chain.model
-    turns = np.zeros(L.nv, dtype=bool)  # revolute angles: reported within (-pi, pi], as the same pose
+    turns = np.zeros(L.nv, dtype=bool)  # revolute angles: brought within pi of the start's, the same pose
     for j in range(1, model.njoints):  # lengths: scaled to the mechanism
         kind, iv = model.joints[j].shortname(), int(model.idx_vs[j])
         if "Prismatic" in kind or kind in ("JointModelPX", "JointModelPY", "JointModelPZ"):
@@ -259,26 +274,28 @@ def closed_anywhere(solver: ClosureSolver, start: np.ndarray, where: str) -> np.
             pattern[iv : iv + 3] *= L.scale
         elif "Revolute" in kind or kind in ("JointModelRX", "JointModelRY", "JointModelRZ"):
             turns[iv] = True
-    error = ClosureError(f"{where}: the loops cannot be closed")
-    for size in (0.0, *PERTURBATIONS):
+    error = ClosureError(f"{where}: the loops cannot be closed from the start pose or near it")
+    for size in (0.0, *PERTURBATIONS) if sizes is None else sizes:
         x0 = start if size == 0.0 else free.moved(start, size * pattern)
         try:
-            return wrapped(free.full_steps(x0, where), turns)
+            return wrapped(free.full_steps(x0, where), turns, start)
         except ClosureError:
             pass
         try:
             x, _ = free.newton(free.damped(x0, where), np.zeros(0), where, max_iter=100)
-            return wrapped(x, turns)
+            return wrapped(x, turns, start)
         except ClosureError as exc:
             if size == 0.0:
                 error = exc
     raise error
 
 
-def wrapped(x: np.ndarray, turns: np.ndarray) -> np.ndarray:
-    """x (nv,) with the coordinates of ``turns`` (a mask) brought within (-pi, pi] (whole turns removed)."""
+def wrapped(x: np.ndarray, turns: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """x (nv,) with the coordinates of ``turns`` (a mask) brought within pi of ``near``'s (nv,): whole turns
+    removed, x - near in (-pi, pi]."""
     out = x.copy()
-    out[turns] = np.remainder(x[turns] + np.pi, -2 * np.pi) + np.pi
+    d = x[turns] - near[turns]
+    out[turns] = near[turns] + np.remainder(d + np.pi, -2 * np.pi) + np.pi
     return out
 
 

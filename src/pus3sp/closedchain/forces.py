@@ -424,9 +424,10 @@ def holding_forces(
     systems: ForceSystems, tol: Tolerances, basis: tuple[np.ndarray, np.ndarray] | None = None
 ) -> tuple[tuple[tuple[str, ...], float], ...]:
     """For each free motion the states hold (``ChainStates.free_motions``, in order), its joints and the largest
-    generalized force that holding it still needs along the motion [N m or N, conjugate to the rate of its pivot
-    coordinate]: the demanded generalized force b along the motion (the loops' forces do no work on it, J n =
-    0), the motion being the sparse basis vector that moves its pivot at unit rate at each sample.
+    generalized force that holding it still needs along the motion: the demanded generalized force b along the
+    motion's unit direction in the velocity coordinates (n . b / |n|, N m or N; the loops' forces do no work on
+    it, J n = 0), the motion being its sparse basis vector (``FreeMotion.pivot``) at each sample. The unit
+    direction, not the pivot's rate, so that the decision does not depend on the pivot's share of the motion.
 
     Holding a motion drops that force from the balance, so it is held only where the force is below what the
     model's data determine: ``tol.redundancy`` (1e-6: a file's numbers carry about six significant digits) of
@@ -444,7 +445,7 @@ def holding_forces(
     if all(fm.pivot >= 0 for fm in motions):
         at = [int(np.flatnonzero(dep == fm.pivot)[0]) for fm in motions]
         sparse = np.linalg.pinv(null[:, :, at]) @ null  # (N, nf, n_dep), unit rate of each pivot
-        hold = np.abs(np.einsum("nfd,nd->nf", sparse, b))
+        hold = np.abs(np.einsum("nfd,nd->nf", sparse, b)) / np.linalg.norm(sparse, axis=2)
     else:
         hold = np.repeat(np.linalg.norm(np.einsum("nfd,nd->nf", null, b), axis=1)[:, None], len(motions), axis=1)
     scale = max(1.0, float(np.max(np.abs(systems.b))))
@@ -456,15 +457,22 @@ def holding_forces(
         pivots = [motions[k].joint(chain) if motions[k].pivot >= 0 else motions[k].joints[0] for k in busy]
         one = [int(model.nvs[model.getJointId(p)]) == 1 for p in pivots]
         at_t = [float(states.t[int(np.argmax(hold[:, k]))]) for k in busy]
+        where = " (checked at the first sample: the motion may need more)" if len(states) == 1 else ""
         each = "; ".join(
-            f"{list(motions[k].joints)} needs up to {worst[k]:.3e} at t = {t!r} s"
+            f"{list(motions[k].joints)} needs up to {worst[k]:.3e} at t = {t!r} s{where}"
             + ("" if ok else " (carried by multi-dof joints only: no joint of --independent can prescribe it)")
             for k, t, ok in zip(busy, at_t, one)
         )
         named = [p for p, ok in zip(pivots, one) if ok]
-        actuated = list(dict.fromkeys(owner[int(i)] for i in systems.unknown))
+
+        # the one-dof joints only: a free base's coordinates are the command's own (--base free adds them)
+        def one_dof(name: str) -> bool:
+            return bool(model.existJointName(name)) and int(model.nvs[model.getJointId(name)]) == 1
+
+        prescribed = [j for j in states.independent if one_dof(j)]
+        actuated = [j for j in dict.fromkeys(owner[int(i)] for i in systems.unknown) if one_dof(j)]
         how = (
-            f"; prescribe each by one of its joints, e.g. --independent {','.join([*states.independent, *named])} "
+            f"; prescribe each by one of its joints, e.g. --independent {','.join([*prescribed, *named])} "
             f"--actuated {','.join([*actuated, *named])}"
             if named
             else ""

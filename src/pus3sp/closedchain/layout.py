@@ -314,6 +314,21 @@ def coordinate_owners(model: pin.Model) -> list[str]:
     return owner
 
 
+def coordinate_names(model: pin.Model) -> list[str]:
+    """The name of each coordinate of v (nv,): a one-dof joint's name; a ball's ``<joint>_rx``, ``_ry``,
+    ``_rz`` (rotation vector); a free body's ``<joint>_x``, ``_y``, ``_z`` (origin) then ``_rx`` .. ``_rz``."""
+    names = [""] * int(model.nv)
+    for j in range(1, model.njoints):
+        iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
+        if nv == 1:
+            names[iv] = name
+            continue
+        suffixes = ("rx", "ry", "rz") if nv == 3 else ("x", "y", "z", "rx", "ry", "rz")[:nv]
+        for k, suffix in enumerate(suffixes):
+            names[iv + k] = f"{name}_{suffix}"
+    return names
+
+
 def coordinate_indices(chain: ClosedChain, joints: Sequence[str], what: str = "independent") -> np.ndarray:
     idx = []
     for name in joints:

@@ -51,6 +51,7 @@ from pus3sp.closedchain.cuts import (
 )
 from pus3sp.closedchain.layout import (
     coordinate_indices,
+    coordinate_names,
     coordinate_owners,
     coordinate_rates,
     from_q,
@@ -485,14 +486,7 @@ def configuration_of(chain: ClosedChain, values: Mapping[str, float], q: np.ndar
     model = chain.model
     L = chain_layout(chain)
     x = from_q(L, (pin.neutral(model) if q is None else np.asarray(q, dtype=float))[None])[0]
-    columns: dict[str, int] = {}
-    for j in range(1, model.njoints):
-        iv, nv, name = int(model.idx_vs[j]), int(model.nvs[j]), str(model.names[j])
-        if nv == 1:
-            columns[name] = iv
-        else:
-            suffixes = ("rx", "ry", "rz") if nv == 3 else ("x", "y", "z", "rx", "ry", "rz")
-            columns.update({f"{name}_{s}": iv + k for k, s in enumerate(suffixes)})
+    columns = {name: i for i, name in enumerate(coordinate_names(model))}
     for name, value in values.items():
         if name not in columns:
             raise ModelError(f"no joint (or coordinate) named {name!r}; the chain has {sorted(columns)}")
@@ -518,6 +512,8 @@ class FreeMotion:
 
     def joint(self, chain: ClosedChain) -> str:
         """The name of the joint that owns :attr:`pivot`: the one to add to ``--independent``."""
+        if self.pivot < 0:
+            raise ValueError("this free motion has no pivot coordinate")
         return coordinate_owners(chain.model)[self.pivot]
 
 
@@ -579,13 +575,12 @@ class Assembly:
         return bool(math.isfinite(self.residual) and self.residual <= tol.loop)
 
     def values(self) -> dict[str, float]:
-        """The one-coordinate joints' values at :attr:`q` [rad or m], by name: e.g. a motion's first row."""
-        model = self.chain.model
-        return {
-            str(model.names[j]): float(self.q[int(model.idx_qs[j])])
-            for j in range(1, model.njoints)
-            if int(model.nqs[j]) == 1
-        }
+        """Every coordinate's value at :attr:`q` [rad or m], by name (:func:`~pus3sp.closedchain.layout.
+        coordinate_names`: a one-dof joint's name, a continuous joint's angle; a ball's rotation vector as
+        ``<joint>_rx`` .. ``_rz``, a free body's ``<joint>_x`` .. ``_rz``): a motion's first row, and what
+        :func:`configuration_of` (``--initial``) turns back into this configuration."""
+        x = from_q(chain_layout(self.chain), self.q[None])[0]
+        return {name: float(v) for name, v in zip(coordinate_names(self.chain.model), x)}
 
 
 def assemble(
@@ -610,7 +605,16 @@ def assemble(
     if q is not None and np.shape(q) != (model.nq,):
         raise InputError(f"q has shape {np.shape(q)}; expected ({model.nq},) (nq of the chain)")
     start = pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    if not np.all(np.isfinite(start)):
+        raise InputError(f"q has a value that is not a finite number at index {int(np.argmin(np.isfinite(start)))}")
     held = tuple(hold or {})
+    for name in held:
+        if not model.existJointName(name) or int(model.nvs[model.getJointId(name)]) != 1:
+            one_dof = [n for n in coordinate_names(model) if model.existJointName(n)]
+            raise ModelError(
+                f"hold: {name!r} is not a one-dof joint of the chain (a ball or free body cannot be held by one of "
+                f"its coordinates); its one-dof joints are {one_dof}"
+            )
     if held:
         start = configuration_of(chain, dict(hold or {}), start)
     L = chain_layout(chain)
@@ -620,6 +624,9 @@ def assemble(
     gap = float(np.abs(solver.evaluate_one(x0)[0]).max()) if L.nc else 0.0
     if not L.nc:
         return Assembly(chain, start.copy(), held, 0.0, 0.0)
+    if ind.size == L.nv:  # every joint held: nothing moves
+        phi, J = solver.evaluate_one(x0)
+        return Assembly(chain, start.copy(), held, float(np.abs(solver.meetable(phi, J)).max()), gap)
     if held:
         values = x0[ind][None]
         motion = JointMotion.from_function(

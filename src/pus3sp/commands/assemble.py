@@ -1,8 +1,9 @@
 """``pus3sp assemble``: close a chain's loops from its file pose and write the joint values there.
 
-The one-row CSV it writes (``q_<joint>`` for every one-dof joint of the tree [rad or m]) is what
-``closed-chain --initial`` reads, and its independent joints' values are where a motion can start: the
-LAAS zoo's robots, none of which is assembled at its neutral pose, need it before a motion is written.
+The one-row CSV it writes (``q_<coordinate>`` for every coordinate of the tree [rad or m]: a one-dof
+joint's name, a ball's rotation vector ``<joint>_rx`` .. ``_rz``) is what ``closed-chain --initial`` reads
+back, and its independent joints' values are where a motion can start: the LAAS zoo's robots, none of
+which is assembled at its neutral pose, need it before a motion is written.
 """
 
 from __future__ import annotations
@@ -40,5 +41,5 @@ def run_assemble(args: argparse.Namespace) -> int:
     )
     if chain.actuated:
         print("actuated joints there [rad or m]: " + ", ".join(f"{j} = {values[j]:.9g}" for j in chain.actuated))
-    print(f"wrote {args.out} (every one-dof joint's value: closed-chain --initial reads it)")
+    print(f"wrote {args.out} (every coordinate's value: closed-chain --initial reads it)")
     return 0

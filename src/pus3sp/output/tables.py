@@ -146,10 +146,12 @@ def case_study_rows(result: CaseStudyResult) -> dict[str, np.ndarray]:
 
 
 def _check_finite(cols: dict[str, np.ndarray]) -> None:
-    flagged = cols["singular"] != ""
+    flagged: np.ndarray | None = None
     for name, values in cols.items():
-        if values.dtype.kind != "f":
+        if values.dtype.kind != "f" or np.isfinite(values).all():
             continue
+        if flagged is None:
+            flagged = cols["singular"] != ""
         bad = ~np.isfinite(values) & ~flagged
         if bad.any():
             k = int(np.argmax(bad))
@@ -194,15 +196,36 @@ def _csv_arrays(cols: Mapping[str, np.ndarray]) -> tuple[list[str], list[Any], b
     return names, arrays, quote
 
 
-def _csv_rows_bytes(table: Any, quote: bool) -> bytes:
-    """The rows of a pyarrow table as CSV bytes, without a header (pyarrow's writer, in C++ without the GIL)."""
+def _csv_rows(table: Any, quote: bool) -> Any:
+    """The rows of a pyarrow table as CSV, without a header, in a pyarrow buffer (pyarrow's writer, in C++
+    without the GIL; the buffer is written or joined as it is, not copied)."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
     options = pacsv.WriteOptions(include_header=False, quoting_style="needed" if quote else "none")
     sink = pa.BufferOutputStream()
     pacsv.write_csv(table, sink, options)
-    return bytes(sink.getvalue())
+    return sink.getvalue()
+
+
+def csv_parts(cols: Mapping[str, np.ndarray], header: bool = True) -> list[Any]:
+    """:func:`csv_bytes` as its parts, in order (the header's bytes, then pyarrow buffers of the rows): what a
+    stream writes one after the other without joining them into one copy."""
+    import pyarrow as pa
+
+    names, arrays, quote = _csv_arrays(cols)
+    head = (",".join(_quoted(n) for n in names) + "\n").encode("utf-8") if header else b""
+    if not names:
+        return [head]
+    table = pa.Table.from_arrays(arrays, names=[f"c{k}" for k in range(len(names))])  # names may repeat
+    n = table.num_rows
+    if n < _SPLIT_ROWS or (os.cpu_count() or 1) < 2:
+        return [head, _csv_rows(table, quote)]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:
+        parts = list(pool.map(lambda part: _csv_rows(part, quote), (table.slice(0, n // 2), table.slice(n // 2))))
+    return [head, *parts]
 
 
 def csv_bytes(cols: Mapping[str, np.ndarray], header: bool = True) -> bytes:
@@ -214,21 +237,13 @@ def csv_bytes(cols: Mapping[str, np.ndarray], header: bool = True) -> bytes:
     (RFC 4180) only where a cell of the table holds a comma, a quote or a line break (then every text
     cell is quoted). Long tables are formatted in two halves on two threads.
     """
-    import pyarrow as pa
+    return b"".join(csv_parts(cols, header))
 
-    names, arrays, quote = _csv_arrays(cols)
-    head = (",".join(_quoted(n) for n in names) + "\n").encode("utf-8") if header else b""
-    if not names:
-        return head
-    table = pa.Table.from_arrays(arrays, names=[f"c{k}" for k in range(len(names))])  # names may repeat
-    n = table.num_rows
-    if n < _SPLIT_ROWS or (os.cpu_count() or 1) < 2:
-        return head + _csv_rows_bytes(table, quote)
-    from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(2) as pool:
-        parts = list(pool.map(lambda part: _csv_rows_bytes(part, quote), (table.slice(0, n // 2), table.slice(n // 2))))
-    return head + b"".join(parts)
+def write_csv_parts(fh: Any, cols: Mapping[str, np.ndarray], header: bool) -> None:
+    """Append :func:`csv_parts` of ``cols`` to the binary file ``fh``, part by part (no joined copy)."""
+    for part in csv_parts(cols, header):
+        fh.write(part)
 
 
 def csv_text(cols: Mapping[str, np.ndarray], header: bool = True) -> str:
@@ -361,40 +376,14 @@ def stream_case_study_table(
     (pyarrow's writer and the batched engine both run without the GIL), one chunk in flight at a time."""
     _check_format(fmt)
     instants: list[SingularInstant] = []
-    if fmt == "csv":
-        from concurrent.futures import Future, ThreadPoolExecutor
-
-        with open(path, "wb") as fh, ThreadPoolExecutor(1) as formatter:
-            pending: Future[int] | None = None
-            for k, chunk in enumerate(chunks):
-                cols = case_study_rows(chunk)
-                _check_finite(cols)
-                if pending is not None:
-                    pending.result()  # in order, and at most one chunk's text in memory
-                pending = formatter.submit(lambda c=cols, h=(k == 0): fh.write(csv_bytes(c, header=h)))
-                instants.extend(chunk.forces.singularities)
-                if on_chunk is not None:
-                    on_chunk(len(chunk.forces))
-            if pending is not None:
-                pending.result()
-        return instants
-    import pyarrow.parquet as pq
-
-    writer = None
-    try:
+    with TableWriter(path, fmt) as writer:
         for chunk in chunks:
             cols = case_study_rows(chunk)
             _check_finite(cols)
-            table = _arrow_table(cols, COLUMNS)
-            if writer is None:
-                writer = pq.ParquetWriter(str(path), table.schema, **_writer_options(table.schema))
-            writer.write_table(table)
+            writer.write(cols, COLUMNS)
             instants.extend(chunk.forces.singularities)
             if on_chunk is not None:
                 on_chunk(len(chunk.forces))
-    finally:
-        if writer is not None:
-            writer.close()
     return instants
 
 
@@ -434,7 +423,7 @@ class TableWriter:
             if self._pending is not None:
                 self._pending.result()  # in order, and at most one chunk's text in memory
             fh = self._fh
-            self._pending = self._pool.submit(lambda c=dict(cols), h=first: fh.write(csv_bytes(c, header=h)))
+            self._pending = self._pool.submit(write_csv_parts, fh, dict(cols), first)
             return
         import pyarrow.parquet as pq
 
