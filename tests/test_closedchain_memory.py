@@ -39,7 +39,7 @@ def _peak(chain, motion) -> int:
 def test_the_estimate_bounds_the_memory_each_sample_takes(build, joints, amp):
     """The peak's growth per sample (numpy's allocations, traced), between 1000 and 3000 samples after a warm
     run: at most the estimate, and at least a third of it (the estimate is not vacuous: measured 0.61 of
-    it on both)."""
+    it on both before the joint wrenches came without their cut maps; 0.72 and 0.77 since)."""
     chain = build()
     _peak(chain, _motion(joints, amp, 200))
     per_sample = (_peak(chain, _motion(joints, amp, 3000)) - _peak(chain, _motion(joints, amp, 1000))) / 2000
@@ -48,14 +48,14 @@ def test_the_estimate_bounds_the_memory_each_sample_takes(build, joints, amp):
 
 
 def test_a_run_that_cannot_fit_is_refused_before_it_starts_with_the_memory_it_needs(monkeypatch):
-    """With 1 MB available (half of it the budget), 1000 samples of the four-bar (4.06 kB each: 4.06 MB) are
+    """With 1 MB available (half of it the budget), 1000 samples of the four-bar (2.91 kB each: 2.91 MB) are
     refused, naming what they would need."""
     import pus3sp.resources
 
     monkeypatch.setattr(pus3sp.resources, "available_memory_bytes", lambda: 1_000_000)
     chain = build_fourbar()
     need = 1000 * bytes_per_sample(chain, 1)
-    with pytest.raises(InputError, match=r"over 1e\+03 samples.*would need about 4\.\d+ MB") as err:
+    with pytest.raises(InputError, match=r"over 1e\+03 samples.*would need about 2\.\d+ MB") as err:
         trajectory_inverse_dynamics(chain, _motion(["crank"], 0.3, 1000))
     assert f"would need about {need / 1e6:.3g} MB" in str(err.value)
 

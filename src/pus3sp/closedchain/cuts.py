@@ -170,6 +170,17 @@ def project(L: Layout, phi: np.ndarray, J: np.ndarray, axes: np.ndarray) -> tupl
     return out_phi, out_J
 
 
+def side_sums(L: Layout, W: np.ndarray) -> np.ndarray:
+    """Per side, the sum (c, S, M) of the (side, column) pair entries W (c, Np, M) of its pairs (the pairs of a
+    side are consecutive): ``seg^T W`` without a matrix product (whose BLAS threads cost more than these
+    additions on a busy machine)."""
+    change = np.flatnonzero(np.r_[True, L.pair_side[1:] != L.pair_side[:-1]]) if L.pair_side.size else np.zeros(0, int)
+    out = np.zeros((W.shape[0], 2 * L.K, W.shape[2]))
+    if change.size:
+        out[:, L.pair_side[change]] = np.add.reduceat(W, change, axis=1)
+    return out
+
+
 def cut_drift(L: Layout, kin: CutKinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
     the velocities v (M, nv). With each side's body's spatial velocity (v_O, omega) at the world origin
@@ -180,7 +191,7 @@ def cut_drift(L: Layout, kin: CutKinematics, dJw: np.ndarray, v: np.ndarray) -> 
     cols = L.pair_col
     WW = np.concatenate([kin.Jw.transpose(1, 2, 0)[:, cols], dJw.transpose(1, 2, 0)[:, cols]])  # (12, Np, M)
     WW *= v.T[cols]
-    tw = (WW.transpose(0, 2, 1) @ L.seg).transpose(0, 2, 1)  # (12, S, M): [v_O, omega, (dJ v)_lin, (dJ v)_ang]
+    tw = side_sums(L, WW)  # (12, S, M): [v_O, omega, (dJ v)_lin, (dJ v)_ang]
     p = kin.p.transpose(2, 1, 0)  # (3, S, M)
     w, d_ang = tw[3:6], tw[9:12]
     pdot = tw[0:3] + cross_c(w, p)

@@ -30,7 +30,7 @@ from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, BranchPoint, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import ALONG_AXIS, dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
-from pus3sp.closedchain.systems import KnownForces, cut_component_names
+from pus3sp.closedchain.systems import KnownForces, cut_component_names, cut_wrenches
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError, UndeterminedError
@@ -173,14 +173,14 @@ class ChainForces:
 
 
 def bytes_per_sample(chain: ClosedChain, n_unknown: int) -> float:
-    """An upper estimate of the memory [bytes] the engine holds per sample at its peak: the joint wrenches'
-    cut maps C (6 x nc per tree joint, twice), the loop Jacobians and force systems (nv x (nc + na), four
-    times over: J, A, their pseudo-inverses and SVD work), the placements and wrenches (24 per joint, twice)
-    and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in doubles. Measured with tracemalloc
-    against it: 2.5 kB of 4.1 kB (four-bar), 38.9 kB of 64 kB (Delta)
+    """An upper estimate of the memory [bytes] the engine holds per sample at its peak: the loop Jacobians and
+    force systems (nv x (nc + na), four times over: J, A, their pseudo-inverses and SVD work), the placements
+    and wrenches (24 per joint, twice) and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in
+    doubles (the joint wrenches come from the cut forces directly, without a 6 x nc map per joint). Measured
+    with tracemalloc against it: 2.1 kB of 2.9 kB (four-bar), 20.2 kB of 26.4 kB (Delta)
     (tests/test_closedchain_memory.py)."""
     nv, nc, nj = int(chain.model.nv), int(chain.nc), int(chain.model.njoints)
-    doubles = 2 * nj * 6 * nc + 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
+    doubles = 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
     return 8.0 * doubles
 
 
@@ -318,8 +318,9 @@ def trajectory_inverse_dynamics(
     lam_for_wrench = np.where(has_forces[:, None], np.nan_to_num(solution_x[:, na:]), 0.0)
     reach = _undetermined_reach(systems, wj) if wj and not np.all(determined[:, na:]) else {}
     joint_wrench, joint_wrench_world = {}, {}
+    on_subtree = cut_wrenches(states, wj, lam_for_wrench[:, :, None])
     for j in wj:
-        w = systems.wrench_base[j] - np.einsum("nij,nj->ni", systems.wrench_cut[j], lam_for_wrench)
+        w = systems.wrench_base[j] - on_subtree[j][:, :, 0]
         w[~has_forces] = np.nan
         R = states.placements[j][0]
         ww = np.concatenate([np.einsum("nij,nj->ni", R, w[:, :3]), np.einsum("nij,nj->ni", R, w[:, 3:])], axis=1)
@@ -457,15 +458,14 @@ def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[in
     A = systems.A()
     _, s, Vt = np.linalg.svd(A)
     rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
-    nc = A.shape[2] - na
-    null = np.zeros((A.shape[0], nc, nc))
-    for n in range(A.shape[0]):  # the cut-force part of each sample's null space, as columns
-        rows = Vt[n, int(rank[n]) :, na:]
-        null[n, :, : rows.shape[0]] = rows.T
+    # the cut-force part of each sample's null space, as columns (those of the rows within the rank zero)
+    low = int(rank.min())
+    beyond = np.arange(low, Vt.shape[1])[None, :] >= rank[:, None]
+    null = np.swapaxes(Vt[:, low:, na:] * beyond[:, :, None], 1, 2)
+    on_subtree = cut_wrenches(systems.states, joints, null)
     out = {}
     for j in joints:
-        C = systems.wrench_cut[j]  # (N, 6, nc)
-        moved = np.einsum("nik,nkr->nir", C, null)
+        moved = on_subtree[j]  # (N, 6, r): C_j n for the null directions n
         R = systems.states.placements[j][0]
         world = np.concatenate([R @ moved[:, :3], R @ moved[:, 3:]], axis=1)
         # a cut inside the joint's subtree (both sides) cancels to round-off: judged against the mechanism's size;

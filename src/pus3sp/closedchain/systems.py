@@ -14,7 +14,7 @@ link2's body receives -lambda.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +42,8 @@ class ForceSystems:
             without the cut wrenches (``data.f`` of RNEA: joint-local frame, [force; moment about the
             joint origin]).
         wrench_cut: joint id -> C (N, 6, nc): the wrench of the cut wrenches lambda on the joint's
-            subtree, in the same frame, is C lambda (the joint then transmits base - C lambda).
+            subtree, in the same frame, is C lambda (the joint then transmits base - C lambda); each C is
+            built when first read (:class:`CutForceMaps`): :func:`cut_wrenches` gives C lambda without it.
     """
 
     states: ChainStates
@@ -51,7 +52,7 @@ class ForceSystems:
     tau_tree: np.ndarray
     b: np.ndarray
     wrench_base: dict[int, np.ndarray] = field(default_factory=dict)
-    wrench_cut: dict[int, np.ndarray] = field(default_factory=dict)
+    wrench_cut: Mapping[int, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_unknowns(self) -> int:
@@ -113,8 +114,71 @@ def force_systems(
         raise InputError(f"tau_known has shape {np.shape(tau_known)}; expected ({N}, {model.nv}) (samples, nv)")
     b = tau if tau_known is None else tau - np.broadcast_to(np.asarray(tau_known, dtype=float), (N, model.nv))
     base = {j: F[:, j - lo] for j in wrench_joints}
-    cut = {j: cut_force_map(states, j) for j in wrench_joints}
-    return ForceSystems(states, unknown, passive, tau, b, base, cut)
+    for j in wrench_joints:
+        _placement_of(states, j)
+    return ForceSystems(states, unknown, passive, tau, b, base, CutForceMaps(states, wrench_joints))
+
+
+class CutForceMaps(Mapping[int, np.ndarray]):
+    """joint id -> :func:`cut_force_map` of the states, for the given joints, each built when first read and
+    kept (the joint wrenches themselves need only C lambda: :func:`cut_wrenches`)."""
+
+    def __init__(self, states: ChainStates, joints: Sequence[int]) -> None:
+        self._states = states
+        self._joints = tuple(joints)
+        self._maps: dict[int, np.ndarray] = {}
+
+    def __getitem__(self, joint: int) -> np.ndarray:
+        if joint not in self._joints:
+            raise KeyError(joint)
+        if joint not in self._maps:
+            self._maps[joint] = cut_force_map(self._states, joint)
+        return self._maps[joint]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._joints)
+
+    def __len__(self) -> int:
+        return len(self._joints)
+
+
+def _placement_of(states: ChainStates, joint: int) -> tuple[np.ndarray, np.ndarray]:
+    if joint not in states.placements:
+        chain = states.chain
+        raise ModelError(
+            f"the states carry no placement of joint {chain.model.names[joint]!r}: pass it to complete_states"
+        )
+    return states.placements[joint]
+
+
+def cut_wrenches(states: ChainStates, joints: Sequence[int], lam: np.ndarray) -> dict[int, np.ndarray]:
+    """joint id -> C lambda (N, 6, r) for the cut wrenches lam (N, nc, r): what :func:`cut_force_map`'s C gives,
+    without building C. Each side s of a loop k carries the world wrench B_s lambda_k about its cut point p_s
+    (:func:`~pus3sp.closedchain.cuts.wrench_bases`; + on link1's side, - on link2's); summed about the world
+    origin over the sides in the joint's subtree (force F, moment M_O), the moment about the joint's origin o is
+    M_O - o x F, and both are turned into the joint's frame (R^T)."""
+    chain = states.chain
+    L = chain_layout(chain)
+    N, r = lam.shape[0], lam.shape[2]
+    p = states.cut_points.reshape(N, 2 * L.K, 3)
+    bases = wrench_bases(L, p, states.cut_axes)
+    G = np.empty((N, 2 * L.K, 6, r))  # each side's signed wrench about the world origin
+    for k in range(L.K):
+        lk = lam[:, L.loop_rows[k]]
+        for side, sign in ((2 * k, 1.0), (2 * k + 1, -1.0)):
+            w = bases[k][side % 2] @ lk  # (N, 6, r) about p_s
+            G[:, side, :3] = sign * w[:, :3]
+            G[:, side, 3:] = sign * (w[:, 3:] + np.cross(p[:, side, :, None], w[:, :3], axis=1))
+    cols = np.array([int(chain.model.idx_vs[j]) for j in joints], dtype=int)
+    sel = L.side_mask[:, cols].T  # (n_joints, 2K): 1 where the side is in the joint's subtree
+    total = np.einsum("js,nsir->njir", sel, G)
+    out = {}
+    for i, j in enumerate(joints):
+        R, o = _placement_of(states, j)
+        f, m = total[:, i, :3], total[:, i, 3:] - np.cross(o[:, :, None], total[:, i, :3], axis=1)
+        Rt = np.swapaxes(R, 1, 2)
+        out[j] = np.concatenate([Rt @ f, Rt @ m], axis=1)
+    return out
 
 
 def cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
@@ -124,11 +188,7 @@ def cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
     """
     chain = states.chain
     L = chain_layout(chain)
-    if joint not in states.placements:
-        raise ModelError(
-            f"the states carry no placement of joint {chain.model.names[joint]!r}: pass it to complete_states"
-        )
-    R, o = states.placements[joint]
+    R, o = _placement_of(states, joint)
     Rt = np.swapaxes(R, 1, 2)
     N = len(states)
     C = np.zeros((N, 6, L.nc))
