@@ -197,6 +197,24 @@ class ClosureSolver:
         s = np.linalg.svd(column_scaled(Jd), compute_uv=False)
         return math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
 
+    def dependent_cond2_above(self, J: np.ndarray, limit: float) -> bool:
+        """Whether :meth:`dependent_cond2` of J (nc, nv) exceeds ``limit``, without its SVD where a bound settles
+        it: for square dependent columns Jd with column norms D, the scaled Bs = Jd D^-1 has |Bs|_F = sqrt(n) and
+        Bs^-1 = D Jd^-1, so cond2 <= sqrt(n) |D Jd^-1|_F; a bound within ``limit`` (with a margin of 1e-6 for the
+        inverse's round-off, below cond * eps = 1e-11 there) means not above it. Otherwise the SVD decides."""
+        Jd = J[:, self.dep]
+        if Jd.shape[0] == Jd.shape[1]:
+            norms = np.sqrt(np.einsum("ij,ij->j", Jd, Jd))
+            if np.all(norms > 0.0):
+                try:
+                    scaled_inverse = norms[:, None] * np.linalg.inv(Jd)
+                except np.linalg.LinAlgError:
+                    return True  # exactly singular: cond2 is infinite
+                bound = math.sqrt(norms.size) * float(np.sqrt(np.einsum("ij,ij->", scaled_inverse, scaled_inverse)))
+                if math.isfinite(bound) and bound * (1.0 + 1e-6) <= limit:
+                    return False
+        return self.dependent_cond2(J) > limit
+
     def dependent_cond(self, J: np.ndarray) -> float:
         """The column-scaled 1-norm condition number of the dependent columns of J (nc, nv) (of their transpose
         where they are wide)."""

@@ -257,7 +257,7 @@ def complete_states(
                 m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
             v = full_rates(L, ind, dep, motion.v[m], v_dep)
             J_last = solver.last_jacobian
-            if not L.lie and J_last is not None and solver.dependent_cond2(J_last) > RATE_COND:
+            if not L.lie and J_last is not None and solver.dependent_cond2_above(J_last, RATE_COND):
                 # on a fold of the closure the velocity equation leaves the dependent rates open: take the
                 # continuous ones, so that the next prediction keeps the branch the velocities continue on
                 v[dep] = continuous_rates(hist[0][-1], hist[1][-1], hist[2][-1], x, float(motion.t[m]))[dep]

@@ -1,0 +1,83 @@
+"""The generic path's shortcuts (issue 24, item 1) give what the long way gives: the joint wrenches' cut part
+C lambda without building C, the cut drift's per-side sums without a matrix product, and the fold test of the
+continuation without an SVD where a bound settles it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pus3sp.closedchain.closure import ClosureSolver
+from pus3sp.closedchain.cuts import side_sums
+from pus3sp.closedchain.layout import coordinate_indices
+from pus3sp.closedchain.motion import JointMotion
+from pus3sp.closedchain.states import complete_states
+from pus3sp.closedchain.systems import cut_force_map, cut_wrenches
+from pus3sp.closedchain.workspace import chain_layout
+from pus3sp.library import build_delta, build_fourbar
+from pus3sp.tolerances import DEFAULT_TOLERANCES
+
+CHAINS = [(build_fourbar, ["crank"], 0.3), (build_delta, ["px", "py", "pz"], 0.02)]
+
+
+def _states(build, joints, amp, n=40):
+    chain = build()
+    k = len(joints)
+
+    def law(t):
+        t = np.asarray(t)[:, None]
+        return (
+            amp * np.sin(2 * t) * np.ones(k),
+            2 * amp * np.cos(2 * t) * np.ones(k),
+            -4 * amp * np.sin(2 * t) * np.ones(k),
+        )
+
+    wj = tuple(range(1, chain.model.njoints))
+    return (
+        chain,
+        wj,
+        complete_states(chain, JointMotion.from_function(joints, np.linspace(0, 1, n), law), placements=wj),
+    )
+
+
+@pytest.mark.parametrize(("build", "joints", "amp"), CHAINS)
+def test_the_cut_wrenches_on_each_subtree_are_the_cut_map_times_the_cut_forces(build, joints, amp):
+    """cut_wrenches(lam) = C_j lam for every tree joint and three arbitrary lam columns: the same sums in another
+    order, so equal to round-off of the largest term (|p| <= the mechanism's size, |lam| <= 1: 1e-13 of it)."""
+    chain, wj, states = _states(build, joints, amp)
+    lam = np.random.default_rng(0).uniform(-1.0, 1.0, (len(states), states.J.shape[1], 3))
+    got = cut_wrenches(states, wj, lam)
+    scale = chain_layout(chain).scale
+    for j in wj:
+        assert np.abs(got[j] - cut_force_map(states, j) @ lam).max() <= 1e-13 * scale * lam.shape[1]
+
+
+@pytest.mark.parametrize("build", [build_fourbar, build_delta])
+def test_the_per_side_sums_are_the_side_incidence_matrix_applied(build):
+    """side_sums(W) = seg^T W (seg the 0/1 pair-to-side incidence): sums of the same terms, to 1e-15 of |W|."""
+    L = chain_layout(build())
+    W = np.random.default_rng(1).uniform(-1.0, 1.0, (12, L.pair_side.size, 7))
+    expected = np.einsum("ps,cpm->csm", L.seg, W)
+    assert np.abs(side_sums(L, W) - expected).max() <= 1e-15 * L.pair_side.size
+
+
+@pytest.mark.parametrize("log_cond", [0.5, 2.0, 4.0, 4.8, 6.0, 9.0])
+def test_the_fold_test_decides_as_the_svd_does(log_cond):
+    """For dependent columns of a chosen 2-norm condition number (after column scaling: U diag(s) V^T with the
+    columns then rescaled arbitrarily), the bounded test says 'above' exactly when the SVD's condition number
+    exceeds the limit: at a limit 3 below it, 3 above it, and 3 n above it (there the bound, at most n times
+    the condition number, decides alone)."""
+    chain = build_delta()
+    L = chain_layout(chain)
+    solver = ClosureSolver(chain, L, coordinate_indices(chain, ["px", "py", "pz"]), DEFAULT_TOLERANCES)
+    rng = np.random.default_rng(int(10 * log_cond))
+    n = solver.dep.size
+    U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    Jd = U @ np.diag(np.logspace(0.0, -log_cond, n)) @ V.T * rng.uniform(0.1, 10.0, n)
+    J = np.zeros((L.nc, L.nv))
+    J[:, solver.dep] = Jd
+    J[:, solver.ind] = rng.normal(size=(L.nc, solver.ind.size))
+    cond = solver.dependent_cond2(J)
+    for limit in (cond / 3.0, cond * 3.0, 3.0 * n * cond):
+        assert solver.dependent_cond2_above(J, limit) == (cond > limit)
