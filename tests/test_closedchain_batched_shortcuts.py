@@ -61,18 +61,19 @@ def test_the_per_side_sums_are_the_side_incidence_matrix_applied(build):
     assert np.abs(side_sums(L, W) - expected).max() <= 1e-15 * L.pair_side.size
 
 
+@pytest.mark.parametrize(("build", "joints"), [(build_delta, ["px", "py", "pz"]), (build_fourbar, ["crank"])])
 @pytest.mark.parametrize("log_cond", [0.5, 2.0, 4.0, 4.8, 6.0, 9.0])
-def test_the_fold_test_decides_as_the_svd_does(log_cond):
-    """For dependent columns of a chosen 2-norm condition number (after column scaling: U diag(s) V^T with the
-    columns then rescaled arbitrarily), the bounded test says 'above' exactly when the SVD's condition number
-    exceeds the limit: at a limit 3 below it, 3 above it, and 3 n above it (there the bound, at most n times
-    the condition number, decides alone)."""
-    chain = build_delta()
+def test_the_fold_test_decides_as_the_svd_does(build, joints, log_cond):
+    """For dependent columns (square on the Delta, 18 x 18; tall on the four-bar, 3 x 2) of a chosen 2-norm
+    condition number after column scaling (U diag(s) V^T, its columns then rescaled arbitrarily), the bounded
+    test says 'above' exactly when the SVD's condition number exceeds the limit: at a limit 3 below it, 3 above
+    it and 3 n above it (there the bound, at most n^(1/4) times the condition number, decides alone)."""
+    chain = build()
     L = chain_layout(chain)
-    solver = ClosureSolver(chain, L, coordinate_indices(chain, ["px", "py", "pz"]), DEFAULT_TOLERANCES)
+    solver = ClosureSolver(chain, L, coordinate_indices(chain, joints), DEFAULT_TOLERANCES)
     rng = np.random.default_rng(int(10 * log_cond))
     n = solver.dep.size
-    U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    U, _ = np.linalg.qr(rng.normal(size=(L.nc, n)))
     V, _ = np.linalg.qr(rng.normal(size=(n, n)))
     Jd = U @ np.diag(np.logspace(0.0, -log_cond, n)) @ V.T * rng.uniform(0.1, 10.0, n)
     J = np.zeros((L.nc, L.nv))
@@ -81,3 +82,19 @@ def test_the_fold_test_decides_as_the_svd_does(log_cond):
     cond = solver.dependent_cond2(J)
     for limit in (cond / 3.0, cond * 3.0, 3.0 * n * cond):
         assert solver.dependent_cond2_above(J, limit) == (cond > limit)
+
+
+@pytest.mark.parametrize(("build", "joints", "amp"), CHAINS)
+def test_the_meetable_residuals_of_one_configuration_after_another_are_those_of_a_fresh_solver(build, joints, amp):
+    """One solver fed the configurations of a motion one at a time (reusing its redundant directions while they
+    stay null directions of J) and a fresh solver per configuration (an SVD each) leave the same meetable
+    residuals of a residual within the round-off band, to 1e-15 of the mechanism's size."""
+    chain, _, states = _states(build, joints, amp)
+    L = chain_layout(chain)
+    ind = coordinate_indices(chain, joints)
+    kept = ClosureSolver(chain, L, ind, DEFAULT_TOLERANCES)
+    rng = np.random.default_rng(2)
+    for n in range(len(states)):
+        phi = rng.uniform(-1.0, 1.0, L.nc) * DEFAULT_TOLERANCES.redundancy * L.scale
+        fresh = ClosureSolver(chain, L, ind, DEFAULT_TOLERANCES).meetable(phi, states.J[n])
+        assert np.abs(kept.meetable(phi, states.J[n]) - fresh).max() <= 1e-15 * L.scale

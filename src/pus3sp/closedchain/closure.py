@@ -49,6 +49,7 @@ MAX_FULL_STEPS = 100
 
 MAX_DAMPED = 500
 
+EPS = float(np.finfo(float).eps)
 
 #: Levi-Civita tensor as a (3, 9) matrix: (p @ NEG_EPS).reshape(3, 3) is the cross-product matrix of p.
 NEG_EPS = -np.array(
@@ -97,6 +98,7 @@ class ClosureSolver:
         # (tall systems only: a square one has none). Newton meets the closure on the other rows.
         self.redundancy = tol.redundancy
         self.n_redundant: int | None = None if L.nc > self.dep.size and not projection else 0
+        self._redundant_rows: np.ndarray | None = None  # the last single configuration's (meetable)
         if self.wide and not self.min_norm:
             raise UndeterminedError(
                 f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
@@ -173,7 +175,13 @@ class ClosureSolver:
         r = self.redundant_count(J.reshape(-1, *J.shape[-2:])[0])
         if not r:
             return phi
-        R = redundant_directions(J, r)
+        R = self._redundant_rows
+        # one configuration: the last one's directions while they stay null directions of J to round-off (a planar
+        # loop's out-of-plane rows: exactly), where the SVD would give the same subspace
+        if J.ndim != 2 or R is None or np.abs(R.T @ J).max() > 16.0 * EPS * max(float(np.abs(J).max()), 1.0):
+            R = redundant_directions(J, r)
+            if J.ndim == 2:
+                self._redundant_rows = R
         along = np.einsum("...ir,...i->...r", R, phi)
         along = np.where(np.abs(along) <= self.redundancy * self.L.scale, along, 0.0)
         return phi - np.einsum("...ir,...r->...i", R, along)
@@ -199,20 +207,30 @@ class ClosureSolver:
 
     def dependent_cond2_above(self, J: np.ndarray, limit: float) -> bool:
         """Whether :meth:`dependent_cond2` of J (nc, nv) exceeds ``limit``, without its SVD where a bound settles
-        it: for square dependent columns Jd with column norms D, the scaled Bs = Jd D^-1 has |Bs|_F = sqrt(n) and
-        Bs^-1 = D Jd^-1, so cond2 <= sqrt(n) |D Jd^-1|_F; a bound within ``limit`` (with a margin of 1e-6 for the
-        inverse's round-off, below cond * eps = 1e-11 there) means not above it. Otherwise the SVD decides."""
+        it: the column-scaled dependent columns Bs (m >= n) have cond2(Bs)^2 = cond2(G), G = Bs^T Bs (n, n), and
+        cond2(G) <= |G|_F |G^-1|_F (at most n cond2(G)). With Gi the computed inverse and its residual
+        Rr = I - G Gi, |G^-1|_F <= |Gi|_F / (1 - |Rr|_F) (G^-1 = Gi (I - Rr)^-1) whatever the inverse's error
+        (|Rr|_F taken with the n eps |G|_F |Gi|_F its rounding can hide); a bound within ``limit``, with a margin
+        of 1e-3 for the rounding of G (cond2(G) n eps <= 2e-5 within RATE_COND), means not above it. Otherwise
+        the SVD decides."""
         Jd = J[:, self.dep]
-        if Jd.shape[0] == Jd.shape[1]:
+        if Jd.shape[0] >= Jd.shape[1]:
             norms = np.sqrt(np.einsum("ij,ij->j", Jd, Jd))
             if np.all(norms > 0.0):
+                Bs = Jd / norms
+                G = Bs.T @ Bs
                 try:
-                    scaled_inverse = norms[:, None] * np.linalg.inv(Jd)
+                    Gi = np.linalg.inv(G)
                 except np.linalg.LinAlgError:
                     return True  # exactly singular: cond2 is infinite
-                bound = math.sqrt(norms.size) * float(np.sqrt(np.einsum("ij,ij->", scaled_inverse, scaled_inverse)))
-                if math.isfinite(bound) and bound * (1.0 + 1e-6) <= limit:
-                    return False
+                Rr = np.eye(G.shape[0]) - G @ Gi
+                ratio = float(np.sqrt(np.einsum("ij,ij->", G, G) * np.einsum("ij,ij->", Gi, Gi)))
+                # the residual as computed, plus what rounding can hide in it (n eps |G|_F |Gi|_F)
+                miss = float(np.sqrt(np.einsum("ij,ij->", Rr, Rr))) + 2.0 * G.shape[0] * EPS * ratio
+                if miss <= 0.5:
+                    bound = math.sqrt(ratio / (1.0 - miss))
+                    if math.isfinite(bound) and bound * (1.0 + 1e-3) <= limit:
+                        return False
         return self.dependent_cond2(J) > limit
 
     def dependent_cond(self, J: np.ndarray) -> float:
