@@ -23,6 +23,10 @@ What the engines compute:
   one RNEA pass, the batched force solve and the generic singular classification, per sample, timed like the
   reference engine on the first 401 case-study samples (over all 4001 samples, which hold more singular
   instants to locate, it was 173 us against 5.3 us per RNEA call: 34 calls).
+* ``generic_fourbar_ratio``, ``generic_delta_ratio``: the generic path in full with its defaults
+  (``trajectory_inverse_dynamics``: state completion, forces, classification, every tree joint's wrench) on
+  the library's four-bar and Delta, 2000 samples of a sine over 1 s, per sample over one ``pin.rnea`` call on
+  the same model (an RNEA block before each run, the ratio run by run).
 
 Whole processes and ratios (what each includes):
 
@@ -312,6 +316,8 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         gen_t.append(_timed(lambda: reference.generic_inverse_dynamics(mech, law, ref_t)) / ref_t.size * 1e6)
     row("generic_us", "generic closed-chain path (state completion included), per sample", "us", stats(gen_t))
     row("generic_ratio", "  ratio to one RNEA call (run by run)", "-", stats([g / r for g, r in zip(gen_t, gen_rnea)]))
+    for key, label, ratios in _library_generic_ratios(rep):
+        row(key, label, "-", stats(ratios))
 
     def config_with(samples: int) -> RunConfig:
         from dataclasses import replace
@@ -410,6 +416,49 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         f"generic_us={med['generic_us']:.3f} generic_ratio={med['generic_ratio']:.3f}"
     )
     return {"environment": env, "repeat": rep, "quick": args.quick, "rows": rows, "last_line": last}
+
+
+def _library_generic_ratios(repeat: int, samples: int = 2000) -> list[tuple[str, str, list[float]]]:
+    """The generic path in full with its defaults (``trajectory_inverse_dynamics``: state completion, forces,
+    classification, every joint's wrench) on the library's four-bar (crank 0.3 sin 2t rad) and Delta (the three
+    platform coordinates 0.02 sin 2t m), ``samples`` samples over 1 s, per sample over one ``pin.rnea`` call on
+    the same model at one of its states: run by run, each run after its own RNEA block."""
+    import numpy as np
+    import pinocchio as pin
+
+    from pus3sp.closedchain import trajectory_inverse_dynamics
+    from pus3sp.closedchain.motion import JointMotion
+    from pus3sp.library import build_delta, build_fourbar
+
+    out = []
+    for name, build, joints, amp in (
+        ("fourbar", build_fourbar, ("crank",), 0.3),
+        ("delta", build_delta, ("px", "py", "pz"), 0.02),
+    ):
+        chain = build()
+        one = np.ones(len(joints))
+
+        def law(t: np.ndarray, amp: float = amp, one: np.ndarray = one) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            s, c = np.sin(2 * t)[:, None], np.cos(2 * t)[:, None]
+            return amp * s * one, 2 * amp * c * one, -4 * amp * s * one
+
+        motion = JointMotion.from_function(joints, np.linspace(0.0, 1.0, samples), law)
+        states = trajectory_inverse_dynamics(chain, motion).states  # warm up
+        k = samples // 3
+        model, data = chain.model, chain.model.createData()
+        q, v, a = states.q[k], states.v[k], states.a[k]
+        calls = 20000
+        ratios = []
+        for _ in range(repeat):  # one RNEA block, one run, ...
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                pin.rnea(model, data, q, v, a)
+            r = (time.perf_counter() - t0) / calls * 1e6
+            g = _timed(lambda: trajectory_inverse_dynamics(chain, motion)) / samples * 1e6  # noqa: B023
+            ratios.append(g / r)
+        label = f"generic closed-chain path in full, library {name}, {samples} samples: per sample / one RNEA call"
+        out.append((f"generic_{name}_ratio", label, ratios))
+    return out
 
 
 def _numba_version() -> str:

@@ -1,6 +1,6 @@
 """The generic path's shortcuts (issue 24, item 1) give what the long way gives: the joint wrenches' cut part
-C lambda without building C, the cut drift's per-side sums without a matrix product, and the fold test of the
-continuation without an SVD where a bound settles it."""
+C lambda without building C, the cut drift's per-side sums without a matrix product, and the redundant row
+directions of the closure reused while they stay null directions."""
 
 from __future__ import annotations
 
@@ -61,29 +61,6 @@ def test_the_per_side_sums_are_the_side_incidence_matrix_applied(build):
     assert np.abs(side_sums(L, W) - expected).max() <= 1e-15 * L.pair_side.size
 
 
-@pytest.mark.parametrize(("build", "joints"), [(build_delta, ["px", "py", "pz"]), (build_fourbar, ["crank"])])
-@pytest.mark.parametrize("log_cond", [0.5, 2.0, 4.0, 4.8, 6.0, 9.0])
-def test_the_fold_test_decides_as_the_svd_does(build, joints, log_cond):
-    """For dependent columns (square on the Delta, 18 x 18; tall on the four-bar, 3 x 2) of a chosen 2-norm
-    condition number after column scaling (U diag(s) V^T, its columns then rescaled arbitrarily), the bounded
-    test says 'above' exactly when the SVD's condition number exceeds the limit: at a limit 3 below it, 3 above
-    it and 3 n above it (there the bound, at most n^(1/4) times the condition number, decides alone)."""
-    chain = build()
-    L = chain_layout(chain)
-    solver = ClosureSolver(chain, L, coordinate_indices(chain, joints), DEFAULT_TOLERANCES)
-    rng = np.random.default_rng(int(10 * log_cond))
-    n = solver.dep.size
-    U, _ = np.linalg.qr(rng.normal(size=(L.nc, n)))
-    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
-    Jd = U @ np.diag(np.logspace(0.0, -log_cond, n)) @ V.T * rng.uniform(0.1, 10.0, n)
-    J = np.zeros((L.nc, L.nv))
-    J[:, solver.dep] = Jd
-    J[:, solver.ind] = rng.normal(size=(L.nc, solver.ind.size))
-    cond = solver.dependent_cond2(J)
-    for limit in (cond / 3.0, cond * 3.0, 3.0 * n * cond):
-        assert solver.dependent_cond2_above(J, limit) == (cond > limit)
-
-
 @pytest.mark.parametrize(("build", "joints", "amp"), CHAINS)
 def test_the_meetable_residuals_of_one_configuration_after_another_are_those_of_a_fresh_solver(build, joints, amp):
     """One solver fed the configurations of a motion one at a time (reusing its redundant directions while they
@@ -98,3 +75,7 @@ def test_the_meetable_residuals_of_one_configuration_after_another_are_those_of_
         phi = rng.uniform(-1.0, 1.0, L.nc) * DEFAULT_TOLERANCES.redundancy * L.scale
         fresh = ClosureSolver(chain, L, ind, DEFAULT_TOLERANCES).meetable(phi, states.J[n])
         assert np.abs(kept.meetable(phi, states.J[n]) - fresh).max() <= 1e-15 * L.scale
+    # then all samples at once (the polish), from the last configuration's directions
+    phi = rng.uniform(-1.0, 1.0, (len(states), L.nc)) * DEFAULT_TOLERANCES.redundancy * L.scale
+    fresh = ClosureSolver(chain, L, ind, DEFAULT_TOLERANCES).meetable(phi, states.J)
+    assert np.abs(kept.meetable(phi, states.J) - fresh).max() <= 1e-15 * L.scale

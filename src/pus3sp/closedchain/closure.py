@@ -175,16 +175,33 @@ class ClosureSolver:
         r = self.redundant_count(J.reshape(-1, *J.shape[-2:])[0])
         if not r:
             return phi
-        R = self._redundant_rows
-        # one configuration: the last one's directions while they stay null directions of J to round-off (a planar
-        # loop's out-of-plane rows: exactly), where the SVD would give the same subspace
-        if J.ndim != 2 or R is None or np.abs(R.T @ J).max() > 16.0 * EPS * max(float(np.abs(J).max()), 1.0):
-            R = redundant_directions(J, r)
-            if J.ndim == 2:
-                self._redundant_rows = R
+        R = self.redundant_rows(J, r)
         along = np.einsum("...ir,...i->...r", R, phi)
         along = np.where(np.abs(along) <= self.redundancy * self.L.scale, along, 0.0)
         return phi - np.einsum("...ir,...r->...i", R, along)
+
+    def redundant_rows(self, J: np.ndarray, r: int) -> np.ndarray:
+        """:func:`~pus3sp.closedchain.linalg.redundant_directions` of J (nc, nv) or (M, nc, nv), (..., nc, r):
+        the directions found last (those of the same samples, else those of the first configuration seen last),
+        where they are still null directions of J to round-off
+        (|R^T J| <= 16 eps max(|J|, 1): a planar loop's out-of-plane rows stay exactly so), and an SVD where not
+        (there it would give the same subspace to round-off)."""
+        R = self._redundant_rows
+        if R is not None and R.shape[:-1] != J.shape[:-1]:  # one configuration's directions tried on every sample
+            R = R.reshape(-1, *R.shape[-2:])[0]
+            R = np.broadcast_to(R, (*J.shape[:-2], *R.shape))
+        if R is None or R.shape[:-1] != J.shape[:-1] or R.shape[-1] != r:
+            R = redundant_directions(J, r)
+        else:
+            off = np.abs(np.einsum("...ir,...iv->...rv", R, J)).max(axis=(-2, -1))
+            stale = off > 16.0 * EPS * np.maximum(np.abs(J).max(axis=(-2, -1)), 1.0)
+            if J.ndim == 2 and stale:
+                R = redundant_directions(J, r)
+            elif J.ndim == 3 and stale.any():
+                R = R.copy()
+                R[stale] = redundant_directions(J[stale], r)
+        self._redundant_rows = R
+        return R
 
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""
@@ -204,34 +221,6 @@ class ClosureSolver:
             return math.inf
         s = np.linalg.svd(column_scaled(Jd), compute_uv=False)
         return math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
-
-    def dependent_cond2_above(self, J: np.ndarray, limit: float) -> bool:
-        """Whether :meth:`dependent_cond2` of J (nc, nv) exceeds ``limit``, without its SVD where a bound settles
-        it: the column-scaled dependent columns Bs (m >= n) have cond2(Bs)^2 = cond2(G), G = Bs^T Bs (n, n), and
-        cond2(G) <= |G|_F |G^-1|_F (at most n cond2(G)). With Gi the computed inverse and its residual
-        Rr = I - G Gi, |G^-1|_F <= |Gi|_F / (1 - |Rr|_F) (G^-1 = Gi (I - Rr)^-1) whatever the inverse's error
-        (|Rr|_F taken with the n eps |G|_F |Gi|_F its rounding can hide); a bound within ``limit``, with a margin
-        of 1e-3 for the rounding of G (cond2(G) n eps <= 2e-5 within RATE_COND), means not above it. Otherwise
-        the SVD decides."""
-        Jd = J[:, self.dep]
-        if Jd.shape[0] >= Jd.shape[1]:
-            norms = np.sqrt(np.einsum("ij,ij->j", Jd, Jd))
-            if np.all(norms > 0.0):
-                Bs = Jd / norms
-                G = Bs.T @ Bs
-                try:
-                    Gi = np.linalg.inv(G)
-                except np.linalg.LinAlgError:
-                    return True  # exactly singular: cond2 is infinite
-                Rr = np.eye(G.shape[0]) - G @ Gi
-                ratio = float(np.sqrt(np.einsum("ij,ij->", G, G) * np.einsum("ij,ij->", Gi, Gi)))
-                # the residual as computed, plus what rounding can hide in it (n eps |G|_F |Gi|_F)
-                miss = float(np.sqrt(np.einsum("ij,ij->", Rr, Rr))) + 2.0 * G.shape[0] * EPS * ratio
-                if miss <= 0.5:
-                    bound = math.sqrt(ratio / (1.0 - miss))
-                    if math.isfinite(bound) and bound * (1.0 + 1e-3) <= limit:
-                        return False
-        return self.dependent_cond2(J) > limit
 
     def dependent_cond(self, J: np.ndarray) -> float:
         """The column-scaled 1-norm condition number of the dependent columns of J (nc, nv) (of their transpose

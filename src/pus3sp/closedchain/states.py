@@ -257,7 +257,7 @@ def complete_states(
                 m = n + max(1, (m - n) // 2)  # too far to jump (or to trust the landing): halve the step
             v = full_rates(L, ind, dep, motion.v[m], v_dep)
             J_last = solver.last_jacobian
-            if not L.lie and J_last is not None and solver.dependent_cond2_above(J_last, RATE_COND):
+            if not L.lie and J_last is not None and solver.dependent_cond2(J_last) > RATE_COND:
                 # on a fold of the closure the velocity equation leaves the dependent rates open: take the
                 # continuous ones, so that the next prediction keeps the branch the velocities continue on
                 v[dep] = continuous_rates(hist[0][-1], hist[1][-1], hist[2][-1], x, float(motion.t[m]))[dep]
@@ -289,7 +289,7 @@ def complete_states(
             f"Jacobian of the dependent joints is singular there (cond = {pd.cond[n]:.3e})"
         )
     J = kin.J
-    R = redundant_directions(J, solver.n_redundant or 0)  # rows redundant to within the data's round-off
+    R = solver.redundant_rows(J, solver.n_redundant or 0)  # rows redundant to within the data's round-off
     V = np.zeros((N, L.nv))
     V[:, ind] = motion.v
     V[:, dep] = pd.solve(project_out(R, -np.einsum("nij,nj->ni", J[:, :, ind], motion.v)))
