@@ -19,9 +19,13 @@ from pus3sp.closedchain.motion import JointMotion, sample_label
 from pus3sp.errors import ClosureError, UndeterminedError
 from pus3sp.tolerances import DEFAULT_TOLERANCES
 
-#: Samples solved sequentially (the continuation) are every STRIDE-th one; the others are polished
-#: together from the interpolated guesses.
-STRIDE = 16
+#: Samples solved sequentially (the continuation) are at most every STRIDE-th one (closer where a step is
+#: not trusted or moves much); the others are polished together from the interpolated guesses. 64: one
+#: batched Newton step still closes the interpolated guesses to round-off on the library's four-bar and
+#: Delta at 2000 samples per second of motion (as at 16, with a quarter of the sequential solves: 0.55 and
+#: 0.78 of the completion's time); a guess farther off only takes another batched step, or is solved again
+#: from its predecessor (MAX_INTERPOLATION_ERROR).
+STRIDE = 64
 
 
 #: A Newton step of the continuation this small (rad or m) is accepted without another evaluation: the
