@@ -1,6 +1,6 @@
 """The generic path's shortcuts (issue 24, item 1) give what the long way gives: the joint wrenches' cut part
-C lambda without building C, the cut drift's per-side sums without a matrix product, and the redundant row
-directions of the closure reused while they stay null directions."""
+C lambda without building C, the cut drift's per-side sums without a matrix product, the redundant row
+directions of the closure reused while they stay null directions, and the cut kinematics in cache-sized blocks."""
 
 from __future__ import annotations
 
@@ -79,3 +79,20 @@ def test_the_meetable_residuals_of_one_configuration_after_another_are_those_of_
     phi = rng.uniform(-1.0, 1.0, (len(states), L.nc)) * DEFAULT_TOLERANCES.redundancy * L.scale
     fresh = ClosureSolver(chain, L, ind, DEFAULT_TOLERANCES).meetable(phi, states.J)
     assert np.abs(kept.meetable(phi, states.J) - fresh).max() <= 1e-15 * L.scale
+
+
+def test_the_cut_kinematics_and_drift_in_cache_blocks_are_those_of_all_samples_at_once():
+    """On the Delta at 600 samples (three blocks of 256, 256 and 88): the blocks' cut points, residuals, loop
+    Jacobian and drift are those of one block of all samples, bit for bit (the same arithmetic per sample)."""
+    from pus3sp.closedchain.cuts import block_drift, block_kinematics, cache_block, cut_drift, cut_kinematics
+    from pus3sp.closedchain.workspace import position_pass, velocity_pass
+
+    chain, _, states = _states(build_delta, ["px", "py", "pz"], 0.02, n=600)
+    L = chain_layout(chain)
+    assert cache_block(L) == 256
+    Jw, P = position_pass(chain, L, states.q)
+    blocks, whole = cut_kinematics(L, Jw, P), block_kinematics(L, Jw, P)
+    for name in ("p", "phi", "J"):
+        np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)
+    dJw = velocity_pass(chain, states.q, states.v, ())[0]
+    np.testing.assert_array_equal(cut_drift(L, whole, dJw, states.v), block_drift(L, whole, dJw, states.v))

@@ -60,7 +60,36 @@ def samples_first(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x.transpose(x.ndim - 1, *range(x.ndim - 1)))
 
 
+#: Doubles per loop-Jacobian block of the cut kinematics and drift: blocks of max(256, CACHE_DOUBLES / (nraw nv))
+#: samples keep their temporaries (samples on the last axis) in the processor's cache (the Delta: 256 samples,
+#: 0.8 MB of J), 2-2.5x faster than all 2000 samples at once; a small chain (the four-bar: 7281) is one block.
+#: Every sample's arithmetic is the same either way, so are its numbers.
+CACHE_DOUBLES = 1 << 16
+
+
+def cache_block(L: Layout) -> int:
+    """Samples per block of :func:`cut_kinematics` and :func:`cut_drift` (:data:`CACHE_DOUBLES`)."""
+    return max(256, CACHE_DOUBLES // max(1, L.nraw * L.nv))
+
+
 def cut_kinematics(L: Layout, Jw: np.ndarray, P: Placements) -> CutKinematics:
+    """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements P, block
+    by block of :func:`cache_block` samples (:func:`block_kinematics`)."""
+    M, B = Jw.shape[0], cache_block(L)
+    if M <= B:
+        return block_kinematics(L, Jw, P)
+    parts = [block_kinematics(L, Jw[i : i + B], P[i : i + B]) for i in range(0, M, B)]
+    axes = None if parts[0].axes is None else np.concatenate([k.axes for k in parts])
+    return CutKinematics(
+        np.concatenate([k.p for k in parts]),
+        np.concatenate([k.phi for k in parts]),
+        np.concatenate([k.J for k in parts]),
+        Jw,
+        axes,
+    )
+
+
+def block_kinematics(L: Layout, Jw: np.ndarray, P: Placements) -> CutKinematics:
     """Cut points, residuals and the loop Jacobian from the joint Jacobians Jw (M, 6, nv) and placements P.
 
     A side's point Jacobian is J_side = (Jw_lin - p x Jw_ang) on the columns of the joints supporting its
@@ -182,6 +211,20 @@ def side_sums(L: Layout, W: np.ndarray) -> np.ndarray:
 
 
 def cut_drift(L: Layout, kin: CutKinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """gamma (M, nc) (:func:`block_drift`), block by block of :func:`cache_block` samples."""
+    M, B = v.shape[0], cache_block(L)
+    if M <= B:
+        return block_drift(L, kin, dJw, v)
+    out = np.empty((M, L.nc))
+    for i in range(0, M, B):
+        part = slice(i, i + B)
+        axes = None if kin.axes is None else kin.axes[part]
+        block = CutKinematics(kin.p[part], kin.phi[part], kin.J[part], kin.Jw[part], axes)
+        out[part] = block_drift(L, block, dJw[part], v[part])
+    return out
+
+
+def block_drift(L: Layout, kin: CutKinematics, dJw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """gamma (M, nc) from the cut kinematics, the time variation dJw (M, 6, nv) of the joint Jacobians and
     the velocities v (M, nv). With each side's body's spatial velocity (v_O, omega) at the world origin
     (the joint Jacobian times v on the side's columns), the classical acceleration of its cut point at zero

@@ -30,7 +30,7 @@ from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, BranchPoint, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import ALONG_AXIS, dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
-from pus3sp.closedchain.systems import KnownForces, cut_component_names, cut_wrenches
+from pus3sp.closedchain.systems import KnownForces, cut_component_names, cut_wrenches, stacked_placements
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError, UndeterminedError
@@ -318,17 +318,19 @@ def trajectory_inverse_dynamics(
     lam_for_wrench = np.where(has_forces[:, None], np.nan_to_num(solution_x[:, na:]), 0.0)
     reach = _undetermined_reach(systems, wj) if wj and not np.all(determined[:, na:]) else {}
     joint_wrench, joint_wrench_world = {}, {}
-    on_subtree = cut_wrenches(states, wj, lam_for_wrench[:, :, None])
-    for j in wj:
-        w = systems.wrench_base[j] - on_subtree[j][:, :, 0]
-        w[~has_forces] = np.nan
-        R = states.placements[j][0]
-        ww = np.concatenate([np.einsum("nij,nj->ni", R, w[:, :3]), np.einsum("nij,nj->ni", R, w[:, 3:])], axis=1)
-        if j in reach:
-            w[reach[j][0]] = np.nan
-            ww[reach[j][1]] = np.nan
-        joint_wrench[str(model.names[j])] = w
-        joint_wrench_world[str(model.names[j])] = ww
+    if wj:  # all joints at once: (N, n_joints, 6) in the joints' frames, then in {world} axes
+        on_subtree = cut_wrenches(states, wj, lam_for_wrench[:, :, None])
+        W = np.stack([systems.wrench_base[j] - on_subtree[j][:, :, 0] for j in wj], axis=1)
+        W[~has_forces] = np.nan
+        R = stacked_placements(states, wj)[0]
+        WW = np.concatenate([R @ W[:, :, :3, None], R @ W[:, :, 3:, None]], axis=2)[..., 0]
+        for i, j in enumerate(wj):
+            w, ww = W[:, i], WW[:, i]
+            if j in reach:
+                w[reach[j][0]] = np.nan
+                ww[reach[j][1]] = np.nan
+            joint_wrench[str(model.names[j])] = w
+            joint_wrench_world[str(model.names[j])] = ww
     comp = cut_component_names(chain)
     regular = singular == ""
     undetermined = tuple(c for i, c in enumerate(comp) if regular.any() and not np.any(determined[regular, na + i]))

@@ -171,14 +171,22 @@ def cut_wrenches(states: ChainStates, joints: Sequence[int], lam: np.ndarray) ->
             G[:, side, 3:] = sign * (w[:, 3:] + np.cross(p[:, side, :, None], w[:, :3], axis=1))
     cols = np.array([int(chain.model.idx_vs[j]) for j in joints], dtype=int)
     sel = L.side_mask[:, cols].T  # (n_joints, 2K): 1 where the side is in the joint's subtree
-    total = np.einsum("js,nsir->njir", sel, G)
-    out = {}
+    total = np.moveaxis(np.tensordot(sel, G, axes=([1], [1])), 0, 1)  # (N, n_joints, 6, r) about the world origin
+    R, o = stacked_placements(states, joints)
+    Rt = np.swapaxes(R, -1, -2)
+    f = total[:, :, :3]
+    m = total[:, :, 3:] - np.cross(o[:, :, :, None], f, axis=2)
+    both = np.concatenate([Rt @ f, Rt @ m], axis=2)
+    return {j: both[:, i] for i, j in enumerate(joints)}
+
+
+def stacked_placements(states: ChainStates, joints: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The world rotations (N, n, 3, 3) and origins (N, n, 3) [m] of the joints (their placements in the states)."""
+    N = len(states)
+    R, o = np.empty((N, len(joints), 3, 3)), np.empty((N, len(joints), 3))
     for i, j in enumerate(joints):
-        R, o = _placement_of(states, j)
-        f, m = total[:, i, :3], total[:, i, 3:] - np.cross(o[:, :, None], total[:, i, :3], axis=1)
-        Rt = np.swapaxes(R, 1, 2)
-        out[j] = np.concatenate([Rt @ f, Rt @ m], axis=1)
-    return out
+        R[:, i], o[:, i] = _placement_of(states, j)
+    return R, o
 
 
 def cut_force_map(states: ChainStates, joint: int) -> np.ndarray:
