@@ -96,3 +96,37 @@ def test_the_cut_kinematics_and_drift_in_cache_blocks_are_those_of_all_samples_a
         np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)
     dJw = velocity_pass(chain, states.q, states.v, ())[0]
     np.testing.assert_array_equal(cut_drift(L, whole, dJw, states.v), block_drift(L, whole, dJw, states.v))
+
+
+def test_the_joint_wrench_components_an_undetermined_cut_force_reaches_are_those_each_samples_svd_gives():
+    """The planar four-bar's out-of-plane cut force is not determined: the joint-wrench components it moves are
+    NaN. Against each sample's own SVD null direction n of [S_U^T J^T] (numpy, sample by sample) and the cut map
+    C_j: a component is reached where |(C_j n)_i| exceeds 1e-9 of the mechanism's size and sqrt(1e-3) of the
+    largest of its part (force or moment), the engine's rule (solve.ALONG_AXIS)."""
+    from pus3sp.closedchain import trajectory_inverse_dynamics
+    from pus3sp.closedchain.solve import ALONG_AXIS
+
+    chain = build_fourbar()
+    k = 1
+
+    def law(t):
+        t = np.asarray(t)[:, None]
+        return 0.3 * np.sin(2 * t) * np.ones(k), 0.6 * np.cos(2 * t) * np.ones(k), -1.2 * np.sin(2 * t) * np.ones(k)
+
+    f = trajectory_inverse_dynamics(chain, JointMotion.from_function(["crank"], np.linspace(0, 1, 60), law))
+    st = f.states
+    U = chain.v_indices(f.unknown)
+    floor = 1e-9 * (1.0 + chain_layout(chain).scale)
+    checked = 0
+    for j in range(1, chain.model.njoints):
+        name = str(chain.model.names[j])
+        C = cut_force_map(st, j)
+        for n in range(len(st)):
+            A = np.hstack([np.eye(chain.model.nv)[:, U], st.J[n].T])
+            null = np.linalg.svd(A)[2][-1, U.size :]  # one null direction (rank nv = 3 of 4 columns)
+            moved = np.abs(C[n] @ null)
+            for part in (slice(0, 3), slice(3, 6)):
+                reached = (moved[part] > floor) & (moved[part] > np.sqrt(ALONG_AXIS) * moved[part].max())
+                np.testing.assert_array_equal(np.isnan(f.joint_wrench[name][n, part]), reached)
+                checked += int(reached.sum())
+    assert checked > 0  # some components are reached (the check is not vacuous)

@@ -21,6 +21,7 @@ import numpy as np
 
 from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
+from pus3sp.closedchain.closure import EPS
 from pus3sp.closedchain.cuts import wrench_bases
 from pus3sp.closedchain.layout import coordinate_indices
 from pus3sp.closedchain.linalg import complement
@@ -316,7 +317,7 @@ def trajectory_inverse_dynamics(
     # reach is not determined either (a planar chain's out-of-plane components): NaN there
     has_forces = np.all(np.isfinite(x[:, :na]), axis=1)
     lam_for_wrench = np.where(has_forces[:, None], np.nan_to_num(solution_x[:, na:]), 0.0)
-    reach = _undetermined_reach(systems, wj) if wj and not np.all(determined[:, na:]) else {}
+    reach = _undetermined_reach(systems, wj, rank) if wj and not np.all(determined[:, na:]) else {}
     joint_wrench, joint_wrench_world = {}, {}
     if wj:  # all joints at once: (N, n_joints, 6) in the joints' frames, then in {world} axes
         on_subtree = cut_wrenches(states, wj, lam_for_wrench[:, :, None])
@@ -452,18 +453,36 @@ def holding_forces(
     return tuple((fm.joints, worst) for fm in states.free_motions)
 
 
-def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def _undetermined_reach(
+    systems: ForceSystems, joints: Sequence[int], ranks: np.ndarray
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """joint id -> ((N, 6) in the joint's frame, (N, 6) in world axes) True where the joint's wrench component
     moves with a cut force no motion determines: C_j n != 0 for a null direction n of [S_U^T J^T] restricted to
-    the cut forces (sample by sample)."""
+    the cut forces (sample by sample). ``ranks`` (N,): the rank of each sample's system (``ChainForces.rank``):
+    where it leaves one null direction and the first such sample's direction is still a null direction to
+    round-off (a planar chain's out-of-plane cut force), it is that direction, without an SVD of the sample."""
     na = systems.unknown.size
     A = systems.A()
-    _, s, Vt = np.linalg.svd(A)
-    rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
-    # the cut-force part of each sample's null space, as columns (those of the rows within the rank zero)
-    low = int(rank.min())
-    beyond = np.arange(low, Vt.shape[1])[None, :] >= rank[:, None]
-    null = np.swapaxes(Vt[:, low:, na:] * beyond[:, :, None], 1, 2)
+    N, n = A.shape[0], A.shape[2]
+    reuse = np.zeros(N, dtype=bool)
+    one = np.flatnonzero(ranks == n - 1)
+    if one.size:
+        v0 = np.linalg.svd(A[one[0]])[2][-1]
+        off = np.abs(np.einsum("nij,j->ni", A, v0)).max(axis=1)
+        reuse = (ranks == n - 1) & (off <= 64.0 * EPS * np.abs(A).max(axis=(1, 2)))
+    rest = np.flatnonzero(~reuse)
+    null_rest = np.zeros((0, n - na, 0))
+    if rest.size:
+        _, s, Vt = np.linalg.svd(A[rest])
+        rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
+        # the cut-force part of each sample's null space, as columns (those of the rows within the rank zero)
+        low = int(rank.min())
+        beyond = np.arange(low, n)[None, :] >= rank[:, None]
+        null_rest = np.swapaxes(Vt[:, low:, na:] * beyond[:, :, None], 1, 2)
+    null = np.zeros((N, n - na, max(1, null_rest.shape[2])))
+    if reuse.any():
+        null[reuse, :, 0] = v0[na:]
+    null[rest, :, : null_rest.shape[2]] = null_rest
     on_subtree = cut_wrenches(systems.states, joints, null)
     out = {}
     for j in joints:
