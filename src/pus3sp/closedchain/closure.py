@@ -98,7 +98,7 @@ class ClosureSolver:
         # (tall systems only: a square one has none). Newton meets the closure on the other rows.
         self.redundancy = tol.redundancy
         self.n_redundant: int | None = None if L.nc > self.dep.size and not projection else 0
-        self._redundant_rows: np.ndarray | None = None  # the last single configuration's (meetable)
+        self._redundant_rows: np.ndarray | None = None  # the redundant row directions found last (redundant_rows)
         if self.wide and not self.min_norm:
             raise UndeterminedError(
                 f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "

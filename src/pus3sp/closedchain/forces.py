@@ -178,7 +178,7 @@ def bytes_per_sample(chain: ClosedChain, n_unknown: int) -> float:
     force systems (nv x (nc + na), four times over: J, A, their pseudo-inverses and SVD work), the placements
     and wrenches (24 per joint, twice) and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in
     doubles (the joint wrenches come from the cut forces directly, without a 6 x nc map per joint). Measured
-    with tracemalloc against it: 2.1 kB of 2.9 kB (four-bar), 20.2 kB of 26.4 kB (Delta)
+    with tracemalloc against it: 2.3 kB of 2.9 kB (four-bar), 20.8 kB of 26.4 kB (Delta)
     (tests/test_closedchain_memory.py)."""
     nv, nc, nj = int(chain.model.nv), int(chain.nc), int(chain.model.njoints)
     doubles = 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
