@@ -39,7 +39,7 @@ def _peak(chain, motion) -> int:
 def test_the_estimate_bounds_the_memory_each_sample_takes(build, joints, amp):
     """The peak's growth per sample (numpy's allocations, traced), between 1000 and 3000 samples after a warm
     run: at most the estimate, and at least a third of it (the estimate is not vacuous: measured 0.61 of
-    it on both before the joint wrenches came without their cut maps; 0.79 and 0.79 since)."""
+    it on both before the joint wrenches came without their cut maps; 0.79 on both since)."""
     chain = build()
     _peak(chain, _motion(joints, amp, 200))
     per_sample = (_peak(chain, _motion(joints, amp, 3000)) - _peak(chain, _motion(joints, amp, 1000))) / 2000
