@@ -49,6 +49,7 @@ MAX_FULL_STEPS = 100
 
 MAX_DAMPED = 500
 
+EPS = float(np.finfo(float).eps)
 
 #: Levi-Civita tensor as a (3, 9) matrix: (p @ NEG_EPS).reshape(3, 3) is the cross-product matrix of p.
 NEG_EPS = -np.array(
@@ -97,6 +98,7 @@ class ClosureSolver:
         # (tall systems only: a square one has none). Newton meets the closure on the other rows.
         self.redundancy = tol.redundancy
         self.n_redundant: int | None = None if L.nc > self.dep.size and not projection else 0
+        self._redundant_rows: np.ndarray | None = None  # the redundant row directions found last (redundant_rows)
         if self.wide and not self.min_norm:
             raise UndeterminedError(
                 f"the {ind.size} independent joint(s) leave {self.dep.size} dependent coordinates but the loops "
@@ -173,10 +175,33 @@ class ClosureSolver:
         r = self.redundant_count(J.reshape(-1, *J.shape[-2:])[0])
         if not r:
             return phi
-        R = redundant_directions(J, r)
+        R = self.redundant_rows(J, r)
         along = np.einsum("...ir,...i->...r", R, phi)
         along = np.where(np.abs(along) <= self.redundancy * self.L.scale, along, 0.0)
         return phi - np.einsum("...ir,...r->...i", R, along)
+
+    def redundant_rows(self, J: np.ndarray, r: int) -> np.ndarray:
+        """:func:`~pus3sp.closedchain.linalg.redundant_directions` of J (nc, nv) or (M, nc, nv), (..., nc, r):
+        the directions found last (those of the same samples, else those of the first configuration seen last),
+        where they are still null directions of J to round-off
+        (|R^T J| <= 16 eps max(|J|, 1): a planar loop's out-of-plane rows stay exactly so), and an SVD where not
+        (there it would give the same subspace to round-off)."""
+        R = self._redundant_rows
+        if R is not None and R.shape[:-1] != J.shape[:-1]:  # one configuration's directions tried on every sample
+            R = R.reshape(-1, *R.shape[-2:])[0]
+            R = np.broadcast_to(R, (*J.shape[:-2], *R.shape))
+        if R is None or R.shape[:-1] != J.shape[:-1] or R.shape[-1] != r:
+            R = redundant_directions(J, r)
+        else:
+            off = np.abs(np.einsum("...ir,...iv->...rv", R, J)).max(axis=(-2, -1))
+            stale = off > 16.0 * EPS * np.maximum(np.abs(J).max(axis=(-2, -1)), 1.0)
+            if J.ndim == 2 and stale:
+                R = redundant_directions(J, r)
+            elif J.ndim == 3 and stale.any():
+                R = R.copy()
+                R[stale] = redundant_directions(J[stale], r)
+        self._redundant_rows = R
+        return R
 
     def _solve_one(self, J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
         """Least-squares solution of J_dep X = rhs (nc, r) for one sample, or None if J_dep is singular."""

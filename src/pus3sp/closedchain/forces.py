@@ -21,6 +21,7 @@ import numpy as np
 
 from pus3sp.closedchain.chain import AXIAL_LOOP_TYPES, ClosedChain
 from pus3sp.closedchain.classify import ForceProblem, classify
+from pus3sp.closedchain.closure import EPS
 from pus3sp.closedchain.cuts import wrench_bases
 from pus3sp.closedchain.layout import coordinate_indices, coordinate_owners
 from pus3sp.closedchain.linalg import complement
@@ -30,7 +31,7 @@ from pus3sp.closedchain.motion import JointMotion, time_order
 from pus3sp.closedchain.singular import NO_FORCE_KINDS, BranchPoint, ChainSingularity, SingularKind
 from pus3sp.closedchain.solve import ALONG_AXIS, dynamics_residual, solve_force_systems
 from pus3sp.closedchain.states import ChainStates, complete_states
-from pus3sp.closedchain.systems import KnownForces, cut_component_names
+from pus3sp.closedchain.systems import KnownForces, cut_component_names, cut_wrenches, stacked_placements
 from pus3sp.closedchain.workspace import chain_layout
 from pus3sp.deprecation import moved
 from pus3sp.errors import InputError, ModelError, UndeterminedError
@@ -173,14 +174,14 @@ class ChainForces:
 
 
 def bytes_per_sample(chain: ClosedChain, n_unknown: int) -> float:
-    """An upper estimate of the memory [bytes] the engine holds per sample at its peak: the joint wrenches'
-    cut maps C (6 x nc per tree joint, twice), the loop Jacobians and force systems (nv x (nc + na), four
-    times over: J, A, their pseudo-inverses and SVD work), the placements and wrenches (24 per joint, twice)
-    and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in doubles. Measured with tracemalloc
-    against it: 2.5 kB of 4.1 kB (four-bar), 38.9 kB of 64 kB (Delta)
+    """An upper estimate of the memory [bytes] the engine holds per sample at its peak: the loop Jacobians and
+    force systems (nv x (nc + na), four times over: J, A, their pseudo-inverses and SVD work), the placements
+    and wrenches (24 per joint, twice) and the per-coordinate vectors (q, v, a, rates, residuals: 20 nv), in
+    doubles (the joint wrenches come from the cut forces directly, without a 6 x nc map per joint). Measured
+    with tracemalloc against it: 2.3 kB of 2.9 kB (four-bar), 20.8 kB of 26.4 kB (Delta)
     (tests/test_closedchain_memory.py)."""
     nv, nc, nj = int(chain.model.nv), int(chain.nc), int(chain.model.njoints)
-    doubles = 2 * nj * 6 * nc + 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
+    doubles = 4 * nv * (nc + n_unknown) + 2 * nj * 24 + 20 * nv + 64
     return 8.0 * doubles
 
 
@@ -316,18 +317,21 @@ def trajectory_inverse_dynamics(
     # reach is not determined either (a planar chain's out-of-plane components): NaN there
     has_forces = np.all(np.isfinite(x[:, :na]), axis=1)
     lam_for_wrench = np.where(has_forces[:, None], np.nan_to_num(solution_x[:, na:]), 0.0)
-    reach = _undetermined_reach(systems, wj) if wj and not np.all(determined[:, na:]) else {}
+    reach = _undetermined_reach(systems, wj, rank) if wj and not np.all(determined[:, na:]) else {}
     joint_wrench, joint_wrench_world = {}, {}
-    for j in wj:
-        w = systems.wrench_base[j] - np.einsum("nij,nj->ni", systems.wrench_cut[j], lam_for_wrench)
-        w[~has_forces] = np.nan
-        R = states.placements[j][0]
-        ww = np.concatenate([np.einsum("nij,nj->ni", R, w[:, :3]), np.einsum("nij,nj->ni", R, w[:, 3:])], axis=1)
-        if j in reach:
-            w[reach[j][0]] = np.nan
-            ww[reach[j][1]] = np.nan
-        joint_wrench[str(model.names[j])] = w
-        joint_wrench_world[str(model.names[j])] = ww
+    if wj:  # all joints at once: (N, n_joints, 6) in the joints' frames, then in {world} axes
+        on_subtree = cut_wrenches(states, wj, lam_for_wrench[:, :, None])
+        W = np.stack([systems.wrench_base[j] - on_subtree[j][:, :, 0] for j in wj], axis=1)
+        W[~has_forces] = np.nan
+        R = stacked_placements(states, wj)[0]
+        WW = np.concatenate([R @ W[:, :, :3, None], R @ W[:, :, 3:, None]], axis=2)[..., 0]
+        for i, j in enumerate(wj):
+            w, ww = W[:, i], WW[:, i]
+            if j in reach:
+                w[reach[j][0]] = np.nan
+                ww[reach[j][1]] = np.nan
+            joint_wrench[str(model.names[j])] = w
+            joint_wrench_world[str(model.names[j])] = ww
     comp = cut_component_names(chain)
     regular = singular == ""
     undetermined = tuple(c for i, c in enumerate(comp) if regular.any() and not np.any(determined[regular, na + i]))
@@ -491,23 +495,40 @@ def holding_forces(
     return tuple((fm.joints, float(w)) for fm, w in zip(motions, worst))
 
 
-def _undetermined_reach(systems: ForceSystems, joints: Sequence[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def _undetermined_reach(
+    systems: ForceSystems, joints: Sequence[int], ranks: np.ndarray
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """joint id -> ((N, 6) in the joint's frame, (N, 6) in world axes) True where the joint's wrench component
     moves with a cut force no motion determines: C_j n != 0 for a null direction n of [S_U^T J^T] restricted to
-    the cut forces (sample by sample)."""
+    the cut forces (sample by sample). ``ranks`` (N,): the rank of each sample's system (``ChainForces.rank``):
+    where it leaves one null direction and the first such sample's direction is still a null direction to
+    round-off (a planar chain's out-of-plane cut force), it is that direction, without an SVD of the sample."""
     na = systems.unknown.size
     A = systems.A()
-    _, s, Vt = np.linalg.svd(A)
-    rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
-    nc = A.shape[2] - na
-    null = np.zeros((A.shape[0], nc, nc))
-    for n in range(A.shape[0]):  # the cut-force part of each sample's null space, as columns
-        rows = Vt[n, int(rank[n]) :, na:]
-        null[n, :, : rows.shape[0]] = rows.T
+    N, n = A.shape[0], A.shape[2]
+    reuse = np.zeros(N, dtype=bool)
+    one = np.flatnonzero(ranks == n - 1)
+    if one.size:
+        v0 = np.linalg.svd(A[one[0]])[2][-1]
+        off = np.abs(np.einsum("nij,j->ni", A, v0)).max(axis=1)
+        reuse = (ranks == n - 1) & (off <= 64.0 * EPS * np.abs(A).max(axis=(1, 2)))
+    rest = np.flatnonzero(~reuse)
+    null_rest = np.zeros((0, n - na, 0))
+    if rest.size:
+        _, s, Vt = np.linalg.svd(A[rest])
+        rank = np.sum(s > 1e-10 * s[:, :1], axis=1)
+        # the cut-force part of each sample's null space, as columns (those of the rows within the rank zero)
+        low = int(rank.min())
+        beyond = np.arange(low, n)[None, :] >= rank[:, None]
+        null_rest = np.swapaxes(Vt[:, low:, na:] * beyond[:, :, None], 1, 2)
+    null = np.zeros((N, n - na, max(1, null_rest.shape[2])))
+    if reuse.any():
+        null[reuse, :, 0] = v0[na:]
+    null[rest, :, : null_rest.shape[2]] = null_rest
+    on_subtree = cut_wrenches(systems.states, joints, null)
     out = {}
     for j in joints:
-        C = systems.wrench_cut[j]  # (N, 6, nc)
-        moved = np.einsum("nik,nkr->nir", C, null)
+        moved = on_subtree[j]  # (N, 6, r): C_j n for the null directions n
         R = systems.states.placements[j][0]
         world = np.concatenate([R @ moved[:, :3], R @ moved[:, 3:]], axis=1)
         # a cut inside the joint's subtree (both sides) cancels to round-off: judged against the mechanism's size;
