@@ -13,6 +13,7 @@ from pus3sp.closedchain import load_closed_chain, trajectory_inverse_dynamics
 from pus3sp.closedchain.motion import JointMotion
 from pus3sp.closedchain.sizing import SizingAccumulator, actuator_sizing
 from pus3sp.commands.closed_chain import table_columns
+from pus3sp.errors import Pus3spError
 from pus3sp.output.chain_figures import DecimatedSeries, figure_series
 from pus3sp.output.chain_report import RunningRanges, table_ranges
 from pus3sp.output.tables import TableWriter, csv_bytes
@@ -128,5 +129,5 @@ def test_a_chunk_with_other_columns_is_refused(tmp_path, forces):
     cols = table_columns(forces)
     with TableWriter(tmp_path / "t.csv", "csv") as writer:
         writer.write(cols, {})
-        with pytest.raises(ValueError, match="columns"):
+        with pytest.raises(Pus3spError, match="columns"):
             writer.write({"t_s": cols["t_s"]}, {})

@@ -25,6 +25,7 @@ PROTOCOL = {
     "and a recorded Ctrl-C/SIGTERM re-raised at an output folder's swap",
     ("dynamics/_kernel.py", "ImportError"): "PUS3SP_NUMBA=0 takes the numba-missing branch; caught there",
     ("output/atomic.py", "OSError"): "the renameat2 wrapper fails as os.rename would; OutputFolder names the folder",
+    ("closedchain/systems.py", "KeyError"): "a Mapping's __getitem__ (the joints' cut-force maps) for a joint it lacks",
 }
 BUILTIN_EXCEPTIONS = {
     n

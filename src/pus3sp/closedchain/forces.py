@@ -255,7 +255,8 @@ def trajectory_inverse_dynamics(
         len(motion.t),
         bytes_per_sample(chain, n_unknown),
         f"the closed-chain engine over {len(motion.t):.3g} samples (it holds them all at once)",
-        "sample the motion more coarsely, or run it in chunks (pus3sp.closedchain.chunks.inverse_dynamics_in_chunks; closed-chain --stream)",
+        "sample the motion more coarsely, or run it in chunks "
+        "(pus3sp.closedchain.chunks.inverse_dynamics_in_chunks; closed-chain --stream)",
     )
     model = chain.model
     names = list(chain.actuated) if unknown is None else list(unknown)

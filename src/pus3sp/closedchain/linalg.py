@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pus3sp.errors import InputError
+
 
 def skew(p: np.ndarray) -> np.ndarray:
     """Cross-product matrices of p (..., 3), shape (..., 3, 3)."""
@@ -241,7 +243,7 @@ def sparse_null_basis(null: np.ndarray, prefer: np.ndarray | None = None) -> tup
         size = np.abs(B[i:]) * free
         best = float(size.max()) if size.size else 0.0
         if best <= 0.0:
-            raise ValueError("the rows of null are linearly dependent")
+            raise InputError("sparse_null_basis: the rows of null are linearly dependent (not a basis)")
         if prefer is not None and np.any(size[:, prefer] >= 0.1 * best):
             size = size * np.where(prefer, 1.0, 0.0)
         r, c = (int(x) for x in np.unravel_index(int(np.argmax(size)), size.shape))

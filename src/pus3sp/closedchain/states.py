@@ -513,7 +513,7 @@ class FreeMotion:
     def joint(self, chain: ClosedChain) -> str:
         """The name of the joint that owns :attr:`pivot`: the one to add to ``--independent``."""
         if self.pivot < 0:
-            raise ValueError("this free motion has no pivot coordinate")
+            raise ModelError("this free motion has no pivot coordinate (FreeMotion.pivot is -1)")
         return coordinate_owners(chain.model)[self.pivot]
 
 

@@ -240,11 +240,16 @@ class OutputFolder:
             parent.mkdir(parents=True, exist_ok=True)
             self._created = list(reversed(missing))
             remove_stale(parent, out.name)
-            self.stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{STAGING_TAG}{os.getpid()}-"))
-            os.chmod(self.stage, 0o777 & ~(0o666 ^ _usual_mode()))
+            # a signal between the folder's creation and its record here would leave it behind: deferred
+            with interrupts.deferred():
+                self.stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{STAGING_TAG}{os.getpid()}-"))
+                os.chmod(self.stage, 0o777 & ~(0o666 ^ _usual_mode()))
         except OSError as exc:
             self._cleanup()
             raise output_error(out, exc, "output folder cannot be written:") from None
+        if interrupts.requested():  # a Ctrl-C or SIGTERM while the staging folder was made: none is left
+            self._cleanup()
+            interrupts.check()
         return self.stage
 
     def __exit__(

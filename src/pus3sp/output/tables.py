@@ -418,7 +418,7 @@ class TableWriter:
         if first:
             self.names = list(cols)
         elif list(cols) != self.names:
-            raise ValueError(f"a chunk's columns {list(cols)} differ from the table's {self.names}")
+            raise Pus3spError(f"internal error: a chunk's columns {list(cols)} differ from the table's {self.names}")
         if self.fmt == "csv":
             if self._pending is not None:
                 self._pending.result()  # in order, and at most one chunk's text in memory
