@@ -145,3 +145,22 @@ def test_a_non_finite_value_on_an_unflagged_sample_is_refused(case_study):
     bad["Fd1_N"][k] = np.nan
     with pytest.raises(Pus3spError, match="Fd1_N"):
         tables.format_csv(bad)
+
+
+def test_a_text_column_of_many_distinct_values_is_quoted_where_one_holds_a_comma():
+    """Beyond 32 distinct values the quoting is searched cell by cell (pyarrow.compute), not decided from
+    the distinct values: one cell with a comma among 40 quotes the column, and every cell reads back."""
+    words = np.array([f"w{k}" for k in range(39)] + ["a,b"])
+    text = csv_text({"label": words})
+    assert '"a,b"' in text
+    assert [r[0] for r in csv.reader(io.StringIO(text))][1:] == list(words)
+    plain = csv_text({"label": words[:-1]})
+    assert '"' not in plain and plain.split("\n")[1:-1] == list(words[:-1])
+
+
+def test_a_long_text_column_decoded_from_its_dictionary_reads_as_a_short_one_converted_cell_by_cell():
+    n = tables._DICTIONARY_ROWS
+    words = np.array(["regular", "parallel", "", "removable"])[np.arange(n) % 4]
+    long_cells = csv_text({"singular": words}).split("\n")[1:-1]
+    short_cells = csv_text({"singular": words[: n - 1]}).split("\n")[1:-1]
+    assert long_cells == list(words) and short_cells == list(words[: n - 1])

@@ -159,3 +159,34 @@ def test_a_killed_run_leaves_no_drawing_process_behind(tmp_path):
     while _processes_naming(str(out)) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _processes_naming(str(out)) == []
+
+
+def _automatic_title(ax, title, fontsize=10):
+    ax.set_title(title, fontsize=fontsize)  # matplotlib's placement: measures what sits on top of the axes
+
+
+def test_the_case_study_titles_sit_where_matplotlibs_automatic_placement_puts_them(case_study, monkeypatch):
+    fixed = figures.render_figures(case_study)
+    monkeypatch.setattr(figures, "title_on_top", _automatic_title)
+    assert figures.render_figures(case_study) == fixed
+
+
+@pytest.mark.parametrize("level", [0.0, 1e4])
+def test_a_fixed_title_draws_the_bytes_of_automatic_placement_beside_an_offset_text(monkeypatch, level):
+    """Forces of 1e4 N varying by 1 N give the y axis an offset text (its top-left corner); a long title
+    still clears it, so fixing the title's place changes no pixel."""
+    t = np.linspace(0.0, 2.0, 2001)
+    title = "Fig. 5  Middle-leg force on the platform {Q}, configuration 1"
+
+    def draw() -> tuple[bytes, str]:
+        fig, axes = figures.new_figure()
+        axes[0, 0].plot(t, level + np.sin(7.0 * t), label="F")
+        figures.title_on_top(axes[0, 0], title)
+        figures.legend_outside(axes[0, 0])
+        png = figures.encode(fig)
+        return png, axes[0, 0].yaxis.get_offset_text().get_text()
+
+    fixed, offset = draw()
+    assert (offset != "") == (level != 0.0)
+    monkeypatch.setattr(figures, "title_on_top", _automatic_title)
+    assert draw()[0] == fixed

@@ -63,3 +63,45 @@ def test_a_short_fast_case_study_runs_on_numpy_without_loading_numba(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["engine"] == "fast" and summary["engine_backend"] == "numpy"
     assert f"81 samples < {KERNEL_MIN_SAMPLES}" in summary["engine_backend_reason"]
+
+
+def _loaded_after(code: str) -> set[str]:
+    """Every module (dotted names) a fresh process that runs ``code`` has loaded, with stderr a pipe (no
+    terminal)."""
+    probe = f"{code}\nimport sys\nprint('MODULES:' + ','.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(out.stdout.strip().splitlines()[-1].removeprefix("MODULES:").split(","))
+
+
+def test_a_case_study_off_a_terminal_loads_no_progress_bar_and_no_pyarrow_compute(tmp_path):
+    """The progress bar is silent off a terminal, so tqdm is not imported; the CSV's quoting is decided
+    from the text columns' few distinct values, so pyarrow.compute is not imported; the files are all
+    written all the same."""
+    out = tmp_path / "o"
+    args = ["case-study", "--engine", "fast", "--dt", "0.05", "--out", str(out)]
+    loaded = _loaded_after(f"from pus3sp import cli\ncli.main({args!r})")
+    assert "tqdm" not in loaded and "pyarrow.compute" not in loaded
+    assert "pyarrow.csv" in loaded and (out / "case_study.csv").stat().st_size > 0
+
+
+def test_one_module_of_the_core_loads_without_its_readers_writers_or_pinocchio():
+    """``pus3sp.closedchain``'s names load on first use: the forces' result types (which import
+    pus3sp.closedchain.singular) load no URDF/YAML/MJCF code, no YAML or XML library and no Pinocchio."""
+    loaded = _loaded_after("import pus3sp.dynamics.results")
+    assert "pus3sp.closedchain.singular" in loaded
+    unwanted = {"pus3sp.closedchain.formats", "pus3sp.closedchain.chain", "yaml", "pinocchio", "xml.sax.saxutils"}
+    assert loaded.isdisjoint(unwanted), loaded & unwanted
+
+
+def test_every_name_of_the_core_loads_from_its_home_module():
+    import importlib
+
+    import pus3sp.closedchain as core
+
+    assert core.__all__
+    for name in core.__all__:
+        value = getattr(core, name)
+        home = importlib.import_module(value.__module__)
+        assert home.__name__.startswith("pus3sp.closedchain.") and getattr(home, name) is value, name
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = core.nope

@@ -15,33 +15,57 @@ The modules follow the data: :mod:`~pus3sp.closedchain.chain` (:class:`ClosedCha
 :mod:`~pus3sp.closedchain.classify`, :mod:`~pus3sp.closedchain.forces` (the entry point) and
 :mod:`~pus3sp.closedchain.one_state` (the same engine at one state). Nothing here imports the
 3PUS-S(P) application.
+
+The names below load on first use (like ``pus3sp``'s own): importing one module of the core, e.g.
+:mod:`~pus3sp.closedchain.singular`, loads that module alone, not the readers and writers.
 """
 
-from pus3sp.closedchain.chain import ClosedChain, constraint_models
-from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
-from pus3sp.closedchain.formats import load_closed_chain
-from pus3sp.closedchain.loads import ExternalWrench
-from pus3sp.closedchain.motion import JointMotion, read_joint_motion
-from pus3sp.closedchain.singular import ChainSingularity, SingularKind
-from pus3sp.closedchain.solve import solve_systems
-from pus3sp.closedchain.states import ChainStates, complete_states, states_at
-from pus3sp.closedchain.systems import ForceSystems, force_systems
+from __future__ import annotations
 
-__all__ = [
-    "ChainForces",
-    "ChainSingularity",
-    "ChainStates",
-    "ClosedChain",
-    "ExternalWrench",
-    "ForceSystems",
-    "JointMotion",
-    "SingularKind",
-    "complete_states",
-    "constraint_models",
-    "force_systems",
-    "load_closed_chain",
-    "read_joint_motion",
-    "solve_systems",
-    "states_at",
-    "trajectory_inverse_dynamics",
-]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_EXPORTS = {
+    "ChainForces": "forces",
+    "ChainSingularity": "singular",
+    "ChainStates": "states",
+    "ClosedChain": "chain",
+    "ExternalWrench": "loads",
+    "ForceSystems": "systems",
+    "JointMotion": "motion",
+    "SingularKind": "singular",
+    "complete_states": "states",
+    "constraint_models": "chain",
+    "force_systems": "systems",
+    "load_closed_chain": "formats",
+    "read_joint_motion": "motion",
+    "solve_systems": "solve",
+    "states_at": "states",
+    "trajectory_inverse_dynamics": "forces",
+}
+
+__all__ = sorted(_EXPORTS)
+
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
+    from pus3sp.closedchain.chain import ClosedChain, constraint_models
+    from pus3sp.closedchain.forces import ChainForces, trajectory_inverse_dynamics
+    from pus3sp.closedchain.formats import load_closed_chain
+    from pus3sp.closedchain.loads import ExternalWrench
+    from pus3sp.closedchain.motion import JointMotion, read_joint_motion
+    from pus3sp.closedchain.singular import ChainSingularity, SingularKind
+    from pus3sp.closedchain.solve import solve_systems
+    from pus3sp.closedchain.states import ChainStates, complete_states, states_at
+    from pus3sp.closedchain.systems import ForceSystems, force_systems
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """The public names only (``__all__``), not the module's own helpers."""
+    return sorted(__all__)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from dataclasses import replace
@@ -16,6 +17,7 @@ from pus3sp.params import RunConfig
 from pus3sp.resources import require_memory
 
 if TYPE_CHECKING:
+    from pus3sp.output.figures import FigureWorker
     from pus3sp.studies.case_study import CaseStudyResult
     from pus3sp.studies.cluster import WorkerPlan
 
@@ -71,14 +73,17 @@ def run_case_study_command(args: argparse.Namespace) -> int:
         )
     fmt = getattr(args, "format", "csv")
     fig_fmt, dpi = getattr(args, "figure_format", "png"), getattr(args, "dpi", 110)
-    backend = _backend(args.engine, n)
-    folder = OutputFolder(args.out, _known_names())
     t0 = time.perf_counter()
-    with folder as stage:
+    with contextlib.ExitStack() as stack:
+        # the figures' process starts first, before the engine's imports: it imports matplotlib meanwhile
+        figures = None if args.stream else stack.enter_context(_figure_worker())
+        backend = _backend(args.engine, n)
+        stage = stack.enter_context(OutputFolder(args.out, _known_names()))
         if args.stream:
             n = _stream(config, stage, plan, fmt, backend)
         else:
-            result, summary, names = _full(config, args.engine, plan, stage, fmt, fig_fmt, dpi, backend)
+            assert figures is not None
+            result, summary, names = _full(config, args.engine, plan, stage, fmt, (figures, fig_fmt, dpi), backend)
     elapsed = time.perf_counter() - t0
     if args.stream:
         print(f"pus3sp case study (streamed): {n} samples in {elapsed:.1f} s")
@@ -122,32 +127,37 @@ def _backend(engine: str, n: int) -> dict[str, str]:
     return {"engine_backend": name, "engine_backend_reason": reason}
 
 
+def _figure_worker() -> FigureWorker:
+    from pus3sp.output.figures import FigureWorker
+
+    return FigureWorker()
+
+
 def _full(
     config: RunConfig,
     engine: str,
     plan: WorkerPlan,
     stage: Path,
     fmt: str,
-    fig_fmt: str,
-    dpi: int,
+    figures: tuple[FigureWorker, str, int],
     backend: dict[str, str],
 ) -> tuple[CaseStudyResult, dict[str, Any], list[str]]:
     """Compute, render everything, then write it into the staging folder; returns the result, the summary
-    and the file names. The figures are drawn by a process forked first (it imports matplotlib while
-    this one computes) while this one renders the table and the summary."""
-    from pus3sp.output.figures import FigureWorker
+    and the file names. The figures (``(worker, format, dpi)``) are drawn by the worker's process, forked
+    before the engine's imports (it imports matplotlib while this one imports and computes), while this
+    one renders the table and the summary."""
     from pus3sp.output.summary import build_summary, summary_json
     from pus3sp.output.tables import render_case_study_table
 
-    with FigureWorker() as figures:
-        result = _compute(config, engine, plan.workers, backend["engine_backend"])
-        drawn = figures.submit(result.forces, result.config, fig_fmt, dpi)
-        summary = {**build_summary(result), **backend, "jobs_plan": plan.as_dict()}
-        rendered: dict[str, str | bytes] = {
-            **render_case_study_table(result, fmt),
-            SUMMARY: summary_json(summary),
-            **drawn(),
-        }
+    worker, fig_fmt, dpi = figures
+    result = _compute(config, engine, plan.workers, backend["engine_backend"])
+    drawn = worker.submit(result.forces, result.config, fig_fmt, dpi)
+    summary = {**build_summary(result), **backend, "jobs_plan": plan.as_dict()}
+    rendered: dict[str, str | bytes] = {
+        **render_case_study_table(result, fmt),
+        SUMMARY: summary_json(summary),
+        **drawn(),
+    }
     write_files(stage, rendered)
     return result, summary, list(rendered)
 

@@ -103,6 +103,14 @@ def legend_outside(ax: Any, **kw: Any) -> None:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9, borderaxespad=0.0, **kw)
 
 
+def title_on_top(ax: Any, title: str, fontsize: float = 10) -> None:
+    """The axes' title just above them, at a fixed place: matplotlib's automatic placement measures every
+    tick label of both axes to see whether something sits on top (a sixth of drawing a figure). Nothing
+    does here: the x ticks are at the bottom, and the y axis' offset text (``1e3``), when there is one,
+    sits at the axes' left corner, narrower than the gap a centred title leaves there."""
+    ax.set_title(title, fontsize=fontsize, y=1.0)
+
+
 def encode(fig: Figure, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
     """The figure as PNG, SVG or PDF bytes (drawn once)."""
     if fmt not in FIGURE_FORMATS:
@@ -266,7 +274,7 @@ def forces_figure(f: ForceTrajectory, config: RunConfig, name: str, dpi: int = D
     _curves_axes(ax, t, _case_study_curves(f, config, sel, kind), bins, ylabel)
     _singularity_marks(ax, f, t, cfg)
     ax.set_xlabel("t [s]")
-    ax.set_title(title, fontsize=10)
+    title_on_top(ax, title)
     legend_outside(ax)
     return fig
 
@@ -285,7 +293,7 @@ def _rods_figure(f: ForceTrajectory, config: RunConfig, title: str, dpi: int) ->
         ax.axvline(config.case_study.t_switch, color="k", lw=0.8, ls="-.")
     axes[0, 0].plot([], [], color="k", lw=0.8, ls="-.", label="switch to configuration 2")
     axes[1, 0].set_xlabel("t [s]")
-    axes[0, 0].set_title(title, fontsize=10)
+    title_on_top(axes[0, 0], title)
     for ax in axes[:, 0]:
         legend_outside(ax)
     return fig
@@ -315,7 +323,7 @@ def _prepare_drawing(parent: int) -> None:
         fig, axes = new_figure(2.0, 2.0)
         axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="x")
         legend_outside(axes[0, 0])
-        axes[0, 0].set_title("x", fontsize=10)
+        title_on_top(axes[0, 0], "x")
         encode(fig)
 
 

@@ -175,7 +175,6 @@ def _csv_arrays(cols: Mapping[str, np.ndarray]) -> tuple[list[str], list[Any], b
     """The columns as pyarrow arrays for the CSV writer: floats as float64 with nulls where they are not
     finite (empty cells), booleans (true/false), integers, text; and whether any text cell needs quotes."""
     import pyarrow as pa
-    import pyarrow.compute as pc
 
     names, arrays, quote = [], [], False
     for name, values in cols.items():
@@ -185,8 +184,8 @@ def _csv_arrays(cols: Mapping[str, np.ndarray]) -> tuple[list[str], list[Any], b
             finite = np.isfinite(v)
             arr = pa.array(v) if finite.all() else pa.array(v, mask=~finite)  # zero-copy without nulls
         elif v.dtype.kind in "OUS":
-            arr = _text_array(v.astype(str))
-            quote = quote or bool(v.size and pc.any(pc.match_substring_regex(arr, _STRUCTURAL.pattern)).as_py())
+            arr, words = _text_column(v.astype(str))
+            quote = quote or _needs_quotes(arr, words)
         else:
             arr = pa.array(v)
         names.append(str(name))
@@ -283,10 +282,33 @@ def _arrow_table(cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, s
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
+def _needs_quotes(arr: Any, words: list[str] | None) -> bool:
+    """Whether a cell of the text column holds a comma, a quote or a line break: read from its distinct
+    values where they are known (no pyarrow.compute, whose import costs more than the case study's
+    table), else searched by pyarrow."""
+    if words is not None:
+        return any(_STRUCTURAL.search(w) for w in words)
+    import pyarrow.compute as pc
+
+    return bool(len(arr) and pc.any(pc.match_substring_regex(arr, _STRUCTURAL.pattern)).as_py())
+
+
 def _text_array(v: np.ndarray, most: int = 32) -> Any:
-    """A text column (N,) as a pyarrow string array. A column of few distinct values (the singular kinds,
-    the slide's regimes) is encoded by comparisons, one per value, and decoded by pyarrow: ~5 times faster
-    than converting N Python strings; other columns are converted directly."""
+    """A text column (N,) as a pyarrow string array (:func:`_text_column`)."""
+    return _text_column(v, most)[0]
+
+
+#: A text column of fewer rows is converted cell by cell (about 0.35 us a cell); from here on (a streamed
+#: chunk: 20 000) its few distinct values are decoded from a pyarrow dictionary (about 0.2 us a cell),
+#: which imports pyarrow.compute once: 0.2-0.4 s, more than a case study's whole table at the default dt.
+_DICTIONARY_ROWS = 20_000
+
+
+def _text_column(v: np.ndarray, most: int = 32) -> tuple[Any, list[str] | None]:
+    """A text column (N,) as a pyarrow string array, and its distinct values when it has at most ``most``
+    (else None). A long column of few distinct values (the singular kinds, the slide's regimes) is
+    encoded by comparisons, one per value, and decoded by pyarrow (see :data:`_DICTIONARY_ROWS`); other
+    columns are converted directly."""
     import pyarrow as pa
 
     codes = np.full(v.shape, -1, dtype=np.int32)
@@ -294,13 +316,16 @@ def _text_array(v: np.ndarray, most: int = 32) -> Any:
     todo = np.ones(v.shape, dtype=bool)
     while todo.any():
         if len(words) == most:
-            return pa.array(v, type=pa.string())
+            return pa.array(v, type=pa.string()), None
         word = v[int(np.argmax(todo))]
         same = v == word
         codes[same] = len(words)
         words.append(str(word))
         todo &= ~same
-    return pa.DictionaryArray.from_arrays(pa.array(codes), pa.array(words, type=pa.string())).cast(pa.string())
+    if v.size < _DICTIONARY_ROWS:
+        return pa.array(v, type=pa.string()), words
+    decoded = pa.DictionaryArray.from_arrays(pa.array(codes), pa.array(words, type=pa.string())).cast(pa.string())
+    return decoded, words
 
 
 def _writer_options(schema: Any) -> dict[str, Any]:
