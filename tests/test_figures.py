@@ -190,3 +190,38 @@ def test_a_fixed_title_draws_the_bytes_of_automatic_placement_beside_an_offset_t
     assert (offset != "") == (level != 0.0)
     monkeypatch.setattr(figures, "title_on_top", _automatic_title)
     assert draw()[0] == fixed
+
+
+_DRAW_IN_A_FRESH_PROCESS = """
+import sys
+from pus3sp.output import figures
+skip = sys.argv[1] == "skip"
+if skip:
+    with figures._no_setter_docstrings():
+        import matplotlib.figure
+import matplotlib.artist, matplotlib.lines
+fig, axes = figures.new_figure()
+axes[0, 0].plot([0.0, 1.0, 2.0], [0.0, 3.0, 1.0], label="Fd1")
+figures.title_on_top(axes[0, 0], "Fig. 3  Driving forces, configuration 1")
+figures.legend_outside(axes[0, 0])
+sys.stdout.buffer.write(figures.encode(fig))
+documented = "solid_capstyle" in (matplotlib.lines.Line2D.set.__doc__ or "")
+restored = "solid_capstyle" in matplotlib.artist.kwdoc(matplotlib.lines.Line2D)
+print(f"documented={documented} restored={restored}", file=sys.stderr)
+"""
+
+
+def test_matplotlib_imported_without_the_setters_docstrings_draws_the_same_bytes():
+    """The drawing process imports matplotlib without writing each artist's ``set`` docstring: those
+    docstrings are empty there, matplotlib's kwdoc works again after the import, and a figure's bytes are
+    those of a process that imported matplotlib as usual."""
+    import subprocess
+    import sys
+
+    runs = {
+        how: subprocess.run([sys.executable, "-c", _DRAW_IN_A_FRESH_PROCESS, how], capture_output=True, check=True)
+        for how in ("skip", "usual")
+    }
+    assert runs["skip"].stdout == runs["usual"].stdout and runs["skip"].stdout.startswith(b"\x89PNG")
+    assert b"documented=False restored=True" in runs["skip"].stderr
+    assert b"documented=True restored=True" in runs["usual"].stderr

@@ -20,7 +20,8 @@ import functools
 import io
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
@@ -314,11 +315,34 @@ def render_forces_figures(
     return {figure_name(n, fmt): drawn[n] for n in names}
 
 
+@contextlib.contextmanager
+def _no_setter_docstrings() -> Iterator[None]:
+    """Within the block, matplotlib's classes import without writing the docstring of each artist class's
+    ``set`` method (the table of its settable properties, :func:`matplotlib.artist.kwdoc`): about a
+    third of importing matplotlib's figure and Agg canvas, for text that a drawing process never reads.
+    Only the docstrings differ; nothing once matplotlib is imported (then there is nothing to save)."""
+    if "matplotlib.figure" in sys.modules:
+        yield
+        return
+    import matplotlib.artist as artist
+
+    kwdoc = artist.kwdoc
+    artist.kwdoc = lambda *args, **kwargs: ""
+    try:
+        yield
+    finally:
+        artist.kwdoc = kwdoc
+
+
 def _prepare_drawing(parent: int) -> None:
-    """A drawing process's start: matplotlib imported and its fonts and tick machinery loaded by drawing a
-    small figure once (the first figure of a process costs half as much again as the next ones). It ends
-    with its parent (:func:`pus3sp.orphans.init_worker`)."""
+    """A drawing process's start: matplotlib imported (without the setters' docstrings, which only this
+    process would hold: :func:`_no_setter_docstrings`) and its fonts and tick machinery loaded by drawing
+    a small figure once (the first figure of a process costs half as much again as the next ones). It
+    ends with its parent (:func:`pus3sp.orphans.init_worker`)."""
     init_worker(parent)
+    with _no_setter_docstrings():
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401  (the import is the point)
+        from matplotlib.figure import Figure  # noqa: F401
     with contextlib.suppress(Exception):  # a warm-up only: a real failure shows on the real figures
         fig, axes = new_figure(2.0, 2.0)
         axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="x")
