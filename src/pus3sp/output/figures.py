@@ -20,7 +20,8 @@ import functools
 import io
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
@@ -101,6 +102,14 @@ def legend_outside(ax: Any, **kw: Any) -> None:
     """The axes' legend to their right, outside the data (nothing to draw: no legend)."""
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9, borderaxespad=0.0, **kw)
+
+
+def title_on_top(ax: Any, title: str, fontsize: float = 10) -> None:
+    """The axes' title just above them, at a fixed place: matplotlib's automatic placement measures every
+    tick label of both axes to see whether something sits on top (a sixth of drawing a figure). Nothing
+    does here: the x ticks are at the bottom, and the y axis' offset text (``1e3``), when there is one,
+    sits at the axes' left corner, narrower than the gap a centred title leaves there."""
+    ax.set_title(title, fontsize=fontsize, y=1.0)
 
 
 def encode(fig: Figure, fmt: str = "png", dpi: int = DEFAULT_DPI) -> bytes:
@@ -266,7 +275,7 @@ def forces_figure(f: ForceTrajectory, config: RunConfig, name: str, dpi: int = D
     _curves_axes(ax, t, _case_study_curves(f, config, sel, kind), bins, ylabel)
     _singularity_marks(ax, f, t, cfg)
     ax.set_xlabel("t [s]")
-    ax.set_title(title, fontsize=10)
+    title_on_top(ax, title)
     legend_outside(ax)
     return fig
 
@@ -285,7 +294,7 @@ def _rods_figure(f: ForceTrajectory, config: RunConfig, title: str, dpi: int) ->
         ax.axvline(config.case_study.t_switch, color="k", lw=0.8, ls="-.")
     axes[0, 0].plot([], [], color="k", lw=0.8, ls="-.", label="switch to configuration 2")
     axes[1, 0].set_xlabel("t [s]")
-    axes[0, 0].set_title(title, fontsize=10)
+    title_on_top(axes[0, 0], title)
     for ax in axes[:, 0]:
         legend_outside(ax)
     return fig
@@ -306,16 +315,39 @@ def render_forces_figures(
     return {figure_name(n, fmt): drawn[n] for n in names}
 
 
+@contextlib.contextmanager
+def _no_setter_docstrings() -> Iterator[None]:
+    """Within the block, matplotlib's classes import without writing the docstring of each artist class's
+    ``set`` method (the table of its settable properties, :func:`matplotlib.artist.kwdoc`): about a
+    third of importing matplotlib's figure and Agg canvas, for text that a drawing process never reads.
+    Only the docstrings differ; nothing once matplotlib is imported (then there is nothing to save)."""
+    if "matplotlib.figure" in sys.modules:
+        yield
+        return
+    import matplotlib.artist as artist
+
+    kwdoc = artist.kwdoc
+    artist.kwdoc = lambda *args, **kwargs: ""
+    try:
+        yield
+    finally:
+        artist.kwdoc = kwdoc
+
+
 def _prepare_drawing(parent: int) -> None:
-    """A drawing process's start: matplotlib imported and its fonts and tick machinery loaded by drawing a
-    small figure once (the first figure of a process costs half as much again as the next ones). It ends
-    with its parent (:func:`pus3sp.orphans.init_worker`)."""
+    """A drawing process's start: matplotlib imported (without the setters' docstrings, which only this
+    process would hold: :func:`_no_setter_docstrings`) and its fonts and tick machinery loaded by drawing
+    a small figure once (the first figure of a process costs half as much again as the next ones). It
+    ends with its parent (:func:`pus3sp.orphans.init_worker`)."""
     init_worker(parent)
+    with _no_setter_docstrings():
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401  (the import is the point)
+        from matplotlib.figure import Figure  # noqa: F401
     with contextlib.suppress(Exception):  # a warm-up only: a real failure shows on the real figures
         fig, axes = new_figure(2.0, 2.0)
         axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="x")
         legend_outside(axes[0, 0])
-        axes[0, 0].set_title("x", fontsize=10)
+        title_on_top(axes[0, 0], "x")
         encode(fig)
 
 
