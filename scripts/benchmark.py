@@ -28,7 +28,8 @@ What the engines compute:
   the library's four-bar and Delta, 2000 samples of a sine over 1 s, per sample over one ``pin.rnea`` call on
   the same model (an RNEA block before each run, the ratio run by run).
 
-Whole processes and ratios (what each includes):
+Whole processes and ratios (what each includes; the package's bytecode is compiled first, as a user's
+every run after the first finds it):
 
 * ``case_study_<engine>_s`` and ``case_study_<engine>_to_import_pinocchio``: ``pus3sp case-study`` (default
   4001 samples, CSV, six PNG figures) start to exit, run in turn with ``python -c "import pinocchio"``
@@ -357,6 +358,9 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         )
 
     py = sys.executable
+    # the package's bytecode compiled first, as every run after a user's first finds it (pip compiles it at
+    # install; an environment with PYTHONDONTWRITEBYTECODE=1 would otherwise recompile ~90 modules per process)
+    subprocess.run([py, "-m", "compileall", "-q", str(ROOT / "src")], check=True, env=_env())
     with tempfile.TemporaryDirectory() as tmp:
         row(
             "import_pinocchio_s",
