@@ -29,10 +29,10 @@ Errors: :class:`Pus3spError` and its subclasses (:mod:`pus3sp.errors`).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from pus3sp._version import __version__
+from pus3sp.deprecation import lazy
 
 _EXPORTS = {
     "MechanismParams": "params",
@@ -135,14 +135,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    """The public names only (the API of ``__all__``), not the module's own helpers."""
-    return sorted(__all__)
+__getattr__, __dir__ = lazy(__name__, _EXPORTS, globals(), __all__)

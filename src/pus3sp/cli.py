@@ -188,6 +188,17 @@ def _add_model_option(parser: Any, what: str, **kwargs: Any) -> None:
     )
 
 
+def _add_loops_option(parser: Any) -> None:
+    """The one ``--loops FILE`` option of every command that reads a closed chain."""
+    parser.add_argument(
+        "--loops",
+        metavar="FILE",
+        default=None,
+        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
+        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
+    )
+
+
 def _add_mjcf(sub: argparse._SubParsersAction) -> None:
     mj = sub.add_parser(
         "mjcf",
@@ -205,13 +216,7 @@ def _add_mjcf(sub: argparse._SubParsersAction) -> None:
         help="TOML file whose [mechanism] table sets the 3PUS-S(P)'s parameters (default: the paper's prototype)",
     )
     _add_model_option(source, "export this closed chain instead")
-    mj.add_argument(
-        "--loops",
-        metavar="FILE",
-        default=None,
-        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
-        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
-    )
+    _add_loops_option(mj)
     mj.add_argument(
         "--configuration",
         type=int,
@@ -320,13 +325,7 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="for --model: leave out the file's springs, dampers and friction from the forces drawn (as closed-chain)",
     )
-    p.add_argument(
-        "--loops",
-        metavar="FILE",
-        default=None,
-        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
-        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
-    )
+    _add_loops_option(p)
     p.set_defaults(func=_handler("pus3sp.commands.view:run_view"))
 
 
@@ -642,12 +641,7 @@ def _add_assemble(sub: argparse._SubParsersAction) -> None:
     )
     _add_model_option(p, "the chain", required=True)
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the one-row CSV of joint values to write")
-    p.add_argument(
-        "--loops",
-        metavar="FILE",
-        default=None,
-        help="a robot.yaml for a plain URDF (by default a robot.yaml beside the URDF is read)",
-    )
+    _add_loops_option(p)
     p.add_argument(
         "--initial",
         metavar="FILE",
@@ -688,13 +682,7 @@ def _add_closed_chain(sub: argparse._SubParsersAction) -> None:
         help="the joints whose generalized force is solved for (default: those the file declares actuated: "
         "<transmission>, MJCF motors); needed where the file declares none (SDF)",
     )
-    p.add_argument(
-        "--loops",
-        metavar="FILE",
-        default=None,
-        help="a robot.yaml (the LAAS parallel-robot zoo's convention: closed_loop frame pairs, type 3d/6d, name_mot, "
-        "joint_name/joint_type) for a plain URDF; by default a robot.yaml beside the URDF is read",
-    )
+    _add_loops_option(p)
     p.add_argument(
         "--loads",
         metavar="FILE.toml",

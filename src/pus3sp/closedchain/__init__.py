@@ -22,8 +22,9 @@ The names below load on first use (like ``pus3sp``'s own): importing one module 
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from pus3sp.deprecation import lazy
 
 _EXPORTS = {
     "Assembly": "states",
@@ -60,14 +61,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from pus3sp.closedchain.systems import ForceSystems, force_systems
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    """The public names only (``__all__``), not the module's own helpers."""
-    return sorted(__all__)
+__getattr__, __dir__ = lazy(__name__, _EXPORTS, globals(), __all__)
