@@ -164,6 +164,8 @@ def _check_finite(cols: dict[str, np.ndarray]) -> None:
 
 #: A text cell holding one of these is quoted (RFC 4180); no other cell ever is.
 _STRUCTURAL = re.compile(r'[,"\r\n]')
+#: Threads formatting a streamed table's chunks (each a whole chunk), at most the machine's cores.
+FORMAT_THREADS = 2
 #: Tables of at least this many rows (a streamed chunk: 20 000) are formatted in two halves on two threads
 #: (pyarrow formats without the GIL).
 _SPLIT_ROWS = 8_192
@@ -207,9 +209,10 @@ def _csv_rows(table: Any, quote: bool) -> Any:
     return sink.getvalue()
 
 
-def csv_parts(cols: Mapping[str, np.ndarray], header: bool = True) -> list[Any]:
+def csv_parts(cols: Mapping[str, np.ndarray], header: bool = True, split: bool = True) -> list[Any]:
     """:func:`csv_bytes` as its parts, in order (the header's bytes, then pyarrow buffers of the rows): what a
-    stream writes one after the other without joining them into one copy."""
+    stream writes one after the other without joining them into one copy. ``split``: a long table formatted
+    in two halves on two threads (a stream formats whole chunks on its own threads instead)."""
     import pyarrow as pa
 
     names, arrays, quote = _csv_arrays(cols)
@@ -218,7 +221,7 @@ def csv_parts(cols: Mapping[str, np.ndarray], header: bool = True) -> list[Any]:
         return [head]
     table = pa.Table.from_arrays(arrays, names=[f"c{k}" for k in range(len(names))])  # names may repeat
     n = table.num_rows
-    if n < _SPLIT_ROWS or (os.cpu_count() or 1) < 2:
+    if not split or n < _SPLIT_ROWS or (os.cpu_count() or 1) < 2:
         return [head, _csv_rows(table, quote)]
     from concurrent.futures import ThreadPoolExecutor
 
@@ -237,12 +240,6 @@ def csv_bytes(cols: Mapping[str, np.ndarray], header: bool = True) -> bytes:
     cell is quoted). Long tables are formatted in two halves on two threads.
     """
     return b"".join(csv_parts(cols, header))
-
-
-def write_csv_parts(fh: Any, cols: Mapping[str, np.ndarray], header: bool) -> None:
-    """Append :func:`csv_parts` of ``cols`` to the binary file ``fh``, part by part (no joined copy)."""
-    for part in csv_parts(cols, header):
-        fh.write(part)
 
 
 def csv_text(cols: Mapping[str, np.ndarray], header: bool = True) -> str:
@@ -413,11 +410,13 @@ def stream_case_study_table(
 
 
 class TableWriter:
-    """Any table written chunk by chunk to ``path`` (bounded memory): CSV (the header with the first chunk; each
-    chunk's text formatted by :func:`csv_bytes` on a second thread while the next is computed, one chunk in
-    flight) or Parquet (one row group per chunk, the schema and column dictionary ``meta`` of the first). A
-    context manager; every chunk has the first one's columns. Write into a staging folder
-    (:class:`~pus3sp.output.atomic.OutputFolder`): a failure leaves a partial file there, never in the output."""
+    """Any table written chunk by chunk to ``path`` (bounded memory): CSV (the header with the first chunk;
+    whole chunks formatted by :func:`csv_parts` on ``FORMAT_THREADS`` threads while the next ones are computed,
+    pyarrow's writer running without the GIL, and written in order: at most that many chunks' text in memory
+    besides the one being written) or Parquet (one row group per chunk, the schema and column dictionary
+    ``meta`` of the first). A context manager; every chunk has the first one's columns. Write into a staging
+    folder (:class:`~pus3sp.output.atomic.OutputFolder`): a failure leaves a partial file there, never in the
+    output."""
 
     def __init__(self, path: Path, fmt: str = "csv") -> None:
         _check_format(fmt)
@@ -425,7 +424,8 @@ class TableWriter:
         self.names: list[str] | None = None
         self._fh: Any = None
         self._pool: Any = None
-        self._pending: Any = None
+        self._pending: list[Any] = []
+        self._threads = max(1, min(FORMAT_THREADS, os.cpu_count() or 1))
         self._parquet: Any = None
         self._schema: Any = None
 
@@ -434,8 +434,12 @@ class TableWriter:
             from concurrent.futures import ThreadPoolExecutor
 
             self._fh = open(self.path, "wb")  # closed in __exit__
-            self._pool = ThreadPoolExecutor(1)
+            self._pool = ThreadPoolExecutor(self._threads)
         return self
+
+    def _write_oldest(self) -> None:
+        for part in self._pending.pop(0).result():
+            self._fh.write(part)
 
     def write(self, cols: Mapping[str, np.ndarray], meta: Mapping[str, tuple[str, str, str]]) -> None:
         """Append the rows of ``cols`` (the same columns, in the same order, as the first chunk's)."""
@@ -445,10 +449,9 @@ class TableWriter:
         elif list(cols) != self.names:
             raise Pus3spError(f"internal error: a chunk's columns {list(cols)} differ from the table's {self.names}")
         if self.fmt == "csv":
-            if self._pending is not None:
-                self._pending.result()  # in order, and at most one chunk's text in memory
-            fh = self._fh
-            self._pending = self._pool.submit(write_csv_parts, fh, dict(cols), first)
+            self._pending.append(self._pool.submit(csv_parts, dict(cols), first, False))
+            while len(self._pending) > self._threads:  # in order, a bounded number of chunks in memory
+                self._write_oldest()
             return
         import pyarrow.parquet as pq
 
@@ -460,8 +463,11 @@ class TableWriter:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            if self._pending is not None:
-                self._pending.result()
+            while self._pending:
+                if exc[0] is not None:  # failing: the text is not wanted, only the threads' end
+                    self._pending.pop(0).cancel()
+                    continue
+                self._write_oldest()
         finally:
             if self._pool is not None:
                 self._pool.shutdown()
