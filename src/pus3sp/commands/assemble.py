@@ -9,8 +9,6 @@ which is assembled at its neutral pose, need it before a motion is written.
 from __future__ import annotations
 
 import argparse
-import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +22,7 @@ def run_assemble(args: argparse.Namespace) -> int:
     from pus3sp.output.atomic import write_bytes_atomic
     from pus3sp.output.tables import csv_bytes
 
-    with warnings.catch_warnings(record=True) as caught:  # a missing mesh does not matter here
-        warnings.simplefilter("always")
-        chain = load_closed_chain(args.urdf, assemble=True, loops=args.loops)
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
+    chain = load_closed_chain(args.urdf, assemble=True, loops=args.loops)  # a missing mesh: a warning, as closed-chain
     start = configuration_of(chain, read_joint_values(args.initial)) if args.initial else None
     hold = read_joint_values(args.hold) if args.hold else None
     result = assemble(chain, start, hold=hold)
