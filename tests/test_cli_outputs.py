@@ -262,3 +262,25 @@ def test_a_sigint_the_parent_ignores_stays_ignored_while_the_command_runs():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_an_interrupt_python_cannot_propagate_is_recorded_not_printed(capsys, monkeypatch):
+    """A SIGTERM landing in an import-lock or weakref callback raises KeyboardInterrupt where Python can only
+    report it: once the request is recorded (the output folder's swap acts on it), the command's hook prints
+    no traceback; any other unraisable exception still goes to Python's own hook."""
+    import types
+
+    from pus3sp import interrupts
+
+    passed_on: list = []
+    monkeypatch.setattr(sys, "__unraisablehook__", passed_on.append)
+    interrupts.clear()
+    try:
+        interrupts.request()
+        stop = types.SimpleNamespace(exc_type=KeyboardInterrupt, exc_value=KeyboardInterrupt())
+        interrupts.unraisable_hook(stop)
+        other = types.SimpleNamespace(exc_type=ValueError, exc_value=ValueError("boom"))
+        interrupts.unraisable_hook(other)
+    finally:
+        interrupts.clear()
+    assert passed_on == [other] and capsys.readouterr().err == ""

@@ -789,10 +789,12 @@ def _terminate_as_interrupt(restore: bool = True) -> Iterator[None]:
         yield
         return
     interrupts.clear()
+    hook, sys.unraisablehook = sys.unraisablehook, interrupts.unraisable_hook
     try:
         yield
     finally:
         interrupts.finish()
+        sys.unraisablehook = hook
         for sig, previous in old.items():
             if not restore:
                 signal.signal(sig, signal.SIG_IGN)

@@ -20,9 +20,11 @@ return, the swap, checks the record first (:func:`requested`).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 _requested = False
 _deferring = 0
@@ -91,3 +93,13 @@ def finish() -> None:
     """Record that the command has ended: a later signal is recorded only (the shutdown is not cut short)."""
     global _finished
     _finished = True
+
+
+def unraisable_hook(unraisable: Any) -> None:
+    """``sys.unraisablehook`` while a command runs: a KeyboardInterrupt raised by :func:`handle_signal` where
+    Python cannot propagate it (a weakref or import-lock callback, a ``__del__``) is not printed as a
+    traceback: the request is recorded, and the output folder's swap acts on it (:func:`check`). Anything
+    else goes to Python's own hook."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt) and _requested:
+        return
+    sys.__unraisablehook__(unraisable)
